@@ -1,0 +1,404 @@
+"""Read run directories, measure the solitary wave, write figures and a report.
+
+Reads ``RUN_DIR/run.h5`` (docs/run_layout.md) and reproduces the paper's
+analysis (SCHEME.md, "Wave analysis"; Toth 2017 sec. 7): Fig. 4 (c/c0
+against A/H with the c1 and c2 curves), Fig. 5 (sigma_II against delta),
+Fig. 6 (space-time surface), Fig. 7 (shape against KdV at t = 6.6 s), a gauge
+record at x = L - 4 m, a JSON summary per run and ``report.md``. Units SI.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from . import wave
+
+log = logging.getLogger(__name__)
+
+WINDOW_FROM_RIGHT = (9.0, 4.0)
+"""The paper's analysis stretch: 9 m to 4 m measured from the right-hand end x = L [m]."""
+GAUGE_FROM_RIGHT = 4.0
+"""The gauge plot sits 4 m from the right-hand end [m]."""
+COST_FIELDS = ("particle_steps", "wall_time_s", "n_particles", "devices", "n_ranks")
+DPI = 100
+
+
+# --------------------------------------------------------------------------- reading
+
+
+def load_run(run_dir) -> dict:
+    """Read ``RUN_DIR/run.h5`` into plain numpy arrays and dicts (docs/run_layout.md).
+
+    Returns ``name``, ``dir``, ``time`` (nt,) [s], ``x`` (nc,) [m], ``height``
+    (nt, nc) [m], ``surface_attrs``, ``meta`` (the /meta attributes; missing
+    ones are simply absent), ``config`` (the parsed TOML from /meta/config_toml
+    or ``RUN_DIR/config.toml``; {} if neither) and ``gauges`` ({x, height} or
+    None).
+    """
+    import h5py
+
+    run_dir = Path(run_dir)
+    path = run_dir / "run.h5"
+    with h5py.File(path, "r") as f:
+        if "surface" not in f:
+            raise ValueError(f"{path}: no /surface group (was surface sampling on?)")
+        surf = f["surface"]
+        run = {"name": run_dir.resolve().name, "dir": str(run_dir),
+               "time": surf["time"][()].astype(float), "x": surf["x"][()].astype(float),
+               "height": surf["height"][()].astype(float), "surface_attrs": _attrs(surf),
+               "meta": _attrs(f["meta"]) if "meta" in f else {}, "gauges": None}
+        if "gauges" in f and "x" in f["gauges"] and "height" in f["gauges"]:
+            run["gauges"] = {"x": f["gauges/x"][()].astype(float),
+                             "height": f["gauges/height"][()].astype(float)}
+    if run["time"].size == 0 or run["height"].shape != (run["time"].size, run["x"].size):
+        raise ValueError(f"{path}: /surface is empty or /surface/height is not (time, x) shaped")
+    run["config"] = _parse_config(run["meta"].get("config_toml"), run_dir / "config.toml")
+    return run
+
+
+def _attrs(node) -> dict:
+    out = {}
+    for key, value in node.attrs.items():
+        if isinstance(value, bytes):
+            value = value.decode()
+        elif isinstance(value, np.generic):
+            value = value.item()
+        out[key] = value
+    return out
+
+
+def _parse_config(text, fallback: Path) -> dict:
+    if not text and fallback.is_file():
+        text = fallback.read_text()
+    if not text:
+        return {}
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        log.warning("config TOML unreadable (%s): ignoring it", exc)
+        return {}
+
+
+def _cfg(config: dict, section: str, key: str):
+    value = config.get(section, {})
+    return value.get(key) if isinstance(value, dict) else None
+
+
+def _column(config: dict):
+    """(height H', width d) [m] of the tallest [[fluid]] block, or (None, None)."""
+    blocks = [b for b in config.get("fluid", []) if isinstance(b, dict) and "z" in b]
+    if not blocks:
+        return None, None
+    tall = max(blocks, key=lambda b: b.get("level") or b["z"][1])
+    width = tall["x"][1] - tall["x"][0] if "x" in tall else None
+    return float(tall.get("level") or tall["z"][1]), width
+
+
+# --------------------------------------------------------------------------- measuring
+
+
+def run_parameters(run: dict) -> dict:
+    """Geometry and sampling of a run [SI]: /surface attributes first, then config, then the data."""
+    a, cfg, x, t = run["surface_attrs"], run["config"], run["x"], run["time"]
+    cell = float(x[1] - x[0]) if x.size > 1 else float("nan")
+    t_step = float(np.median(np.diff(t))) if t.size > 1 else float("nan")
+    p = {"length": a.get("length", _cfg(cfg, "domain", "length") or float(x[-1] + cell / 2)),
+         "delta": a.get("delta", _cfg(cfg, "resolution", "delta") or cell),
+         "dx": a.get("dx"),
+         "t_s": a.get("sample_interval", _cfg(cfg, "output", "sample_interval") or t_step),
+         "g": _cfg(cfg, "physics", "gravity") or wave.GRAVITY,
+         "depth_nominal": a.get("depth_nominal", _cfg(cfg, "physics", "depth")),
+         "depth_filled": a.get("depth_filled")}
+    height, width = _column(cfg)
+    below = height is not None and p["depth_nominal"] is not None and height <= p["depth_nominal"]
+    p["column_height"] = None if below else height
+    p["column_width"] = width if width and width < 0.5 * p["length"] else 0.13
+    if p["depth_filled"] is not None:
+        p["depth"], p["depth_source"] = p["depth_filled"], "depth_filled"
+    else:
+        p["depth"], p["depth_source"] = p["depth_nominal"], "depth_nominal"
+    return p
+
+
+def measure_run(run: dict, *, window: int = 20, resample: str = "filter", t_fit: float = 6.6,
+                refine: bool | str = True) -> dict:
+    """Still level, elevation, peak track, speeds and shape fit of one run (SCHEME.md)."""
+    p = run_parameters(run)
+    level = wave.still_level(run["x"], run["height"][0], length=p["length"], column_width=p["column_width"])
+    if p["depth"] is None:
+        p["depth"], p["depth_source"] = level - 0.5 * (p["dx"] or 0.0), "still level - dx/2"
+    elif p["dx"] and abs(level - p["depth"] - 0.5 * p["dx"]) > 0.5 * p["dx"]:
+        log.warning("%s: still level %.5f m is not about dx/2 above the depth %.5f m",
+                    run["name"], level, p["depth"])
+    eta = run["height"] - level
+    x_p, A = wave.track_peak(run["x"], eta, refine=refine)
+    x_range = (p["length"] - WINDOW_FROM_RIGHT[0], p["length"] - WINDOW_FROM_RIGHT[1])
+    speeds = wave.wave_speed(run["time"], x_p, A, t_s=p["t_s"], window=window, resample=resample,
+                             x_range=x_range)
+    shape = wave.shape_fit(run["time"], run["x"], eta, p["depth"], t_fit=t_fit, refine=refine)
+    return {"params": p, "level": level, "eta": eta, "x_p": x_p, "A": A, "speeds": speeds,
+            "x_range": x_range, "window": window, "shape": shape, "c0": wave.c0(p["g"], p["depth"])}
+
+
+def summarize(run: dict, m: dict) -> dict:
+    """The JSON summary of one run (plain floats, NaN as None)."""
+    p, s, c0 = m["params"], m["speeds"], m["c0"]
+    a_h = s.A / p["depth"]
+    out = {"name": run["name"], "run_dir": run["dir"], "n_speeds": int(s.t.size),
+           "resample": s.resample, "window_samples": m["window"], "x_range_m": list(m["x_range"]),
+           "sigma_II": wave.sigma_II(s.c, s.A, p["depth"], c0),
+           "rms_c1": wave.rms_c1(s.c, s.A, p["depth"], c0),
+           "mean_A_over_H": _mean(a_h), "A_over_H_range": _range(a_h),
+           "speed_range_m_s": _range(s.c), "c_over_c0_range": _range(s.c / c0),
+           "mean_abs_c1_minus_c2_over_c0": _mean(np.abs(wave.c1(a_h, c0) - wave.c2(a_h, c0)) / c0),
+           "depth_used_m": p["depth"], "depth_source": p["depth_source"], "still_level_m": m["level"],
+           "level_minus_depth_m": m["level"] - p["depth"], "c0_m_s": c0,
+           "shape_fit": m["shape"]._asdict(), "t_end_s": float(run["time"][-1]) if run["time"].size else None,
+           "speeds": {"t_s": s.t.tolist(), "c_m_s": s.c.tolist(), "A_m": s.A.tolist()},
+           "message": _speed_message(run, m)}
+    out.update({k: p[k] for k in ("delta", "dx", "length", "t_s", "depth_nominal", "depth_filled",
+                                  "column_height")})
+    out.update({k: run["meta"].get(k) for k in COST_FIELDS})
+    return _clean(out)
+
+
+def _speed_message(run: dict, m: dict) -> str:
+    if m["speeds"].t.size:
+        return ""
+    t, x_p = run["time"], m["x_p"]
+    lo, hi = m["x_range"]
+    if t.size < m["window"] + 2:
+        return (f"no wave speed: {t.size} samples, fewer than the {m['window']}-sample moving "
+                f"average needs (+2 for central differences)")
+    last = x_p[np.isfinite(x_p)]
+    where = f"{last[-1]:.3f} m" if last.size else "nowhere (no surface)"
+    return (f"no wave speed: the smoothed peak never lay in the window x = [{lo:.3f}, {hi:.3f}] m "
+            f"(record ends at t = {t[-1]:.3f} s with the peak at {where})")
+
+
+def _mean(v) -> float:
+    return float(np.mean(v)) if np.size(v) else float("nan")
+
+
+def _range(v) -> list:
+    return [float(np.min(v)), float(np.max(v))] if np.size(v) else [None, None]
+
+
+def _clean(value):
+    """NaN/inf to None, numpy scalars and tuples to plain JSON types."""
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_clean(v) for v in value]
+    if isinstance(value, (np.generic,)):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+# --------------------------------------------------------------------------- the driver
+
+
+def analyze_runs(run_dirs, out_dir=None, *, window: int = 20, resample: str = "filter",
+                 t_fit: float = 6.6, refine: bool | str = True) -> list[dict]:
+    """Analyse runs and write figures, ``summary_<name>.json`` and ``report.md``.
+
+    ``run_dirs``: one run directory or a list. ``out_dir`` defaults to
+    ``RUN_DIR/analysis/`` for one run, else ``analysis/`` beside the first run.
+    Returns the per-run summaries (the JSON contents). ``window``,
+    ``resample``, ``t_fit`` [s] and ``refine`` as in :func:`wave.wave_speed`,
+    :func:`wave.shape_fit` and :func:`wave.track_peak`.
+    """
+    dirs = [Path(run_dirs)] if isinstance(run_dirs, (str, Path)) else [Path(d) for d in run_dirs]
+    out = Path(out_dir) if out_dir else (dirs[0] / "analysis" if len(dirs) == 1 else dirs[0].parent / "analysis")
+    out.mkdir(parents=True, exist_ok=True)
+    measured, summaries = [], []
+    for d in dirs:
+        run = load_run(d)
+        run["name"] = _unique(run["name"], [s["name"] for s in summaries])
+        m = measure_run(run, window=window, resample=resample, t_fit=t_fit, refine=refine)
+        summary = summarize(run, m)
+        summary["figures"] = run_figures(run, m, out)
+        (out / f"summary_{run['name']}.json").write_text(json.dumps(summary, indent=2))
+        log.info("%s: sigma_II = %s over %d speeds (%s)", run["name"], summary["sigma_II"],
+                 summary["n_speeds"], summary["resample"])
+        measured.append(m)
+        summaries.append(summary)
+    study = study_figures(measured, summaries, out)
+    (out / "report.md").write_text(report_markdown(summaries, study))
+    return summaries
+
+
+def _unique(name: str, taken: list) -> str:
+    n, candidate = 2, name
+    while candidate in taken:
+        candidate, n = f"{name}_{n}", n + 1
+    return candidate
+
+
+# --------------------------------------------------------------------------- figures
+
+
+def _axes(width: float = 5.0, height: float = 3.5):
+    """A fresh Agg figure and its axes (no pyplot state)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(width, height))
+    FigureCanvasAgg(fig)
+    return fig, fig.add_subplot()
+
+
+def _save(fig, path: Path) -> str:
+    fig.tight_layout()
+    fig.savefig(path, dpi=DPI)
+    return path.name
+
+
+def run_figures(run: dict, m: dict, out: Path) -> dict:
+    """Fig. 6, Fig. 7 and the gauge plot of one run; returns {kind: file name}."""
+    name = run["name"]
+    return {"fig6": _save(_fig6(run, m), out / f"fig6_{name}.png"),
+            "fig7": _save(_fig7(run, m), out / f"fig7_{name}.png"),
+            "gauge": _save(_gauge(run, m), out / f"gauge_{name}.png")}
+
+
+def _fig6(run: dict, m: dict):
+    """Space-time image of eta [m], x along the abscissa, t up (paper Fig. 6)."""
+    fig, ax = _axes(6.0, 4.0)
+    x, t, eta = run["x"], run["time"], m["eta"]
+    # the 99.5th percentile, so that the collapsing column does not wash out the wave
+    lim = float(np.nanpercentile(np.abs(eta), 99.5)) if np.any(np.isfinite(eta)) else 1.0
+    lim = lim if lim > 0 else 1.0
+    image = ax.imshow(eta, origin="lower", aspect="auto", cmap="RdBu_r", vmin=-lim, vmax=lim,
+                      extent=(x[0], x[-1], t[0], t[-1] if t[-1] > t[0] else t[0] + 1.0),
+                      interpolation="nearest")
+    for edge in m["x_range"]:
+        ax.axvline(edge, color="k", lw=0.6, ls=":")
+    fig.colorbar(image, ax=ax, label="eta [m]")
+    ax.set(xlabel="x [m]", ylabel="t [s]", title=f"{run['name']}: surface elevation")
+    return fig
+
+
+def _fig7(run: dict, m: dict):
+    """eta at the fit time against the fitted KdV sech^2 (paper Fig. 7)."""
+    fig, ax = _axes()
+    fit, x = m["shape"], run["x"]
+    j = int(np.argmin(np.abs(run["time"] - fit.t)))
+    ax.plot(x, m["eta"][j], "-", lw=1.2, label="SPH")
+    if np.isfinite(fit.k):
+        ax.plot(x, wave.kdv_profile(x, fit.A, fit.x_p, m["params"]["depth"]), "--", lw=1.0, label="KdV")
+        ax.axvspan(*fit.front, color="0.9", label="front region")
+        ax.set_xlim(max(x[0], fit.x_p - 8.0 / fit.k), min(x[-1], fit.x_p + 8.0 / fit.k))
+    ax.set(xlabel="x [m]", ylabel="eta [m]", title=f"{run['name']}: t = {fit.t:.3f} s")
+    ax.legend(fontsize=8)
+    return fig
+
+
+def gauge_series(run: dict, m: dict) -> tuple:
+    """(t, eta, source) at x = L - 4 m: /gauges if one lies within delta, else the surface cell."""
+    p = m["params"]
+    x_g = p["length"] - GAUGE_FROM_RIGHT
+    g = run["gauges"]
+    if g is not None and g["x"].size:
+        i = int(np.argmin(np.abs(g["x"] - x_g)))
+        if abs(g["x"][i] - x_g) <= p["delta"]:
+            return run["time"], g["height"][:, i] - m["level"], f"gauge at x = {g['x'][i]:.3f} m"
+    i = int(np.argmin(np.abs(run["x"] - x_g)))
+    return run["time"], m["eta"][:, i], f"surface cell at x = {run['x'][i]:.3f} m"
+
+
+def _gauge(run: dict, m: dict):
+    """Elevation at x = L - 4 m against time, shifted so that its peak is at t = 0."""
+    fig, ax = _axes()
+    t, eta, source = gauge_series(run, m)
+    if np.any(np.isfinite(eta)):
+        ax.plot(t - t[np.nanargmax(eta)], eta, lw=1.0)
+    else:
+        ax.text(0.5, 0.5, "no surface data at the gauge", ha="center", transform=ax.transAxes)
+    ax.set(xlabel="t - t_peak [s]", ylabel="eta [m]", title=f"{run['name']}: {source}")
+    return fig
+
+
+def study_figures(measured: list, summaries: list, out: Path) -> dict:
+    """Fig. 4 and Fig. 5 over all runs; returns {kind: file name}."""
+    return {"fig4": _save(_fig4(measured, summaries), out / "fig4_speed_amplitude.png"),
+            "fig5": _save(_fig5(summaries), out / "fig5_sigma_delta.png")}
+
+
+def _fig4(measured: list, summaries: list):
+    """c/c0 against A/H per run with the c1 (dashed) and c2 (solid) curves (paper Fig. 4)."""
+    fig, ax = _axes()
+    top = 0.6
+    for m, s in zip(measured, summaries):
+        a_h = m["speeds"].A / m["params"]["depth"]
+        ax.plot(a_h, m["speeds"].c / m["c0"], "o", ms=4, label=s["name"])
+        top = max(top, float(np.max(a_h, initial=0.0)) * 1.1)
+    a = np.linspace(0.0, top, 200)
+    ax.plot(a, wave.c1(a, 1.0), "k--", lw=1.0, label="c1 (KdV)")
+    ax.plot(a, wave.c2(a, 1.0), "k-", lw=1.0, label="c2 (2nd order)")
+    ax.set(xlabel="A/H", ylabel="c/c0", title="wave speed against amplitude")
+    ax.legend(fontsize=7)
+    return fig
+
+
+def _fig5(summaries: list):
+    """sigma_II against delta [mm], one series per column height H' (paper Fig. 5)."""
+    fig, ax = _axes()
+    series = {}
+    for s in summaries:
+        if s["sigma_II"] is not None and s["delta"] is not None:
+            key = None if s["column_height"] is None else round(s["column_height"], 4)
+            series.setdefault(key, []).append((1e3 * s["delta"], s["sigma_II"]))
+    for key, points in sorted(series.items(), key=lambda kv: (kv[0] is None, kv[0] or 0.0)):
+        d, sig = np.array(sorted(points)).T
+        unknown = "all runs" if len(series) == 1 else "H' unknown"
+        ax.plot(d, sig, "o-", label=unknown if key is None else f"H' = {key:g} m")
+    if not series:
+        ax.text(0.5, 0.5, "no run has wave speeds in the window", ha="center", transform=ax.transAxes)
+    else:
+        ax.legend(fontsize=8)
+    ax.set(xlabel="delta [mm]", ylabel="sigma_II", title="RMS deviation from c2")
+    return fig
+
+
+# --------------------------------------------------------------------------- report
+
+
+def _fmt(value, spec: str = ".4g") -> str:
+    return "-" if value is None else format(value, spec)
+
+
+def report_markdown(summaries: list, study: dict) -> str:
+    """The Markdown report: one table row per run, messages, then the figures."""
+    lines = ["# Solitary-wave analysis", "",
+             "SCHEME.md, wave analysis (Toth 2017 sec. 7). eta = surface height - still level; "
+             "c0 = sqrt(g H) with the depth H listed; speeds from peaks inside x in [L-9, L-4] m.", "",
+             "| run | delta [mm] | H' [m] | depth H [m] (source) | still level [m] | n speeds (resample) "
+             "| mean A/H | c/c0 range | sigma_II | rms vs c1 | mean abs(c1-c2)/c0 | shape rms/A "
+             "| particle-steps | wall [s] | devices |",
+             "|" + " --- |" * 15]
+    for s in summaries:
+        delta = None if s["delta"] is None else 1e3 * s["delta"]
+        lo, hi = s["c_over_c0_range"]
+        lines.append(
+            f"| {s['name']} | {_fmt(delta)} | {_fmt(s['column_height'])} | {_fmt(s['depth_used_m'], '.5f')} "
+            f"({s['depth_source']}) | {_fmt(s['still_level_m'], '.5f')} | {s['n_speeds']} ({s['resample']}) "
+            f"| {_fmt(s['mean_A_over_H'], '.3f')} | {_fmt(lo, '.4f')} to {_fmt(hi, '.4f')} "
+            f"| {_fmt(s['sigma_II'], '.3e')} | {_fmt(s['rms_c1'], '.3e')} "
+            f"| {_fmt(s['mean_abs_c1_minus_c2_over_c0'], '.3e')} | {_fmt(s['shape_fit']['rms_over_A'], '.3f')} "
+            f"| {_fmt(s['particle_steps'], '.3g')} | {_fmt(s['wall_time_s'], '.4g')} | {s['devices'] or '-'} |")
+    lines += [""] + [f"- **{s['name']}**: {s['message']}" for s in summaries if s["message"]]
+    lines += ["", "## Figures", "", f"![Fig. 4]({study['fig4']})", "", f"![Fig. 5]({study['fig5']})", ""]
+    for s in summaries:
+        f = s["figures"]
+        lines += [f"### {s['name']}", "", f"![Fig. 6]({f['fig6']})", "", f"![Fig. 7]({f['fig7']})", "",
+                  f"![gauge]({f['gauge']})", ""]
+    return "\n".join(lines)

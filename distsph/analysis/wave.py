@@ -1,0 +1,291 @@
+"""Solitary-wave theory and measurements on the sampled surface (pure numpy).
+
+Implements SCHEME.md, "Wave analysis" (Toth 2017, sections 2, 6 and 7):
+the wave speeds c0, c1, c2 (paper eqs. 1, 5, 6), the KdV soliton shape
+(eqs. 3, 4), peak tracking on the delta-sized surface grid, the smoothed wave
+speed, the RMS error sigma_II (eq. 22), the still-water level and the shape
+fit at t = 6.6 s (Fig. 7). Units are SI (m, s) throughout. The wave travels
+towards -x; speeds are reported as positive numbers.
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import NamedTuple
+
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+GRAVITY = 9.81
+"""Default gravitational acceleration g [m/s^2] (SCHEME.md, dam-break channel)."""
+
+RESAMPLE_CHOICES = ("filter", "fine")
+
+
+# --------------------------------------------------------------------------- theory
+
+
+def c0(g: float, H: float) -> float:
+    """Linear shallow-water speed c0 = sqrt(g H) [m/s] (paper eq. 1).
+
+    ``g`` in m/s^2, ``H`` the ambient depth in m.
+    """
+    return float(np.sqrt(g * H))
+
+
+def c1(A_over_H, c0: float):
+    """First-order (KdV) soliton speed c1 = c0 (1 + A/(2H)) [m/s] (paper eq. 5)."""
+    a = np.asarray(A_over_H, dtype=float)
+    return c0 * (1.0 + 0.5 * a)
+
+
+def c2(A_over_H, c0: float):
+    """Second-order speed c2 = c0 (1 + A/(2H) - 3A^2/(20H^2)) [m/s] (paper eq. 6, Halasz 2009)."""
+    a = np.asarray(A_over_H, dtype=float)
+    return c0 * (1.0 + 0.5 * a - 0.15 * a * a)
+
+
+def kdv_wavenumber(A, H: float):
+    """Effective wave number k = sqrt(3A / (4H^3)) [1/m] (paper eq. 4); A, H in m."""
+    return np.sqrt(3.0 * np.asarray(A, dtype=float) / (4.0 * H**3))
+
+
+def kdv_profile(x, A: float, x_p: float, H: float):
+    """KdV soliton elevation A sech^2(k (x - x_p)) [m] (paper eqs. 3, 4).
+
+    ``x`` positions [m], ``A`` amplitude [m], ``x_p`` peak position [m],
+    ``H`` ambient depth [m]. sech^2 is evaluated as 4 e^-2|u| / (1 + e^-2|u|)^2
+    so that it never overflows far from the peak.
+    """
+    u = np.abs(kdv_wavenumber(A, H) * (np.asarray(x, dtype=float) - x_p))
+    e = np.exp(-2.0 * u)
+    return A * 4.0 * e / (1.0 + e) ** 2
+
+
+# --------------------------------------------------------------------------- peak tracking
+
+
+def track_peak(x, eta, *, refine: bool | str = True):
+    """Peak position x_p [m] and amplitude A = max eta [m] of each sample (SCHEME.md).
+
+    ``x`` (nc,) uniformly spaced cell centres [m]; ``eta`` (nt, nc) or (nc,)
+    elevation [m], NaN cells (no particle) ignored. Returns two (nt,) arrays,
+    NaN for an all-NaN sample.
+
+    The paper's zeroth-order interpolation (its Fig. 3) puts x_p at the centre
+    of the highest cell, quantised to the cell width delta; its moving average
+    then smooths that staircase. ``refine`` chooses the sub-cell estimate:
+
+    - ``False`` (or ``"none"``): the plain centre of the highest cell.
+    - ``True`` (or ``"parabola"``, the default): the vertex of the parabola
+      through the highest cell and its two neighbours.
+    - ``"cellmax"``: the same three cells read as cell *maxima* of a parabolic
+      crest: a cell beside the crest holds the height at its edge nearest the
+      peak, so the crest is displaced from the centre of the top cell by
+      s = (delta/2) (sqrt(d_r) - sqrt(d_l)) / (sqrt(d_r) + sqrt(d_l)), with
+      d_l, d_r the drops to the left and right cells. The plain parabola
+      ignores that flat top and overshoots the offset up to twice near the
+      cell centre.
+
+    A is always the highest cell value (the paper's max eta): a cell maximum
+    already sits within dx/2 of the crest, so a vertex value would overshoot.
+    """
+    mode = _refine_mode(refine)
+    x = np.asarray(x, dtype=float)
+    eta = np.atleast_2d(np.asarray(eta, dtype=float))
+    filled = np.where(np.isfinite(eta), eta, -np.inf)
+    rows = np.arange(eta.shape[0])
+    i = np.argmax(filled, axis=1)
+    top = filled[rows, i]
+    valid = np.isfinite(top)
+    x_p = np.where(valid, x[i], np.nan)
+    A = np.where(valid, top, np.nan)
+    if mode != "none" and x.size >= 3:
+        x_p = np.where(valid, x_p + _subcell_offset(filled, i, mode) * (x[1] - x[0]), np.nan)
+    return x_p, A
+
+
+def _refine_mode(refine) -> str:
+    modes = {False: "none", True: "parabola", "none": "none", "parabola": "parabola", "cellmax": "cellmax"}
+    if refine not in modes:
+        raise ValueError(f"track_peak: refine must be one of False, True, 'parabola', 'cellmax' (got {refine!r})")
+    return modes[refine]
+
+
+def _subcell_offset(filled, i, mode: str):
+    """Offset of the crest from the highest cell centre, in cells, (nt,) (see track_peak)."""
+    nt, nc = filled.shape
+    rows = np.arange(nt)
+    top = filled[rows, i]
+    with np.errstate(invalid="ignore"):  # an all-NaN sample: -inf - -inf
+        drop_l = top - filled[rows, np.clip(i - 1, 0, nc - 1)]
+        drop_r = top - filled[rows, np.clip(i + 1, 0, nc - 1)]
+    ok = (i > 0) & (i < nc - 1) & np.isfinite(drop_l) & np.isfinite(drop_r) & (drop_l + drop_r > 0)
+    drop_l, drop_r = np.where(ok, drop_l, 1.0), np.where(ok, drop_r, 1.0)
+    if mode == "parabola":
+        off = 0.5 * (drop_l - drop_r) / (drop_l + drop_r)
+    else:
+        root_l, root_r = np.sqrt(drop_l), np.sqrt(drop_r)
+        off = 0.5 * (root_l - root_r) / (root_l + root_r)
+    return np.where(ok, off, 0.0)
+
+
+# --------------------------------------------------------------------------- wave speed
+
+
+class SpeedSeries(NamedTuple):
+    """Wave speeds from :func:`wave_speed`; arrays (n,), n may be 0."""
+
+    t: np.ndarray
+    """times t_k [s]"""
+    c: np.ndarray
+    """speeds c_k [m/s], positive towards -x"""
+    A: np.ndarray
+    """smoothed amplitudes A_k [m]"""
+    x: np.ndarray
+    """smoothed peak positions at t_k [m]"""
+    resample: str
+    """'filter' (grid spacing window*t_s, the paper's) or 'fine' (every sample)"""
+
+
+def wave_speed(time, x_p, A, *, t_s: float, window: int = 20, resample: str = "filter",
+               x_range=None) -> SpeedSeries:
+    """Smoothed wave speed c_k and amplitude A_k (SCHEME.md, wave analysis; paper sec. 7).
+
+    ``time`` (nt,) [s], ``x_p`` and ``A`` (nt,) [m] from :func:`track_peak`,
+    ``t_s`` the sample interval [s]. x_p and A are smoothed by a moving average
+    of ``window`` samples (the paper's 20 t_s), differentiated by central
+    differences of the smoothed series, and either resampled by linear
+    interpolation on the uniform grid t = m * window * t_s (``"filter"``, the
+    paper's choice, about seven speeds per run) or kept at every smoothed
+    sample (``"fine"``). Only points whose smoothed peak lies in
+    ``x_range = (x_lo, x_hi)`` [m] are kept (the paper: [L - 9, L - 4]).
+    NaN samples void every speed whose window they touch.
+    """
+    if resample not in RESAMPLE_CHOICES:
+        raise ValueError(f"wave_speed: resample must be one of {RESAMPLE_CHOICES} (got {resample!r})")
+    t_c, x_c, c, a_c = _smoothed_speed(time, x_p, A, window)
+    if resample == "filter" and t_c.size:
+        t_c, x_c, c, a_c = _resample(t_c, (x_c, c, a_c), window * t_s)
+    keep = np.isfinite(c) & np.isfinite(a_c) & np.isfinite(x_c)
+    if x_range is not None:
+        keep &= (x_c >= x_range[0]) & (x_c <= x_range[1])
+    if np.any(c[keep] <= 0):
+        log.warning("wave_speed: %d speeds are not towards -x (reflected wave in the window?)",
+                    int(np.sum(c[keep] <= 0)))
+    return SpeedSeries(t_c[keep], c[keep], a_c[keep], x_c[keep], resample)
+
+
+def moving_average(values, window: int):
+    """Moving average of ``window`` consecutive samples, mode 'valid': (n - window + 1,)."""
+    values = np.asarray(values, dtype=float)
+    if values.size < window:
+        return np.empty(0)
+    return np.convolve(values, np.full(window, 1.0 / window), mode="valid")
+
+
+def _smoothed_speed(time, x_p, A, window: int):
+    """Smoothed (t, x_p, c, A) at the interior smoothed samples; c = -dx_p/dt [m/s]."""
+    if window < 1:
+        raise ValueError(f"wave_speed: window must be >= 1 samples (got {window})")
+    t_m, x_m, a_m = (moving_average(v, window) for v in (time, x_p, A))
+    if t_m.size < 3:
+        return (np.empty(0),) * 4
+    c = -(x_m[2:] - x_m[:-2]) / (t_m[2:] - t_m[:-2])
+    return t_m[1:-1], x_m[1:-1], c, a_m[1:-1]
+
+
+def _resample(t, series, spacing: float):
+    """Linear interpolation of each series onto t = m * spacing inside [t[0], t[-1]]."""
+    grid = spacing * np.arange(np.ceil(t[0] / spacing - 1e-9), np.floor(t[-1] / spacing + 1e-9) + 1)
+    return (grid, *(np.interp(grid, t, s) for s in series))
+
+
+# --------------------------------------------------------------------------- errors and levels
+
+
+def sigma_II(c_k, A_k, H: float, c0: float) -> float:
+    """RMS deviation from the second-order speed, over c0 (paper eq. 22, SCHEME.md).
+
+    sigma_II = sqrt(mean((c_k - c2(A_k/H))^2)) / c0; ``c_k`` [m/s], ``A_k`` [m],
+    ``H`` [m], ``c0`` [m/s]. NaN when there are no speeds.
+    """
+    return _rms_rel(c_k, c2(np.asarray(A_k, dtype=float) / H, c0), c0)
+
+
+def rms_c1(c_k, A_k, H: float, c0: float) -> float:
+    """The same RMS as :func:`sigma_II` against the first-order speed c1 (paper eq. 5)."""
+    return _rms_rel(c_k, c1(np.asarray(A_k, dtype=float) / H, c0), c0)
+
+
+def _rms_rel(c_k, c_theory, c0: float) -> float:
+    c_k = np.asarray(c_k, dtype=float)
+    if c_k.size == 0:
+        return float("nan")
+    return float(np.sqrt(np.mean((c_k - c_theory) ** 2)) / c0)
+
+
+def still_level(x, height_first_sample, *, length: float | None = None, column_width: float = 0.13,
+                margin: float = 0.25) -> float:
+    """Still-water reference level [m] from the first surface sample.
+
+    The sampled surface is the top particle plus dx (SCHEME.md), which at
+    rest sits about dx/2 above the filled depth (the top layer's centre is
+    dx/2 below it). The level is therefore measured, not assumed: the median
+    of the finite heights [m] of the first sample over cells with
+    ``margin <= x <= length - column_width - margin`` [m], i.e. the undisturbed
+    stretch away from the left wall and from the dam-break column at the
+    right-hand end x = L (``length``; default: the last cell centre). The
+    elevation is then eta = height - level.
+    """
+    x = np.asarray(x, dtype=float)
+    h = np.asarray(height_first_sample, dtype=float)
+    right = (x[-1] if length is None else length) - column_width - margin
+    cells = (x >= margin) & (x <= right) & np.isfinite(h)
+    if not np.any(cells):
+        raise ValueError(f"still_level: no finite surface cell in [{margin}, {right}] m")
+    return float(np.median(h[cells]))
+
+
+# --------------------------------------------------------------------------- shape
+
+
+class ShapeFit(NamedTuple):
+    """KdV shape fit of one sample (:func:`shape_fit`); lengths in m, time in s."""
+
+    t: float
+    x_p: float
+    A: float
+    k: float
+    rms: float
+    """RMS of eta - KdV over the front region [m]"""
+    rms_over_A: float
+    n_cells: int
+    front: tuple
+    """(x_lo, x_hi) of the front region [m]"""
+
+
+def shape_fit(time, x, eta, H: float, *, t_fit: float = 6.6, refine: bool | str = True,
+              front_level: float = 0.5) -> ShapeFit:
+    """Fit the KdV soliton to the sample nearest ``t_fit`` [s] (paper sec. 7.2, Fig. 7).
+
+    Amplitude and peak position come from :func:`track_peak` on that sample;
+    the wave number from the amplitude (eq. 4), no free parameter. The misfit
+    is the RMS of eta - A sech^2(k (x - x_p)) over the wave's front half-width
+    region: the cells ahead of the crest (the wave travels towards -x, so
+    x <= x_p) where the KdV profile is at least ``front_level`` * A, i.e.
+    x_p - arccosh(front_level^-1/2) / k <= x <= x_p. ``eta`` (nt, nc) [m].
+    """
+    time, x = np.asarray(time, dtype=float), np.asarray(x, dtype=float)
+    j = int(np.argmin(np.abs(time - t_fit)))
+    row = np.asarray(eta, dtype=float)[j]
+    x_p, A = (float(v[0]) for v in track_peak(x, row, refine=refine))
+    if not (np.isfinite(A) and A > 0):
+        return ShapeFit(float(time[j]), x_p, A, float("nan"), float("nan"), float("nan"), 0, (x_p, x_p))
+    k = float(kdv_wavenumber(A, H))
+    lo = x_p - np.arccosh(1.0 / np.sqrt(front_level)) / k
+    cells = (x >= lo) & (x <= x_p) & np.isfinite(row)
+    misfit = row[cells] - kdv_profile(x[cells], A, x_p, H)
+    rms = float(np.sqrt(np.mean(misfit**2))) if misfit.size else float("nan")
+    return ShapeFit(float(time[j]), x_p, A, k, rms, rms / A, int(cells.sum()), (float(lo), x_p))

@@ -1,0 +1,151 @@
+"""Command line: ``distsph run | info | analyze | render``.
+
+Exit status: 0 done; 2 bad case file, bad option or unusable run directory
+(nothing written); 3 the run stopped because a particle was lost (the last
+checkpoint is kept).
+"""
+
+import argparse
+import logging
+import math
+import sys
+from pathlib import Path
+
+from .config import ConfigError, load_case
+
+log = logging.getLogger("distsph.cli")
+
+DEFAULT_CASE = Path(__file__).resolve().parent.parent / "cases" / "default.toml"
+
+
+def main(argv=None) -> int:
+    parser = _parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except ConfigError as exc:
+        print(f"distsph: {exc}", file=sys.stderr)
+        return 2
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="distsph", description="Distributed delta-SPH for free-surface waves")
+    sub = p.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="run a case (under mpiexec -n N for N slabs)")
+    run.add_argument("case", nargs="?", help="case TOML (default: the built-in default case)")
+    run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a case key")
+    run.add_argument("--out", type=Path, help="run directory (default runs/<case name>)")
+    run.add_argument("--device", choices=("auto", "cpu", "cuda"), help="override numerics.device")
+    run.add_argument("--overwrite", action="store_true", help="replace an existing run directory")
+    run.add_argument("--restart", type=Path, metavar="RUN_DIR", help="continue RUN_DIR from its latest checkpoint")
+    run.set_defaults(func=cmd_run)
+    info = sub.add_parser("info", help="particle count, memory, time step and cost of a case")
+    info.add_argument("case")
+    info.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    info.set_defaults(func=cmd_info)
+    ana = sub.add_parser("analyze", help="wave speed, sigma_II, KdV shape: figures and report")
+    ana.add_argument("run_dirs", nargs="+", type=Path)
+    ana.add_argument("--out", type=Path, help="folder for figures and report")
+    ana.add_argument("--resample", choices=("filter", "fine"), default="filter")
+    ana.set_defaults(func=cmd_analyze)
+    ren = sub.add_parser("render", help="PNG of a snapshot coloured by speed")
+    ren.add_argument("run_dir", type=Path)
+    ren.add_argument("--time", type=float, help="simulated time [s] (default: last snapshot)")
+    ren.add_argument("--out", type=Path, help="PNG path")
+    ren.set_defaults(func=cmd_render)
+    return p
+
+
+def _load(args):
+    overrides = list(args.set)
+    if getattr(args, "device", None):
+        overrides.append(f'numerics.device="{args.device}"')
+    case = args.case or str(DEFAULT_CASE)
+    return load_case(case, overrides)
+
+
+def cmd_run(args) -> int:
+    from .decomp.distributor import Distributor, setup_logging
+    from .driver import Run, RunDirError, prepare_run_dir
+    from .solver import ParticleLost
+
+    if args.restart:
+        args.case = args.case or str(args.restart / "config.toml")
+    cfg = _load(args)  # validated before MPI starts or anything is written
+    from .runtime import init_warp
+
+    init_warp()
+    dist = Distributor()
+    out = args.restart or args.out or Path("runs") / cfg.case.name
+    setup_logging(dist.rank)
+    try:
+        prepare_run_dir(out, dist, overwrite=args.overwrite, restart=args.restart is not None)
+    except RunDirError as exc:
+        if dist.rank == 0:
+            print(f"distsph: {exc}", file=sys.stderr)
+        return 2
+    setup_logging(dist.rank, out / "log.txt")
+    device = dist.choose_device(cfg.numerics.device)
+    try:
+        Run(cfg, dist, device, out, restart=args.restart is not None).execute()
+    except RunDirError as exc:
+        log.error("%s", exc)
+        return 2
+    except ParticleLost:
+        return 3
+    return 0
+
+
+def cmd_info(args) -> int:
+    cfg = _load(args)
+    for line in info_lines(cfg):
+        print(line)
+    return 0
+
+
+def info_lines(cfg) -> list[str]:
+    """What ``distsph info`` prints: counts, memory, step and cost estimates."""
+    from .geometry import count_particles, filled_levels
+
+    n = count_particles(cfg)
+    dt = cfg.time.cfl * cfg.h / cfg.sound_speed  # SCHEME.md cost model: dt ~ 0.2 h / c_s
+    steps = math.ceil(cfg.time.end / dt)
+    slots = 1.0 + 2.0 * cfg.resolution.delta / cfg.width  # owned + periodic images
+    per = 76 * slots + 56 + 16 * slots  # shared fields + owned-only fields + cell list
+    return [
+        f"case            {cfg.case.name}",
+        f"delta           {cfg.resolution.delta * 1e3:.4g} mm   dx = {cfg.dx * 1e3:.4g} mm   h = {cfg.h * 1e3:.4g} mm",
+        f"tank            L = {cfg.domain.length:.4g} m, W_y = {cfg.width * 1e3:.4g} mm (n_y = {cfg.domain.n_y})",
+        f"depth           H = {cfg.physics.depth:.4g} m (H/dx = {cfg.physics.depth / cfg.dx:.4g}); filled levels "
+        + ", ".join(f"{lv:.4f}" for lv in filled_levels(cfg)) + " m",
+        f"sound speed     c_s = {cfg.sound_speed:.4g} m/s",
+        f"particles       {n:,d}",
+        f"memory          ~{per * n / 2**20:.1f} MiB on the device (~{per:.0f} B/particle incl. images)",
+        f"time step       ~{dt:.3e} s (CFL {cfg.time.cfl} h / c_s)",
+        f"steps           ~{steps:,d} to t = {cfg.time.end:g} s",
+        f"particle-steps  ~{n * steps:.3g}",
+    ]
+
+
+def cmd_analyze(args) -> int:
+    from .analysis.report import analyze_runs
+
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    for summary in analyze_runs([str(d) for d in args.run_dirs], str(args.out) if args.out else None,
+                                resample=args.resample):
+        print(f"{summary.get('name', '?')}: sigma_II = {summary.get('sigma_II')}, "
+              f"rms vs c1 = {summary.get('rms_c1')}, speeds = {summary.get('n_speeds')}")
+    return 0
+
+
+def cmd_render(args) -> int:
+    from .io.render import render_png
+
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    path = render_png(args.run_dir, time=args.time, out=args.out)
+    print(path)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,400 @@
+"""The frozen configuration tree: defaults, TOML loading, ``extends``, ``--set``.
+
+Every key has exactly one documented default, in :data:`SCHEMA` below. A case
+file (TOML, data only: nothing in it is executed) names only what differs from
+the defaults; ``extends = "other.toml"`` (a path relative to the file) takes
+another case as the base, and ``--set section.key=value`` overrides come last.
+Unknown keys and out-of-range values raise :class:`ConfigError`, whose message
+names the key and the allowed range; the CLI turns it into exit status 2
+before anything is written.
+
+Units are SI throughout (m, s, kg). The derived quantities (``dx``, ``h``,
+``c_s``, the slab width) are computed by :class:`Config` properties from
+SCHEME.md's formulas, never stored twice.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+WALL_NAMES = ("x_min", "x_max", "y_min", "y_max", "z_min", "z_max")
+
+
+class ConfigError(ValueError):
+    """A case file or override is invalid; the message names the key."""
+
+
+@dataclass(frozen=True)
+class Key:
+    """One configuration key: default, type, allowed range or choices, doc."""
+
+    default: Any
+    kind: type | tuple
+    doc: str
+    lo: float | None = None
+    hi: float | None = None
+    lo_open: bool = False
+    choices: tuple | None = None
+    subset_of: tuple | None = None
+
+
+SCHEMA: dict[str, dict[str, Key]] = {
+    "case": {
+        "name": Key("case", str, "short name of the case, used for run folders"),
+        "description": Key("", str, "free text"),
+    },
+    "domain": {
+        "length": Key(2.0, float, "tank length L along x [m]; walls at x=0 and x=L", 0.0, 1e4, True),
+        "height": Key(0.4, float, "top of the neighbour grid [m]; particles above are still handled", 0.0, 1e3, True),
+        "n_y": Key(1, int, "spanwise lattice count; periodic slab width = n_y*dx", 1, 4096),
+        "dimension": Key(3, int, "spatial dimension (the quasi-2D slab is 3)", choices=(3,)),
+    },
+    "resolution": {
+        "delta": Key(0.02, float, "kernel support radius delta [m]", 0.0, 1.0, True),
+        "neighbours": Key(70, int, "mean neighbour count N: dx = (4 pi delta^3/(3N))^(1/3)", 8, 1000),
+        "support": Key(3.0, float, "delta/h", 1.5, 5.0),
+    },
+    "physics": {
+        "gravity": Key(9.81, float, "gravitational acceleration, along -z [m/s^2]", 0.0, 100.0),
+        "rho0": Key(1000.0, float, "reference density [kg/m^3]", 0.0, 1e5, True),
+        "depth": Key(0.103, float, "ambient depth H for c_s = sqrt(gH)/M [m]", 0.0, 1e3, True),
+        "mach": Key(0.1, float, "Mach number M", 0.0, 1.0, True),
+        "sound_speed": Key(0.0, float, "c_s [m/s] if > 0, else sqrt(g H)/M", 0.0, 1e5),
+        "walls": Key(["x_min", "x_max", "z_min"], list, "penalty walls of the box", subset_of=WALL_NAMES),
+        "periodic": Key(["y"], list, "periodic axes", subset_of=("y",)),
+        "density_diffusion": Key("renormalized", str, "delta-SPH term",
+                                 choices=("off", "molteni", "renormalized")),
+        "xi": Key(0.1, float, "density diffusion coefficient", 0.0, 1.0),
+        "kernel_normalization": Key("exact", str, "C1 of the Gaussian (SCHEME.md)", choices=("exact", "paper")),
+    },
+    "walls": {
+        "contact": Key(0.5, float, "contact distance d_c in units of dx", 0.0, 2.0, True),
+        "stiffness": Key(1.0, float, "spring k in units of (c_s/dx)^2", 0.0, 100.0, True),
+        "damping": Key(2.0, float, "damper c in units of sqrt(k) (2 = critical)", 0.0, 100.0),
+    },
+    "time": {
+        "end": Key(1.0, float, "simulated end time [s]", 0.0, 1e5),
+        "cfl": Key(0.2, float, "CFL number of the adaptive step", 0.0, 2.0, True),
+        "max_steps": Key(0, int, "stop after this many steps (0: no limit)", 0, 10**10),
+    },
+    "output": {
+        "interval": Key(0.1, float, "snapshot interval (VTK, HDF5) [s]; 0: none", 0.0, 1e5),
+        "sample_interval": Key(0.033, float, "surface/gauge sampling interval t_s [s]; 0: off", 0.0, 1e5),
+        "gauges": Key([], list, "x positions of wave gauges [m]"),
+        "vtk": Key(True, bool, "write VTK pieces for ParaView"),
+        "hdf5": Key(True, bool, "write the HDF5 run file"),
+        "checkpoint_interval": Key(0.0, float, "checkpoint every this much simulated time [s]; 0: off", 0.0, 1e5),
+        "checkpoint_wall": Key(1800.0, float, "checkpoint every this much wall time [s]; 0: off", 0.0, 1e7),
+        "progress_interval": Key(5.0, float, "progress line every this much wall time [s]", 0.0, 1e5),
+    },
+    "numerics": {
+        "precision": Key("float32", str, "arithmetic precision (positions are always float64)",
+                         choices=("float32", "float64")),
+        "device": Key("auto", str, "Warp device: auto picks cuda:<local rank> when present",
+                      choices=("auto", "cpu", "cuda")),
+        "det_threshold": Key(0.01, float, "renormalisation fallback: det(M_i) below this uses L_i = I "
+                             "(a full support has det(M) ~ 1, a free surface ~ 0.5, a fluid corner 0.03-0.1)", 0.0, 1.0),
+    },
+    "decomp": {
+        "rebalance_threshold": Key(0.2, float, "rebalance when max/mean particle count - 1 exceeds this", 0.0, 100.0),
+        "rebalance_every": Key(200, int, "check the balance every this many steps (0: never)", 0, 10**9),
+    },
+}
+
+FLUID_KEYS = {
+    "x": "x range [x0, x1] of the block [m]",
+    "z": "z range [z0, z1] of the block [m]",
+    "level": "still-water level of the block for the hydrostatic start [m] (default: top of its filled lattice)",
+}
+
+
+class Section:
+    """An immutable attribute view of one configuration table."""
+
+    def __init__(self, name: str, values: dict):
+        object.__setattr__(self, "_name", name)
+        object.__setattr__(self, "_values", dict(values))
+
+    def __getattr__(self, key):
+        try:
+            return self._values[key]
+        except KeyError as exc:
+            raise AttributeError(f"{self._name}.{key}") from exc
+
+    def __setattr__(self, key, value):
+        raise AttributeError("configuration is frozen")
+
+    def as_dict(self) -> dict:
+        return dict(self._values)
+
+
+class Config:
+    """The resolved, validated, frozen case. Sections are attributes."""
+
+    def __init__(self, tree: dict):
+        self._tree = tree
+        for name in SCHEMA:
+            object.__setattr__(self, name, Section(name, tree[name]))
+        self.fluid = tuple(Section("fluid", b) for b in tree["fluid"])
+
+    def as_dict(self) -> dict:
+        return {k: (dict(v) if isinstance(v, dict) else [dict(b) for b in v]) for k, v in self._tree.items()}
+
+    # Derived quantities (SCHEME.md, notation) -------------------------------------
+    @property
+    def dx(self) -> float:
+        """Lattice spacing dx = (4 pi delta^3 / (3 N))^(1/3) [m]."""
+        d, n = self.resolution.delta, self.resolution.neighbours
+        return (4.0 * math.pi * d**3 / (3.0 * n)) ** (1.0 / 3.0)
+
+    @property
+    def h(self) -> float:
+        """Smoothing length h = delta / support [m]."""
+        return self.resolution.delta / self.resolution.support
+
+    @property
+    def sound_speed(self) -> float:
+        """c_s = sqrt(g H) / M [m/s], unless ``physics.sound_speed`` sets it."""
+        if self.physics.sound_speed > 0:
+            return self.physics.sound_speed
+        return math.sqrt(self.physics.gravity * self.physics.depth) / self.physics.mach
+
+    @property
+    def width(self) -> float:
+        """Spanwise (periodic) width W_y = n_y dx [m]."""
+        return self.domain.n_y * self.dx
+
+    def to_toml(self) -> str:
+        return dumps_toml(self.as_dict())
+
+
+# Loading ------------------------------------------------------------------------
+
+
+def load_case(path: str | Path, overrides: list[str] | None = None) -> Config:
+    """Read a case file (following ``extends``), apply ``key=value`` overrides, validate."""
+    raw = _read_with_extends(Path(path), seen=())
+    for item in overrides or []:
+        _apply_override(raw, item)
+    return Config(validate(raw))
+
+
+def config_from_dict(raw: dict) -> Config:
+    """Validate an in-memory tree (tests, studies)."""
+    return Config(validate(_deepcopy(raw)))
+
+
+def _read_with_extends(path: Path, seen: tuple) -> dict:
+    if not path.is_file():
+        raise ConfigError(f"case file not found: {path}")
+    if path.resolve() in seen:
+        raise ConfigError(f"extends: cycle through {path}")
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML: {exc}") from None
+    base_name = data.pop("extends", None)
+    if base_name is None:
+        return data
+    if not isinstance(base_name, str):
+        raise ConfigError(f"extends: must be a file name (string), got {base_name!r}")
+    base = _read_with_extends(path.parent / base_name, seen + (path.resolve(),))
+    return _merge(base, data)
+
+
+def _merge(base: dict, top: dict) -> dict:
+    out = _deepcopy(base)
+    for key, value in top.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = _merge(out[key], value)
+        else:
+            out[key] = _deepcopy(value)
+    return out
+
+
+def _deepcopy(v):
+    if isinstance(v, dict):
+        return {k: _deepcopy(x) for k, x in v.items()}
+    if isinstance(v, list):
+        return [_deepcopy(x) for x in v]
+    return v
+
+
+def _apply_override(raw: dict, item: str) -> None:
+    """Apply one ``--set a.b=value``; the value is read as TOML, else as a string."""
+    if "=" not in item:
+        raise ConfigError(f"--set {item!r}: expected key=value")
+    key, text = item.split("=", 1)
+    parts = key.strip().split(".")
+    try:
+        value = tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = text
+    node = raw
+    for part in parts[:-1]:
+        if isinstance(node, list):
+            if not part.isdigit() or int(part) >= len(node):
+                raise ConfigError(f"--set {key}: no block {part} (have {len(node)})")
+            node = node[int(part)]
+        else:
+            node = node.setdefault(part, {})
+    last = parts[-1]
+    if isinstance(node, list):
+        raise ConfigError(f"--set {key}: name a key inside the block")
+    node[last] = value
+
+
+# Validation ---------------------------------------------------------------------
+
+
+def validate(raw: dict) -> dict:
+    """Return the full tree with defaults filled in, or raise ConfigError."""
+    raw = _deepcopy(raw)
+    unknown = set(raw) - set(SCHEMA) - {"fluid"}
+    if unknown:
+        name = sorted(unknown)[0]
+        raise ConfigError(f"unknown section or key '{name}' (allowed: {', '.join(list(SCHEMA) + ['fluid'])})")
+    tree = {}
+    for section, keys in SCHEMA.items():
+        given = raw.get(section, {})
+        if not isinstance(given, dict):
+            raise ConfigError(f"'{section}' must be a table")
+        extra = set(given) - set(keys)
+        if extra:
+            name = sorted(extra)[0]
+            raise ConfigError(f"unknown key '{section}.{name}' (allowed: {', '.join(keys)})")
+        tree[section] = {k: _check(f"{section}.{k}", spec, given.get(k, spec.default)) for k, spec in keys.items()}
+    tree["fluid"] = _check_fluid(raw.get("fluid", []), tree)
+    _check_cross(tree)
+    return tree
+
+
+def _check(name: str, spec: Key, value):
+    value = _coerce(name, spec, value)
+    if spec.choices is not None and value not in spec.choices:
+        raise ConfigError(f"'{name}' = {value!r} is not allowed (choose from {', '.join(map(repr, spec.choices))})")
+    if spec.subset_of is not None:
+        bad = [v for v in value if v not in spec.subset_of]
+        if bad or len(set(value)) != len(value):
+            raise ConfigError(f"'{name}' = {value!r}: items must be distinct, from {', '.join(spec.subset_of)}")
+    if spec.lo is not None and spec.kind in (int, float):
+        if value < spec.lo or (spec.lo_open and value == spec.lo) or value > spec.hi:
+            left = "(" if spec.lo_open else "["
+            raise ConfigError(f"'{name}' = {value!r} is out of range {left}{spec.lo}, {spec.hi}]")
+    return value
+
+
+def _coerce(name: str, spec: Key, value):
+    kind = spec.kind
+    if kind is float and isinstance(value, int) and not isinstance(value, bool):
+        value = float(value)
+    if kind is bool and not isinstance(value, bool):
+        raise ConfigError(f"'{name}' = {value!r}: expected true or false")
+    if kind is int and (isinstance(value, bool) or not isinstance(value, int)):
+        raise ConfigError(f"'{name}' = {value!r}: expected an integer")
+    if kind is float and not isinstance(value, float):
+        raise ConfigError(f"'{name}' = {value!r}: expected a number")
+    if kind is str and not isinstance(value, str):
+        raise ConfigError(f"'{name}' = {value!r}: expected a string")
+    if kind is list and not isinstance(value, list):
+        raise ConfigError(f"'{name}' = {value!r}: expected a list")
+    if kind is float and not math.isfinite(value):
+        raise ConfigError(f"'{name}' = {value!r}: must be finite")
+    return value
+
+
+def _check_fluid(blocks, tree) -> list[dict]:
+    if not isinstance(blocks, list) or not blocks:
+        raise ConfigError("'fluid': at least one [[fluid]] block is required")
+    out = []
+    for n, block in enumerate(blocks):
+        name = f"fluid[{n}]"
+        if not isinstance(block, dict):
+            raise ConfigError(f"'{name}' must be a table")
+        extra = set(block) - set(FLUID_KEYS)
+        if extra:
+            raise ConfigError(f"unknown key '{name}.{sorted(extra)[0]}' (allowed: {', '.join(FLUID_KEYS)})")
+        clean = {}
+        for axis, top in (("x", tree["domain"]["length"]), ("z", tree["domain"]["height"])):
+            rng = block.get(axis)
+            if (not isinstance(rng, list) or len(rng) != 2
+                    or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in rng)):
+                raise ConfigError(f"'{name}.{axis}' must be [lo, hi] in metres")
+            lo, hi = float(rng[0]), float(rng[1])
+            if not (0.0 <= lo < hi <= top):
+                raise ConfigError(f"'{name}.{axis}' = {rng}: need 0 <= lo < hi <= {top}")
+            clean[axis] = [lo, hi]
+        level = block.get("level")
+        if level is not None:
+            if isinstance(level, bool) or not isinstance(level, (int, float)) or level <= 0:
+                raise ConfigError(f"'{name}.level' = {level!r}: must be a positive height in metres")
+            clean["level"] = float(level)
+        out.append(clean)
+    return out
+
+
+def _check_cross(tree) -> None:
+    gauges = tree["output"]["gauges"]
+    length = tree["domain"]["length"]
+    for g in gauges:
+        if isinstance(g, bool) or not isinstance(g, (int, float)) or not 0.0 <= g <= length:
+            raise ConfigError(f"'output.gauges' item {g!r} is out of range [0, {length}]")
+    if tree["physics"]["gravity"] == 0 and tree["physics"]["sound_speed"] == 0:
+        raise ConfigError("'physics.sound_speed' must be > 0 when physics.gravity = 0 (c_s = sqrt(gH)/M would be 0)")
+    walls, periodic = tree["physics"]["walls"], tree["physics"]["periodic"]
+    if "y" in periodic and ({"y_min", "y_max"} & set(walls)):
+        raise ConfigError("'physics.walls': y walls cannot be combined with a periodic y axis")
+    if "y" not in periodic:
+        raise ConfigError("'physics.periodic': the quasi-2D slab needs 'y' periodic (y walls are not implemented)")
+
+
+# Writing ------------------------------------------------------------------------
+
+
+def dumps_toml(tree: dict) -> str:
+    """Serialise the resolved tree (tables, arrays of tables, scalars, flat lists)."""
+    lines = []
+    for section, body in tree.items():
+        if isinstance(body, list):
+            for block in body:
+                lines.append(f"\n[[{section}]]")
+                lines += [f"{k} = {_value(v)}" for k, v in block.items()]
+        else:
+            lines.append(f"\n[{section}]")
+            lines += [f"{k} = {_value(v)}" for k, v in body.items()]
+    return "\n".join(lines).lstrip() + "\n"
+
+
+def _value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, list):
+        return "[" + ", ".join(_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {v!r} as TOML")
+
+
+def describe_schema() -> str:
+    """The case-file reference as Markdown (used for the README)."""
+    rows = ["| key | default | allowed | meaning |", "| --- | --- | --- | --- |"]
+    for section, keys in SCHEMA.items():
+        for k, spec in keys.items():
+            if spec.choices:
+                allowed = ", ".join(map(str, spec.choices))
+            elif spec.subset_of:
+                allowed = "subset of " + ", ".join(spec.subset_of)
+            elif spec.lo is not None:
+                allowed = f"{'(' if spec.lo_open else '['}{spec.lo}, {spec.hi}]"
+            else:
+                allowed = spec.kind.__name__
+            rows.append(f"| `{section}.{k}` | `{_value(spec.default)}` | {allowed} | {spec.doc} |")
+    for k, doc in FLUID_KEYS.items():
+        rows.append(f"| `fluid[].{k}` | required{' ' if k != 'level' else ' (optional)'} | | {doc} |")
+    return "\n".join(rows)

@@ -1,0 +1,118 @@
+"""The communicator, global reductions and the device of each rank.
+
+MPI is initialised here, when a ``Distributor`` is made, never on import of
+the package. A one-rank run uses the same object with a size-1 communicator.
+Reductions treat a rank that owns nothing correctly (``min`` of nothing is
++inf, ``sum`` of nothing is 0), in the spirit of Dedalus' ``global_min``.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+
+class Distributor:
+    """Wraps an mpi4py communicator (COMM_WORLD by default)."""
+
+    def __init__(self, comm=None):
+        if comm is None:
+            from mpi4py import MPI
+
+            comm = MPI.COMM_WORLD
+        self.comm = comm
+        self.rank = comm.Get_rank()
+        self.size = comm.Get_size()
+
+    # Reductions ---------------------------------------------------------------
+    def min(self, value: float) -> float:
+        from mpi4py import MPI
+
+        return float(self.comm.allreduce(float(value), op=MPI.MIN))
+
+    def max(self, value: float) -> float:
+        from mpi4py import MPI
+
+        return float(self.comm.allreduce(float(value), op=MPI.MAX))
+
+    def sum(self, values: np.ndarray) -> np.ndarray:
+        """Element-wise global sum of a float64 array."""
+        from mpi4py import MPI
+
+        send = np.ascontiguousarray(values, dtype=np.float64)
+        recv = np.empty_like(send)
+        self.comm.Allreduce(send, recv, op=MPI.SUM)
+        return recv
+
+    def max_to_root(self, values: np.ndarray) -> np.ndarray | None:
+        """Element-wise maximum on rank 0 (None elsewhere)."""
+        from mpi4py import MPI
+
+        send = np.ascontiguousarray(values, dtype=np.float64)
+        recv = np.empty_like(send) if self.rank == 0 else None
+        self.comm.Reduce(send, recv, op=MPI.MAX, root=0)
+        return recv
+
+    def allgather(self, obj):
+        return self.comm.allgather(obj)
+
+    def bcast(self, obj):
+        return self.comm.bcast(obj, root=0)
+
+    def barrier(self) -> None:
+        self.comm.Barrier()
+
+    # Devices ------------------------------------------------------------------
+    def local_rank(self) -> int:
+        """Rank among the processes of this node (shared-memory sub-communicator)."""
+        from mpi4py import MPI
+
+        node = self.comm.Split_type(MPI.COMM_TYPE_SHARED, key=self.rank)
+        local = node.Get_rank()
+        node.Free()
+        return local
+
+    def choose_device(self, request: str) -> str:
+        """``cpu`` forces the CPU; ``auto``/``cuda`` map the local rank onto this node's GPUs."""
+        import warp as wp
+
+        if request == "cpu":
+            return "cpu"
+        n_gpu = wp.get_cuda_device_count()
+        if n_gpu == 0:
+            if request == "cuda":
+                raise RuntimeError("numerics.device = 'cuda' but Warp sees no CUDA device")
+            return "cpu"
+        return f"cuda:{self.local_rank() % n_gpu}"
+
+
+class RankFilter(logging.Filter):
+    """Rank 0 informs; other ranks only warn."""
+
+    def __init__(self, rank: int):
+        super().__init__()
+        self.rank = rank
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        record.rank = self.rank
+        return self.rank == 0 or record.levelno >= logging.WARNING
+
+
+def setup_logging(rank: int, logfile=None, level=logging.INFO) -> None:
+    """Rank-aware logging to stderr (and rank 0's log file)."""
+    root = logging.getLogger("distsph")
+    root.setLevel(level)
+    for h in list(root.handlers):
+        root.removeHandler(h)
+    fmt = logging.Formatter("[%(rank)d] %(message)s")
+    handlers = [logging.StreamHandler()]
+    if logfile is not None and rank == 0:
+        handlers.append(logging.FileHandler(logfile))
+    for h in handlers:
+        h.addFilter(RankFilter(rank))
+        h.setFormatter(fmt)
+        root.addHandler(h)
+    root.propagate = False

@@ -1,0 +1,273 @@
+"""One run from start (or checkpoint) to end: the schedule around the solver step.
+
+The driver owns the run directory (docs/run_layout.md), the writers, the
+sampling and checkpoint clocks and the progress line; the solver owns the
+physics. Events (snapshot, sample, checkpoint) fire at the end of the first
+step whose time reaches them: dt is never shortened to hit an output time,
+so a restarted run takes exactly the steps of an uninterrupted one.
+
+A run that loses a particle (non-finite, or through a wall) stops with
+``ParticleLost``: nothing more is written, the last checkpoint stays the
+newest, and the CLI exits with status 3.
+"""
+
+import logging
+import shutil
+import time as wallclock
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .config import Config
+from .decomp.layout import SlabLayout
+from .geometry import filled_levels
+from .sampling import SurfaceSampler
+from .solver import ParticleLost, Solver
+from .state import HALO
+
+log = logging.getLogger(__name__)
+
+CHECKPOINT_FIELDS = ("x", "v", "drho", "mass", "gid")
+
+
+class RunDirError(RuntimeError):
+    """The run directory cannot be used as asked (exists, or nothing to restart)."""
+
+
+@dataclass
+class Clock:
+    """Next simulated time of a periodic event; interval 0 disables it."""
+
+    interval: float
+    count: int = 0
+
+    def due(self, t: float) -> bool:
+        return self.interval > 0 and t >= (self.count + 1) * self.interval * (1 - 1e-12)
+
+    def advance(self, t: float) -> None:
+        self.count = int(np.floor(t / self.interval * (1 + 1e-12))) if self.interval > 0 else 0
+
+
+@dataclass
+class RunStats:
+    wall_start: float = field(default_factory=wallclock.perf_counter)
+    wall_before: float = 0.0  # wall time of earlier sessions (restart)
+    io_time: float = 0.0
+    last_progress: float = field(default_factory=wallclock.perf_counter)
+    steps_at_progress: int = 0
+    psteps_at_progress: float = 0.0
+
+    def wall(self) -> float:
+        return self.wall_before + wallclock.perf_counter() - self.wall_start
+
+
+def prepare_run_dir(out: Path, dist, *, overwrite: bool, restart: bool) -> None:
+    """Refuse to clobber an existing run unless asked; all ranks agree."""
+    problem = None
+    if dist.rank == 0:
+        if restart:
+            if not (out / "config.toml").is_file():
+                problem = f"--restart {out}: not a run directory (no config.toml)"
+        elif out.exists() and any(out.iterdir()):
+            if overwrite:
+                shutil.rmtree(out)
+            else:
+                problem = f"run directory {out} exists: pass --overwrite to replace it or --restart to continue it"
+        if problem is None:
+            out.mkdir(parents=True, exist_ok=True)
+    problem = dist.bcast(problem)
+    if problem:
+        raise RunDirError(problem)
+
+
+class Run:
+    """A run of one case on this rank."""
+
+    def __init__(self, cfg: Config, dist, device: str, out: Path, *, restart: bool = False):
+        self.cfg, self.dist, self.out = cfg, dist, Path(out)
+        self.devices = dist.allgather(device)
+        self.stats = RunStats()
+        self.checkpoint = None
+        if restart:
+            self._restore(device)
+        else:
+            self.solver = Solver(cfg, dist, device)
+            self.solver.populate()
+            if dist.rank == 0:
+                (self.out / "config.toml").write_text(cfg.to_toml())
+        s = self.solver
+        self.snap_clock = Clock(cfg.output.interval)
+        self.sample_clock = Clock(cfg.output.sample_interval)
+        self.ckpt_clock = Clock(cfg.output.checkpoint_interval)
+        for c in (self.snap_clock, self.sample_clock, self.ckpt_clock):
+            c.advance(s.time)
+        self.last_ckpt_wall = wallclock.perf_counter()
+        self.sampler = SurfaceSampler(cfg.domain.length, cfg.resolution.delta, cfg.dx, cfg.output.gauges, device)
+        self._open_writers(restart_time=s.time if restart else None)
+
+    # Set-up -----------------------------------------------------------------
+    def _restore(self, device: str) -> None:
+        from .io.checkpoint import latest_checkpoint, read_checkpoint
+
+        path = self.dist.bcast(str(latest_checkpoint(self.out)) if self.dist.rank == 0 else None)
+        if path == "None":
+            raise RunDirError(f"--restart {self.out}: no complete checkpoint in {self.out / 'checkpoints'}")
+        from .io.checkpoint import read_manifest
+
+        manifest = self.dist.bcast(read_manifest(path) if self.dist.rank == 0 else None)
+        same = manifest["n_ranks"] == self.dist.size
+        solver = Solver(self.cfg, self.dist, device, layout=None)
+        if same:
+            cuts = tuple(np.atleast_1d(manifest["scalars"].get("cuts", np.array([]))).tolist())[: self.dist.size - 1]
+            if len(cuts) == self.dist.size - 1:
+                solver.set_layout(SlabLayout(cuts, self.cfg.domain.length))
+        lo, hi = solver.layout.bounds(self.dist.rank)
+        fields, scalars, _ = read_checkpoint(path, self.dist.comm,
+                                             select=lambda f: (f["x"][:, 0] >= lo) & (f["x"][:, 0] < hi))
+        solver.load(fields)
+        solver.time = float(scalars["time"])
+        solver.step_count = int(scalars["step"])
+        solver.particle_steps = float(scalars.get("particle_steps", 0.0))
+        self.stats.wall_before = float(scalars.get("wall_time", 0.0))
+        self.solver = solver
+        log.info("restarted from %s at t = %.6g s, step %d (%s rank count)", path, solver.time,
+                 solver.step_count, "same" if same else f"new: {manifest['n_ranks']} -> {self.dist.size}")
+
+    def _open_writers(self, restart_time) -> None:
+        from .io.hdf5 import HDF5RunWriter
+        from .io.vtk import VTKSeriesWriter
+
+        cfg, comm = self.cfg, self.dist.comm
+        self.vtk = VTKSeriesWriter(self.out, comm, restart_time=restart_time) if cfg.output.vtk else None
+        self.h5 = None
+        if cfg.output.hdf5:
+            meta = {"config_toml": cfg.to_toml(), "version": __version__, "n_ranks": self.dist.size,
+                    "devices": ",".join(self.devices), "n_particles": self.solver.n_global}
+            surface = {"depth_nominal": cfg.physics.depth, "depth_filled": min(filled_levels(cfg)),
+                       "dx": cfg.dx, "delta": cfg.resolution.delta, "length": cfg.domain.length,
+                       "sample_interval": cfg.output.sample_interval}
+            self.h5 = HDF5RunWriter(self.out, comm, metadata=meta, surface_attrs=surface,
+                                    surface_x=self.sampler.x, gauge_x=self.sampler.gauge_x,
+                                    restart_time=restart_time)
+
+    # The loop ---------------------------------------------------------------
+    def execute(self) -> dict:
+        """Step to the end time; returns the final diagnostics."""
+        s, cfg = self.solver, self.cfg
+        log.info("run %s: %d particles on %d rank(s) [%s], dx = %.4g m, c_s = %.4g m/s",
+                 cfg.case.name, s.n_global, self.dist.size, ", ".join(self.devices), cfg.dx, cfg.sound_speed)
+        if s.step_count == 0:
+            self._events(force_snapshot=True)
+        try:
+            while s.time < cfg.time.end * (1 - 1e-12) and not self._step_limit():
+                s.step()
+                s.maybe_rebalance()
+                self._events()
+                self._progress()
+        except ParticleLost as exc:
+            log.error("stopping: %s; the last checkpoint is kept", exc)
+            self._close()
+            raise
+        final = self._finish()
+        return final
+
+    def _step_limit(self) -> bool:
+        return self.cfg.time.max_steps > 0 and self.solver.step_count >= self.cfg.time.max_steps
+
+    def _events(self, force_snapshot: bool = False) -> None:
+        s, t0 = self.solver, wallclock.perf_counter()
+        if force_snapshot or self.snap_clock.due(s.time):
+            self.snap_clock.advance(s.time)
+            self.snapshot()
+        if self.sample_clock.due(s.time) or (force_snapshot and self.sample_clock.interval > 0):
+            self.sample_clock.advance(s.time)
+            self.sample()
+        wall_due = self.cfg.output.checkpoint_wall > 0 and \
+            wallclock.perf_counter() - self.last_ckpt_wall > self.cfg.output.checkpoint_wall
+        if self.ckpt_clock.due(s.time) or self.dist.max(float(wall_due)) > 0:
+            self.ckpt_clock.advance(s.time)
+            self.write_checkpoint()
+        self.stats.io_time += wallclock.perf_counter() - t0
+
+    def _progress(self) -> None:
+        st, s = self.stats, self.solver
+        now = wallclock.perf_counter()
+        if now - st.last_progress < self.cfg.output.progress_interval:
+            return
+        rate = (s.particle_steps - st.psteps_at_progress) / (now - st.last_progress)
+        steps_rate = (s.step_count - st.steps_at_progress) / (now - st.last_progress)
+        left = (self.cfg.time.end - s.time) / max(s.last_dt, 1e-30) / max(steps_rate, 1e-30)
+        log.info("t = %.4f s / %.4g  step %d  dt = %.3e s  %.3g particle-steps/s  ETA %s",
+                 s.time, self.cfg.time.end, s.step_count, s.last_dt, rate, _hms(left))
+        st.last_progress, st.steps_at_progress, st.psteps_at_progress = now, s.step_count, s.particle_steps
+
+    # Output -----------------------------------------------------------------
+    def fields(self) -> dict[str, np.ndarray]:
+        """This rank's owned particles as the point fields of docs/run_layout.md."""
+        st, cfg = self.solver.state, self.cfg
+        host = st.owned_numpy(HALO)
+        drho = host["drho"].astype(np.float64)
+        return {"position": host["x"], "velocity": host["v"], "density": cfg.physics.rho0 + drho,
+                "pressure": (cfg.sound_speed**2 * drho).astype(host["v"].dtype),
+                "rank": np.full(st.n_own, self.dist.rank, dtype=np.int32), "gid": host["gid"].astype(np.int64)}
+
+    def snapshot(self) -> None:
+        s = self.solver
+        fields = self.fields()
+        if self.vtk:
+            self.vtk.write(s.step_count, s.time, fields)
+        if self.h5:
+            self.h5.write_snapshot(s.step_count, s.time, fields)
+        d = s.diagnostics()
+        log.info("output t = %.4f s step %d: N = %d, mass = %.6g kg, momentum = (%.3g, %.3g, %.3g) kg m/s, "
+                 "KE = %.4g J, PE = %.6g J, max |v| = %.4g m/s, bottom force = %.5g N",
+                 s.time, s.step_count, d["count"], d["mass"], d["px"], d["py"], d["pz"], d["kinetic"],
+                 d["potential"], d["vmax"], d["bottom_force"])
+
+    def sample(self) -> None:
+        height, gauges = self.sampler.sample(self.solver.state, self.dist)
+        if self.h5:
+            self.h5.append_samples(self.solver.time, height, gauges)
+
+    def write_checkpoint(self) -> None:
+        from .io.checkpoint import write_checkpoint
+
+        s = self.solver
+        host = s.state.owned_numpy(CHECKPOINT_FIELDS)
+        scalars = {"time": s.time, "step": s.step_count, "particle_steps": s.particle_steps,
+                   "wall_time": self.stats.wall(), "cuts": np.array(s.layout.cuts, dtype=np.float64)}
+        path = write_checkpoint(self.out, self.dist.comm, step=s.step_count, time=s.time, fields=host,
+                                scalars=scalars, config_toml=self.cfg.to_toml())
+        self.last_ckpt_wall = wallclock.perf_counter()
+        self.checkpoint = path
+
+    def _finish(self) -> dict:
+        s = self.solver
+        if self.snap_clock.interval > 0 and self.snap_clock.count * self.snap_clock.interval < s.time - 1e-12:
+            self.snapshot()
+        self.write_checkpoint()
+        final = s.diagnostics()
+        wall = self.stats.wall()
+        if self.h5:
+            self.h5.update_metadata(wall_time_s=wall, particle_steps=s.particle_steps, steps=s.step_count,
+                                    io_time_s=self.stats.io_time)
+        self._close()
+        log.info("done: t = %.4f s, %d steps, %.3g particle-steps in %.1f s wall (%.3g per s), output %.1f %%",
+                 s.time, s.step_count, s.particle_steps, wall, s.particle_steps / max(wall, 1e-9),
+                 100 * self.stats.io_time / max(wall, 1e-9))
+        final.update(wall=wall, particle_steps=s.particle_steps, steps=s.step_count, io_time=self.stats.io_time)
+        return final
+
+    def _close(self) -> None:
+        if self.h5:
+            self.h5.close()
+            self.h5 = None
+
+
+def _hms(seconds: float) -> str:
+    if not np.isfinite(seconds):
+        return "?"
+    seconds = int(seconds)
+    return f"{seconds // 3600:d}:{seconds // 60 % 60:02d}:{seconds % 60:02d}"

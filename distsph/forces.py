@@ -1,0 +1,83 @@
+"""The derivative pass: one neighbour loop that sums every pair term.
+
+For each owned particle i it evaluates, from SCHEME.md,
+
+- continuity (``continuity.py``) plus density diffusion (``diffusion.py``),
+- the pressure force (``momentum.py``) with the linear EOS (``eos.py``),
+- gravity and the penalty walls (``walls.py``),
+- the particle's CFL bracket (``timestep.py``), reduced with ``atomic_min``.
+
+The terms live in their own modules as Warp functions; this module only
+fuses them into one pass so each pair is read once. What the scene does not
+need is not compiled in: ``diffusion="off"`` drops the diffusion sum, an empty
+wall set drops the wall code.
+"""
+
+
+import warp as wp
+
+from .continuity import make_continuity
+from .diffusion import make_diffusion
+from .eos import make_eos
+from .kernel import make_kernel_funcs
+from .momentum import make_momentum
+from .neighbors import Grid, cell_of, row_range
+from .params import params_struct
+from .timestep import make_dt_candidate
+from .walls import make_wall_accel
+
+
+def make_derivative_kernel(scalar, *, walls: tuple[str, ...], diffusion: str):
+    S = scalar
+    V = wp.types.vector(3, S)
+    P = params_struct(scalar)
+    _, kernel_f = make_kernel_funcs(scalar)
+    continuity_pair = make_continuity(scalar)
+    diffusion_pair = make_diffusion(scalar, diffusion)
+    pressure_pair = make_momentum(scalar)
+    pressure = make_eos(scalar)
+    wall_accel = make_wall_accel(scalar, walls)
+    dt_candidate = make_dt_candidate(scalar)
+    with_diffusion = diffusion != "off"
+    with_walls = len(walls) > 0
+
+    @wp.kernel(module="unique")
+    def derivatives(p: P, grid: Grid, x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=V),
+                    drho: wp.array(dtype=S), mass: wp.array(dtype=S), grad: wp.array(dtype=V),
+                    acc: wp.array(dtype=V), ddrho: wp.array(dtype=S), dt_min: wp.array(dtype=S)):
+        i = wp.tid()
+        xi = x[i]
+        vi = v[i]
+        drho_i = drho[i]
+        rho_i = p.rho0 + drho_i
+        p_i = pressure(drho_i, p.cs2)
+        g_i = grad[i]
+        c = cell_of(grid, xi)
+        conv = S(0.0)
+        diff = S(0.0)
+        force = V()
+        vmax = S(0.0)
+        for t in range(9):
+            rng = row_range(grid, c, t)
+            for k in range(rng[0], rng[1]):
+                j = grid.idx[k]
+                r_ij = V(xi - x[j])
+                r2 = wp.dot(r_ij, r_ij)
+                if r2 < p.delta2 and r2 > S(0.0):
+                    gw = kernel_f(r2, p.inv_h2, p.inv_c1) * r_ij
+                    drho_j = drho[j]
+                    vol_j = mass[j] / (p.rho0 + drho_j)
+                    v_ij = vi - v[j]
+                    conv = conv + continuity_pair(rho_i, v_ij, gw, vol_j)
+                    if wp.static(with_diffusion):
+                        diff = diff + diffusion_pair(drho_i - drho_j, r_ij, r2, g_i, grad[j], gw, vol_j)
+                    force = force + pressure_pair(p_i, pressure(drho_j, p.cs2), gw, vol_j)
+                    vmax = wp.max(vmax, wp.abs(wp.dot(v_ij, r_ij)) / r2)
+        a = force / rho_i + p.gravity
+        if wp.static(with_walls):
+            a = a + wall_accel(xi, vi, p)
+        acc[i] = a
+        ddrho[i] = conv + p.diff_coef * diff
+        wp.atomic_min(dt_min, 0, dt_candidate(a, vmax, p.h, p.cs))
+
+    return derivatives

@@ -1,0 +1,60 @@
+"""Renormalised density gradient, the "L" correction (SCHEME.md):
+
+    M_i = sum_j (r_j - r_i) (x) gradW_ij V_j       (symmetric 3x3)
+    G_i = inverse(M_i) sum_j (rho_j - rho_i) gradW_ij V_j      [kg/m^4]
+
+With this sign convention G_i is exact for any linear density field, at a free
+surface too (tested). M_i and the raw gradient are accumulated in one
+neighbour pass and combined per particle afterwards.
+
+Fallback: a full support gives det(M_i) ~ 1 (0.84 measured on a jittered
+lattice), a free surface about 0.5, the corner of a fluid block (support cut
+on two sides) 0.03 to 0.1. Where det(M_i) falls below
+``numerics.det_threshold`` (default 0.01: an isolated splash particle or a
+thin sheet) L_i = I is used and the particle is counted (``fallback`` in the
+diagnostics).
+"""
+
+
+import warp as wp
+
+from .kernel import make_kernel_funcs
+from .neighbors import Grid, cell_of, row_range
+from .params import params_struct
+
+
+def make_gradient_kernel(scalar):
+    S = scalar
+    V = wp.types.vector(3, S)
+    M33 = wp.types.matrix((3, 3), S)
+    P = params_struct(scalar)
+    _, kernel_f = make_kernel_funcs(scalar)
+
+    @wp.kernel(module="unique")
+    def renormalized_gradient(p: P, grid: Grid, x: wp.array(dtype=wp.vec3d), drho: wp.array(dtype=S),
+                              mass: wp.array(dtype=S), grad: wp.array(dtype=V),
+                              n_fallback: wp.array(dtype=wp.int32)):
+        i = wp.tid()
+        xi = x[i]
+        drho_i = drho[i]
+        c = cell_of(grid, xi)
+        m = M33()
+        g = V()
+        for t in range(9):
+            rng = row_range(grid, c, t)
+            for k in range(rng[0], rng[1]):
+                j = grid.idx[k]
+                r_ij = V(xi - x[j])
+                r2 = wp.dot(r_ij, r_ij)
+                if r2 < p.delta2:
+                    gw = kernel_f(r2, p.inv_h2, p.inv_c1) * r_ij
+                    vol_j = mass[j] / (p.rho0 + drho[j])
+                    m = m - wp.outer(r_ij, gw) * vol_j
+                    g = g + ((drho[j] - drho_i) * vol_j) * gw
+        if wp.determinant(m) > p.det_min:
+            grad[i] = wp.inverse(m) * g
+        else:
+            grad[i] = g
+            wp.atomic_add(n_fallback, 0, 1)
+
+    return renormalized_gradient

@@ -1,0 +1,82 @@
+"""Device-side selection, gathering and compaction (no MPI).
+
+``select_range`` finds the particles with ``lo <= x < hi`` (or outside it)
+with a flag kernel and an exclusive scan; the host reads one count. Packing
+for a send is then a gather by those indices; compaction is a gather of the
+kept ones.
+"""
+
+
+from typing import Any
+
+import numpy as np
+import warp as wp
+
+
+@wp.kernel
+def _flag_range(x: wp.array(dtype=wp.vec3d), lo: wp.float64, hi: wp.float64, inside: int,
+                flag: wp.array(dtype=wp.int32)):
+    i = wp.tid()
+    xi = x[i][0]
+    f = int(0)
+    if xi >= lo and xi < hi:
+        f = 1
+    if inside == 0:
+        f = 1 - f
+    flag[i] = f
+
+
+@wp.kernel
+def _scatter_selected(flag: wp.array(dtype=wp.int32), offset: wp.array(dtype=wp.int32),
+                      out: wp.array(dtype=wp.int32)):
+    i = wp.tid()
+    if flag[i] == 1:
+        out[offset[i]] = i
+
+
+@wp.kernel
+def gather(src: wp.array(dtype=Any), idx: wp.array(dtype=wp.int32), dst: wp.array(dtype=Any)):
+    i = wp.tid()
+    dst[i] = src[idx[i]]
+
+
+def select_range(x: wp.array, n: int, lo: float, hi: float, *, inside: bool = True) -> wp.array:
+    """Indices (device, int32) of the first n particles with lo <= x < hi (or not)."""
+    device = x.device
+    if n == 0:
+        return wp.zeros(0, dtype=wp.int32, device=device)
+    flag = wp.empty(n, dtype=wp.int32, device=device)
+    wp.launch(_flag_range, dim=n, inputs=[x, float(lo), float(hi), int(inside), flag], device=device)
+    offset = wp.empty(n, dtype=wp.int32, device=device)
+    wp.utils.array_scan(flag, offset, inclusive=False)
+    count = int(offset[n - 1 : n].numpy()[0] + flag[n - 1 : n].numpy()[0])
+    out = wp.empty(count, dtype=wp.int32, device=device)
+    if count:
+        wp.launch(_scatter_selected, dim=n, inputs=[flag, offset, out], device=device)
+    return out
+
+
+def gather_to_host(arr: wp.array, idx: wp.array) -> np.ndarray:
+    """arr[idx] as a host NumPy array."""
+    out = wp.empty(idx.shape[0], dtype=arr.dtype, device=arr.device)
+    if idx.shape[0]:
+        wp.launch(gather, dim=idx.shape[0], inputs=[arr, idx, out], device=arr.device)
+    return out.numpy()
+
+
+def compact(arr: wp.array, idx: wp.array) -> None:
+    """arr[:len(idx)] = arr[idx] (idx ascending, so a temporary is needed)."""
+    n = idx.shape[0]
+    if n == 0:
+        return
+    tmp = wp.empty(n, dtype=arr.dtype, device=arr.device)
+    wp.launch(gather, dim=n, inputs=[arr, idx, tmp], device=arr.device)
+    wp.copy(arr, tmp, count=n)
+
+
+def put(arr: wp.array, offset: int, data: np.ndarray) -> None:
+    """Write host rows into arr[offset : offset + len(data)]."""
+    if len(data) == 0:
+        return
+    src = wp.array(np.ascontiguousarray(data), dtype=arr.dtype, device=arr.device)
+    wp.copy(arr, src, dest_offset=offset, count=len(data))

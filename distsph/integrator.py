@@ -1,0 +1,73 @@
+"""Midpoint predictor-corrector (SCHEME.md, time integration).
+
+1. derivatives at state n: drho^n, a^n
+2. ``predict``: save state n, then rho' = rho^n + dt/2 drho^n, v' = v^n + dt/2 a^n,
+   r' = r^n + dt/2 v^n
+3. derivatives at the predicted state: drho', a'
+4. ``correct``: rho^{n+1} = rho^n + dt drho', v^{n+1} = v^n + dt a', r^{n+1} = r^n + dt v'
+
+The corrector also checks every particle: a non-finite value or a position
+beyond a wall plane is counted and the largest offending global id recorded,
+so the host sees it within the step (read with the step's other scalars).
+"""
+
+
+import warp as wp
+
+from .params import params_struct
+
+
+def make_integrator(scalar, walls: tuple[str, ...]):
+    """Return the (predict, correct) kernels for one precision and wall set."""
+    S = scalar
+    V = wp.types.vector(3, S)
+    P = params_struct(scalar)
+    check = [name in walls for name in ("x_min", "x_max", "z_min", "z_max")]
+
+    @wp.kernel(module="unique")
+    def predict(x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=V), drho: wp.array(dtype=S),
+                acc: wp.array(dtype=V), ddrho: wp.array(dtype=S), dt: S,
+                x0: wp.array(dtype=wp.vec3d), v0: wp.array(dtype=V), drho0: wp.array(dtype=S)):
+        i = wp.tid()
+        half = S(0.5) * dt
+        xn = x[i]
+        vn = v[i]
+        x0[i] = xn
+        v0[i] = vn
+        drho0[i] = drho[i]
+        x[i] = xn + wp.vec3d(half * vn)
+        v[i] = vn + half * acc[i]
+        drho[i] = drho[i] + half * ddrho[i]
+
+    @wp.func
+    def outside(x: wp.vec3d, p: P):
+        bad = False
+        if wp.static(check[0]):
+            bad = bad or x[0] < wp.float64(0.0)
+        if wp.static(check[1]):
+            bad = bad or x[0] > p.box_hi[0]
+        if wp.static(check[2]):
+            bad = bad or x[2] < wp.float64(0.0)
+        if wp.static(check[3]):
+            bad = bad or x[2] > p.box_hi[2]
+        return bad
+
+    @wp.kernel(module="unique")
+    def correct(p: P, x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=V), drho: wp.array(dtype=S),
+                acc: wp.array(dtype=V), ddrho: wp.array(dtype=S), dt: S,
+                x0: wp.array(dtype=wp.vec3d), v0: wp.array(dtype=V), drho0: wp.array(dtype=S),
+                gid: wp.array(dtype=wp.int32), health: wp.array(dtype=wp.int32)):
+        i = wp.tid()
+        vh = v[i]
+        xn = x0[i] + wp.vec3d(dt * vh)
+        vn = v0[i] + dt * acc[i]
+        dn = drho0[i] + dt * ddrho[i]
+        x[i] = xn
+        v[i] = vn
+        drho[i] = dn
+        finite = wp.isfinite(xn) and wp.isfinite(vn) and wp.isfinite(dn)
+        if not finite or outside(xn, p):
+            wp.atomic_add(health, 0, 1)
+            wp.atomic_max(health, 1, gid[i])
+
+    return predict, correct

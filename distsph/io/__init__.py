@@ -1,0 +1,15 @@
+"""Output and restart files of a run: the writers own every MPI call of the I/O.
+
+- ``vtk.py``: ``VTKSeriesWriter``, one compressed ``.vtu`` piece per rank and output
+  time, a hand-written ``.pvtu`` master per time and the ``run.pvd`` collection.
+- ``hdf5.py``: ``HDF5RunWriter``, the one logical ``run.h5`` (snapshots, sampled
+  surface, gauges, metadata), per-rank files joined by virtual datasets or one
+  MPI-IO file.
+- ``checkpoint.py``: ``write_checkpoint``, ``latest_checkpoint``, ``read_checkpoint``:
+  plain-HDF5 restart data, written aside and renamed into place.
+- ``render.py``: ``render_png``, a picture of one snapshot coloured by speed.
+
+The file layout is ``docs/run_layout.md``. Every writer takes an mpi4py
+communicator (size 1 is fine) and never imports mpi4py at module import time; a rank
+that owns no particle takes part in every call with empty arrays.
+"""

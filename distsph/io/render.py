@@ -1,0 +1,204 @@
+"""A PNG of one snapshot: particles in the x-z plane coloured by speed |velocity| [m/s].
+
+The snapshot comes from ``RUN_DIR/vtk/run.pvd`` (the ``.pvtu`` read with pyvista) or,
+failing that, from ``RUN_DIR/run.h5``. Rendering uses off-screen pyvista/VTK when a
+probe in a subprocess shows that VTK can render here (VTK segfaults without EGL or
+OSMesa libraries, so it is never tried in-process first), else a matplotlib scatter.
+``DISTSPH_RENDER=matplotlib`` (or ``vtk``) forces one path; ``auto`` is the default.
+
+A long thin channel is drawn with a vertical exaggeration that keeps the picture at
+most ``MAX_ASPECT`` times wider than high; the title says when it is used.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .hdf5 import open_unlocked
+from .vtk import read_pvd
+
+logger = logging.getLogger(__name__)
+
+MAX_ASPECT = 8.0          # widest drawn width / height
+WIDTH_PX = 1800           # picture width [pixels]
+_PROBE = """
+import pyvista
+plotter = pyvista.Plotter(off_screen=True, window_size=(64, 64))
+plotter.add_mesh(pyvista.Sphere())
+image = plotter.screenshot(return_img=True)
+assert image is not None and image.size > 0
+print("render-ok", plotter.render_window.GetClassName())
+"""
+_EGL = {"VTK_DEFAULT_OPENGL_WINDOW": "vtkEGLRenderWindow"}
+_OSMESA = {"VTK_DEFAULT_OPENGL_WINDOW": "vtkOSOpenGLRenderWindow"}
+_probe_cache: dict[str, dict | None] = {}
+
+
+@dataclass
+class Snapshot:
+    """One output time: time [s], position (n, 3) [m], velocity (n, 3) [m/s], source."""
+
+    time: float
+    position: np.ndarray
+    velocity: np.ndarray
+    source: str
+
+
+def _nearest(times: np.ndarray, time: float | None) -> int:
+    if len(times) == 0:
+        raise ValueError("no output times")
+    return int(np.argmax(times)) if time is None else int(np.argmin(np.abs(times - time)))
+
+
+def _from_pvd(run_dir: Path, time: float | None) -> Snapshot:
+    import pyvista
+
+    entries = read_pvd(run_dir / "vtk" / "run.pvd")
+    chosen, name = entries[_nearest(np.array([t for t, _ in entries]), time)]
+    mesh = pyvista.read(run_dir / "vtk" / name)
+    n = mesh.n_points
+    velocity = mesh.point_data["velocity"] if n else np.zeros((0, 3))
+    return Snapshot(chosen, np.asarray(mesh.points).reshape(n, 3),
+                    np.asarray(velocity).reshape(n, 3), f"vtk/{name}")
+
+
+def _from_h5(run_dir: Path, time: float | None) -> Snapshot:
+    with open_unlocked(run_dir / "run.h5", "r") as f:
+        times, steps = f["snapshots/times"][:], f["snapshots/steps"][:]
+        i = _nearest(times, time)
+        group = f[f"snapshots/{int(steps[i]):08d}"]
+        return Snapshot(float(times[i]), group["position"][()], group["velocity"][()],
+                        f"run.h5:/snapshots/{int(steps[i]):08d}")
+
+
+def load_snapshot(run_dir: str | os.PathLike, *, time: float | None = None) -> Snapshot:
+    """Return the snapshot nearest ``time`` [s] (default: the last), VTK first, then HDF5."""
+    run_dir = Path(run_dir)
+    try:
+        return _from_pvd(run_dir, time)
+    except Exception as exc:  # noqa: BLE001 - any unreadable VTK output: try run.h5
+        logger.info("no usable VTK snapshot in %s (%r); reading run.h5", run_dir, exc)
+    return _from_h5(run_dir, time)
+
+
+def vtk_render_env() -> dict | None:
+    """Return the environment additions with which VTK renders off-screen, or None.
+
+    Probes once per process in subprocesses (a VTK crash cannot reach this process).
+    """
+    if "result" not in _probe_cache:
+        _probe_cache["result"] = _probe_vtk()
+    return _probe_cache["result"]
+
+
+def _probe_vtk() -> dict | None:
+    # Without a display, asking for EGL first spares VTK's X11 attempt and its warning.
+    candidates = ({}, _EGL, _OSMESA) if os.environ.get("DISPLAY") else (_EGL, _OSMESA, {})
+    for extra in candidates:
+        try:
+            done = subprocess.run([sys.executable, "-c", _PROBE], env={**os.environ, **extra},
+                                  capture_output=True, text=True, timeout=120)
+        except (OSError, subprocess.TimeoutExpired) as exc:
+            logger.info("VTK render probe %s failed: %r", extra, exc)
+            continue
+        if done.returncode == 0 and "render-ok" in done.stdout:
+            logger.info("VTK renders off-screen with %s", done.stdout.split()[-1])
+            return extra
+        logger.info("VTK render probe %s: exit code %d", extra, done.returncode)
+    return None
+
+
+def _layout(position: np.ndarray) -> tuple[float, float, float, float]:
+    """Return (x span [m], z span [m], vertical exaggeration, marker size [m])."""
+    n = max(len(position), 1)
+    spans = np.ptp(position, axis=0) if len(position) else np.ones(3)
+    span_x, span_y, span_z = (max(float(s), 1e-9) for s in spans)
+    exaggeration = max(1.0, span_x / (MAX_ASPECT * span_z))
+    if span_y > 1e-6 * span_x:  # 3-D: the particles of all y layers overlap in the view
+        spacing = (span_x * span_y * span_z / n) ** (1 / 3)
+    else:
+        spacing = np.sqrt(span_x * span_z / n)
+    return span_x, span_z, exaggeration, spacing
+
+
+def _title(snap: Snapshot, exaggeration: float) -> str:
+    text = f"t = {snap.time:.4f} s, {len(snap.position)} particles"
+    return text + (f", vertical scale x{exaggeration:.3g}" if exaggeration > 1 else "")
+
+
+def _render_vtk(snap: Snapshot, out: Path, env: dict) -> None:
+    os.environ.update(env)
+    import pyvista
+
+    span_x, span_z, exaggeration, spacing = _layout(snap.position)
+    drawn_aspect = span_x / (span_z * exaggeration)
+    height = int(WIDTH_PX / drawn_aspect) + 260  # room for the title and colour bar
+    cloud = pyvista.PolyData(snap.position * np.array([1.0, 1.0, exaggeration]))
+    cloud["speed [m/s]"] = np.linalg.norm(snap.velocity, axis=1)
+    plotter = pyvista.Plotter(off_screen=True, window_size=(WIDTH_PX, height))
+    plotter.set_background("white")
+    point_px = float(np.clip(spacing * WIDTH_PX / span_x, 1.0, 8.0))
+    plotter.add_mesh(cloud, scalars="speed [m/s]", cmap="viridis", point_size=point_px,
+                     scalar_bar_args=dict(title="speed [m/s]", color="black", fmt="%.3g",
+                                          title_font_size=16, label_font_size=14,
+                                          position_x=0.25, position_y=0.02, width=0.5,
+                                          height=0.12))
+    plotter.add_text(_title(snap, exaggeration), position="upper_edge", font_size=12,
+                     color="black")
+    plotter.view_xz()
+    plotter.enable_parallel_projection()
+    plotter.camera.parallel_scale = 0.55 * span_z * exaggeration * height / (height - 260)
+    plotter.screenshot(str(out))
+    plotter.close()
+
+
+def _render_matplotlib(snap: Snapshot, out: Path) -> None:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    span_x, span_z, exaggeration, spacing = _layout(snap.position)
+    dpi, width_in = 150, WIDTH_PX / 150
+    height_in = width_in * exaggeration * span_z / span_x + 1.6
+    fig = Figure(figsize=(width_in, height_in), dpi=dpi, layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    marker_pt = np.clip(spacing * width_in * 72 / span_x, 0.3, 6.0)
+    scatter = ax.scatter(snap.position[:, 0], snap.position[:, 2],
+                         c=np.linalg.norm(snap.velocity, axis=1), s=marker_pt**2,
+                         cmap="viridis", linewidths=0)
+    ax.set_aspect(exaggeration)
+    ax.set(xlabel="x [m]", ylabel="z [m]", title=_title(snap, exaggeration))
+    fig.colorbar(scatter, ax=ax, label="speed |velocity| [m/s]", orientation="horizontal",
+                 fraction=0.08, aspect=50)
+    fig.savefig(out)
+
+
+def render_png(run_dir: str | os.PathLike, *, time: float | None = None,
+               out: str | os.PathLike | None = None) -> Path:
+    """Write a PNG of the snapshot nearest ``time`` [s] (default: the last); return its path.
+
+    Default path: ``RUN_DIR/render_t<time>.png``. Uses pyvista off-screen when it can
+    render here, else matplotlib; never needs a display.
+    """
+    snap = load_snapshot(run_dir, time=time)
+    out = Path(out) if out is not None else Path(run_dir) / f"render_t{snap.time:.4f}.png"
+    choice = os.environ.get("DISTSPH_RENDER", "auto").lower()
+    env = vtk_render_env() if choice in ("auto", "vtk") and len(snap.position) else None
+    used = "matplotlib"
+    if env is not None:
+        try:
+            _render_vtk(snap, out, env)
+            used = "pyvista/VTK"
+        except Exception as exc:  # noqa: BLE001 - fall back to the plain picture
+            logger.warning("VTK rendering failed (%r); using matplotlib", exc)
+    if used == "matplotlib":
+        _render_matplotlib(snap, out)
+    logger.info("render_png: %s from %s with %s", out, snap.source, used)
+    return out

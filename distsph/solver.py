@@ -1,0 +1,203 @@
+"""The solver step: orchestration only, over rank-local arrays.
+
+The step never asks how many ranks there are: it calls the halo exchange
+(which does nothing on one rank) and the distributor's reductions (which are
+trivial on one rank), so a serial run is the degenerate case of the
+distributed code path. One derivative evaluation is::
+
+    wrap y -> migrate -> x-halo -> periodic images -> cell list
+           -> gradient pass -> refresh G on halo and images -> derivative pass
+
+and a step is two evaluations around the predictor and the corrector
+(``integrator.py``), with one global CFL minimum taken from the first.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import warp as wp
+
+from .decomp.balance import cuts_from_histogram, imbalance
+from .decomp.layout import SlabLayout
+from .diagnostics import global_diagnostics, make_diagnostics_kernel
+from .forces import make_derivative_kernel
+from .geometry import build_particles, column_counts
+from .gradient import make_gradient_kernel
+from .halo.exchange import HaloExchange
+from .halo.periodic import PeriodicImages
+from .integrator import make_integrator
+from .neighbors import CellList
+from .params import make_params
+from .precision import Precision
+from .state import ParticleState
+from .walls import make_wall_force_kernel
+
+log = logging.getLogger(__name__)
+
+
+class ParticleLost(RuntimeError):
+    """A particle went non-finite or crossed a wall; the run must stop."""
+
+
+class Solver:
+    """Owns one rank's state, kernels and step."""
+
+    def __init__(self, cfg, dist, device: str, layout: SlabLayout | None = None):
+        self.cfg, self.dist, self.device = cfg, dist, device
+        self.prec = Precision(cfg.numerics.precision)
+        self.params = make_params(cfg, self.prec)
+        self._build_kernels()
+        self.state = ParticleState(device, self.prec)
+        self.cells = CellList(device, 1024)
+        delta = cfg.resolution.delta
+        self.images = PeriodicImages(cfg.width, delta) if "y" in cfg.physics.periodic else None
+        self.layout = layout or self.initial_layout()
+        self.halo = HaloExchange(dist, self.layout, delta)
+        self._set_grid_box()
+        self.dt_min = wp.zeros(1, dtype=self.prec.scalar, device=device)
+        self.health = wp.zeros(2, dtype=wp.int32, device=device)
+        self.n_fallback = wp.zeros(1, dtype=wp.int32, device=device)
+        self.time = 0.0
+        self.step_count = 0
+        self.particle_steps = 0.0
+        self.n_global = 0
+        self.last_dt = 0.0
+
+    def _build_kernels(self) -> None:
+        S, cfg = self.prec.scalar, self.cfg
+        walls = tuple(cfg.physics.walls)
+        mode = cfg.physics.density_diffusion
+        self.k_deriv = make_derivative_kernel(S, walls=walls, diffusion=mode)
+        self.k_grad = make_gradient_kernel(S) if mode == "renormalized" else None
+        self.k_predict, self.k_correct = make_integrator(S, walls)
+        self.k_wall = make_wall_force_kernel(S, walls)
+        self.k_diag = make_diagnostics_kernel(S)
+
+    # Set-up -----------------------------------------------------------------
+    def initial_layout(self) -> SlabLayout:
+        """Cuts that give every rank the same share of the initial particles."""
+        counts, edges = column_counts(self.cfg)
+        cuts = cuts_from_histogram(counts, edges, self.dist.size, self.cfg.resolution.delta)
+        return SlabLayout(cuts, self.cfg.domain.length)
+
+    def populate(self) -> None:
+        """Build this rank's initial particles from the case's fluid blocks."""
+        lo, hi = self.layout.bounds(self.dist.rank)
+        self.load(build_particles(self.cfg, lo, hi))
+
+    def load(self, fields: dict[str, np.ndarray]) -> None:
+        """Take host rows (x, v, drho, mass, gid) as this rank's owned particles."""
+        self.state.load_owned({k: fields[k] for k in ("x", "v", "drho", "mass", "gid")})
+        self.n_global = int(self.dist.sum(np.array([self.state.n_own]))[0])
+
+    def _set_grid_box(self) -> None:
+        cfg, delta = self.cfg, self.cfg.resolution.delta
+        lo, hi = self.layout.extent(self.dist.rank)
+        box_lo = np.array([lo - 2 * delta, -delta, -delta])
+        box_hi = np.array([max(hi, lo) + 2 * delta, cfg.width + delta, cfg.domain.height + delta])
+        self.cells.set_box(box_lo, box_hi, delta)
+
+    def set_layout(self, layout: SlabLayout) -> None:
+        """Adopt new slab cuts; particles move to their owners at the next evaluation."""
+        self.layout = layout
+        self.halo.set_layout(layout)
+        self._set_grid_box()
+
+    # One evaluation and one step --------------------------------------------
+    def prepare(self):
+        """Migrate, fill the x-halo and the periodic images, build the cell list."""
+        st = self.state
+        if self.images:
+            self.images.wrap(st)
+        self.halo.migrate(st)
+        self.halo.exchange(st)
+        if self.images:
+            self.images.build(st)
+        return self.cells.build(st["x"], st.n_total)
+
+    def gradient_pass(self, grid) -> None:
+        """Renormalised density gradient G on owned particles, then on halo and images."""
+        st = self.state
+        wp.launch(self.k_grad, dim=st.n_own, device=self.device,
+                  inputs=[self.params, grid, st["x"], st["drho"], st["mass"], st["grad"], self.n_fallback])
+        self.halo.refresh(st, "grad")
+        if self.images:
+            self.images.refresh(st, "grad")
+
+    def evaluate(self) -> None:
+        """Derivatives (acc, ddrho) and the CFL minimum at the current state."""
+        st, dev = self.state, self.device
+        grid = self.prepare()
+        if self.k_grad is not None:
+            self.gradient_pass(grid)
+        self.dt_min.fill_(self.prec.big)
+        wp.launch(self.k_deriv, dim=st.n_own, device=dev,
+                  inputs=[self.params, grid, st["x"], st["v"], st["drho"], st["mass"], st["grad"],
+                          st["acc"], st["ddrho"], self.dt_min])
+
+    def step(self) -> float:
+        """Advance one predictor-corrector step; returns dt [s]."""
+        st, dev = self.state, self.device
+        self.n_fallback.zero_()
+        self.evaluate()
+        dt = self.cfg.time.cfl * self.dist.min(float(self.dt_min.numpy()[0]) if st.n_own else np.inf)
+        if not np.isfinite(dt) or dt <= 0.0:
+            raise ParticleLost(f"time step is {dt} at t = {self.time:.6g} s: the state is no longer finite")
+        wp.launch(self.k_predict, dim=st.n_own, device=dev,
+                  inputs=[st["x"], st["v"], st["drho"], st["acc"], st["ddrho"], dt, st["x0"], st["v0"], st["drho0"]])
+        self.evaluate()
+        self.health.zero_()
+        wp.launch(self.k_correct, dim=st.n_own, device=dev,
+                  inputs=[self.params, st["x"], st["v"], st["drho"], st["acc"], st["ddrho"], dt,
+                          st["x0"], st["v0"], st["drho0"], st["gid"], self.health])
+        self._check_health()
+        self.time += dt
+        self.step_count += 1
+        self.particle_steps += self.n_global
+        self.last_dt = dt
+        return dt
+
+    def _check_health(self) -> None:
+        count, gid = self.health.numpy()
+        bad = self.dist.sum(np.array([count, 0.0]))[0]
+        if bad > 0:
+            worst = self.dist.max(float(gid) if count else -1.0)
+            raise ParticleLost(f"{int(bad)} particle(s) non-finite or through a wall at step {self.step_count + 1} "
+                               f"(t = {self.time:.6g} s), e.g. global id {int(worst)}")
+
+    # Load balance -----------------------------------------------------------
+    def maybe_rebalance(self) -> bool:
+        """Move the cuts if the owned counts are off by more than the threshold."""
+        dec = self.cfg.decomp
+        if self.dist.size == 1 or dec.rebalance_every == 0 or self.step_count % dec.rebalance_every:
+            return False
+        counts = self.dist.allgather(self.state.n_own)
+        if imbalance(counts) <= dec.rebalance_threshold:
+            return False
+        dx, length = self.cfg.dx, self.cfg.domain.length
+        edges = np.arange(int(np.ceil(length / dx)) + 2) * dx
+        x = self.state["x"].numpy()[: self.state.n_own, 0]
+        hist = self.dist.sum(np.histogram(np.clip(x, 0, edges[-1] - 1e-12), bins=edges)[0].astype(float))
+        cuts = cuts_from_histogram(hist, edges, self.dist.size, self.cfg.resolution.delta)
+        self.set_layout(SlabLayout(cuts, length))
+        log.info("rebalanced at step %d: counts %s -> cuts %s", self.step_count, counts,
+                 ", ".join(f"{c:.4f}" for c in cuts))
+        return True
+
+    # Diagnostics ------------------------------------------------------------
+    def diagnostics(self) -> dict[str, float]:
+        """Global count, mass, momentum, energies, largest speed, mean density, wall forces [N]."""
+        cfg = self.cfg
+        out = global_diagnostics(self.k_diag, self.state, self.dist, cfg.physics.gravity, cfg.physics.rho0)
+        lower = wp.zeros(3, dtype=wp.float64, device=self.device)
+        upper = wp.zeros(3, dtype=wp.float64, device=self.device)
+        if self.state.n_own:
+            st = self.state
+            wp.launch(self.k_wall, dim=st.n_own, inputs=[self.params, st["x"], st["v"], st["mass"], lower, upper],
+                      device=self.device)
+        forces = self.dist.sum(np.concatenate([lower.numpy(), upper.numpy()]))
+        out.update(bottom_force=forces[2], left_force=forces[0], right_force=forces[3])
+        out["fallback"] = self.dist.sum(self.n_fallback.numpy().astype(float))[0]
+        return out

@@ -1,0 +1,26 @@
+"""Adaptive time step (SCHEME.md; Monaghan & Kos 1999, the paper's eq. 20 fixed):
+
+    dt = CFL min_i { sqrt(h/|a_i|),  h / (c_s + h max_j |v_ij . r_ij| / r_ij^2) }
+
+Each particle's bracket is reduced on the device (``atomic_min``) during the
+first derivative evaluation of a step; the host reads one number per step, and
+the distributor takes the minimum over ranks (one allreduce).
+"""
+
+
+import warp as wp
+
+
+def make_dt_candidate(scalar):
+    S = scalar
+    V = wp.types.vector(3, S)
+
+    @wp.func
+    def dt_candidate(a: V, vmax: S, h: S, cs: S):
+        amag = wp.length(a)
+        dt = h / (cs + h * vmax)
+        if amag > S(0.0):
+            dt = wp.min(dt, wp.sqrt(h / amag))
+        return dt
+
+    return dt_candidate

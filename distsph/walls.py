@@ -1,0 +1,79 @@
+"""Penalty-force free-slip walls (SCHEME.md, boundaries; Sun, Sakai & Yamada 2013).
+
+A Voigt spring and damper act along the wall normal only, so the wall is
+exactly free-slip. For a particle at distance d from a wall with inward normal
+n and overlap e = d_c - d > 0:
+
+    a_wall = (k e - c (v . n)) n        [m/s^2], zero while e <= 0.
+
+Defaults (``[walls]``): d_c = dx/2 (the initial lattice distance),
+k = (c_s/dx)^2 and c = 2 sqrt(k) (critical damping). With dt ~ 0.2 h/c_s this
+keeps sqrt(k) dt ~ 0.17 at every resolution; it holds the one-sided-support
+load on the bottom layer (of order 2 g H / (sqrt(pi) h), over a hundred g)
+with an overlap of a few hundredths of dx (the still-water test measures it).
+
+Walls are the planes of the box [0, L] x [0, W] x [0, top]; which ones exist
+is a compile-time choice, so a case without walls runs no wall code at all.
+"""
+
+
+import warp as wp
+
+from .params import params_struct
+
+# wall name -> (axis, side): side 0 is the plane at 0, side 1 the plane at box_hi
+WALL_AXES = {"x_min": (0, 0), "x_max": (0, 1), "y_min": (1, 0), "y_max": (1, 1), "z_min": (2, 0), "z_max": (2, 1)}
+
+
+def make_wall_accel(scalar, walls: tuple[str, ...]):
+    """A Warp function a_wall(x, v, P) for the given set of walls."""
+    S = scalar
+    V = wp.types.vector(3, S)
+    P = params_struct(scalar)
+    on = [name in walls for name in ("x_min", "x_max", "z_min", "z_max")]
+
+    @wp.func
+    def penalty(d: S, vn: S, p: P):
+        # magnitude along the inward normal; vn = v . n
+        e = p.wall_dc - d
+        if e > S(0.0):
+            return p.wall_k * e - p.wall_c * vn
+        return S(0.0)
+
+    @wp.func
+    def wall_accel(x: wp.vec3d, v: V, p: P):
+        a = V()
+        if wp.static(on[0]):
+            a[0] = a[0] + penalty(S(x[0]), v[0], p)
+        if wp.static(on[1]):
+            a[0] = a[0] - penalty(S(p.box_hi[0] - x[0]), -v[0], p)
+        if wp.static(on[2]):
+            a[2] = a[2] + penalty(S(x[2]), v[2], p)
+        if wp.static(on[3]):
+            a[2] = a[2] - penalty(S(p.box_hi[2] - x[2]), -v[2], p)
+        return a
+
+    return wall_accel
+
+
+def make_wall_force_kernel(scalar, walls: tuple[str, ...]):
+    """Kernel summing m_i a_wall,i per axis (x, y, z) into a float64 vector [N] (diagnostics)."""
+    S = scalar
+    V = wp.types.vector(3, S)
+    P = params_struct(scalar)
+    wall_accel = make_wall_accel(scalar, walls)
+
+    @wp.kernel(module="unique")
+    def wall_force(p: P, x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=V), mass: wp.array(dtype=S),
+                   lower: wp.array(dtype=wp.float64), upper: wp.array(dtype=wp.float64)):
+        i = wp.tid()
+        a = wall_accel(x[i], v[i], p)
+        for ax in range(3):
+            f = wp.float64(mass[i] * a[ax])
+            # force from the wall at 0 pushes +, from the far wall pushes -
+            if f > wp.float64(0.0):
+                wp.atomic_add(lower, ax, f)
+            elif f < wp.float64(0.0):
+                wp.atomic_add(upper, ax, -f)
+
+    return wall_force

@@ -1,0 +1,14 @@
+#!/usr/bin/env bash
+# One machine (laptop, workstation, one GPU node): N ranks, one slab each.
+# Use it when all ranks fit on this machine. With the MPICH wheel (the `mpi`
+# extra) nothing else is needed: it runs as root and with more ranks than
+# cores. With Open MPI add --allow-run-as-root (as root) and --oversubscribe
+# (more ranks than cores). Ranks pick cuda:<local rank % GPUs> when GPUs are
+# present, or pass --device cpu.
+#   launch/local.sh N CASE [distsph run options...]
+set -euo pipefail
+n=${1:?number of ranks}; shift
+here=$(cd "$(dirname "$0")/.." && pwd)
+py=${PYTHON:-$here/.venv/bin/python}
+mpiexec=$(dirname "$py")/mpiexec   # the launcher of the MPI that mpi4py uses
+exec "$mpiexec" -n "$n" "$py" -m distsph.cli run "$@"

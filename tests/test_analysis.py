@@ -1,0 +1,262 @@
+"""Tests of distsph.analysis: theory, peak tracking, wave speed, sigma_II, reports.
+
+The synthetic records mimic the paper's case e (delta = 5 mm, dx = 1.9555 mm,
+H = 0.103 m, L = 10.13 m, t_s = 0.033 s) with A/H decaying from 0.44 to 0.30.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+try:
+    import distsph  # noqa: F401
+except ImportError:  # running from a checkout that is not installed
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from distsph.analysis import report, synthetic, wave  # noqa: E402
+
+H, L, DELTA, DX, T_S, G = 0.103, 10.13, 0.005, 0.0019555, 0.033, 9.81
+C0 = np.sqrt(G * H)
+WINDOW = (L - 9.0, L - 4.0)
+
+
+@pytest.fixture(scope="module")
+def record_c2():
+    return synthetic.soliton_record(amplitude=0.045, amplitude_end=0.031, speed="c2")
+
+
+@pytest.fixture(scope="module")
+def record_c1():
+    return synthetic.soliton_record(amplitude=0.045, amplitude_end=0.031, speed="c1")
+
+
+def _speeds(rec, resample="filter", refine=True):
+    eta = rec["height"] - rec["level"]
+    x_p, A = wave.track_peak(rec["x"], eta, refine=refine)
+    return wave.wave_speed(rec["time"], x_p, A, t_s=T_S, resample=resample, x_range=WINDOW)
+
+
+# --------------------------------------------------------------------------- theory
+
+
+def test_theory_speeds():
+    assert wave.c0(G, H) == pytest.approx(1.0052015, rel=1e-7)
+    assert wave.c1(0.4, 2.0) == pytest.approx(2.0 * 1.2)
+    assert wave.c2(0.4, 2.0) == pytest.approx(2.0 * (1.2 - 0.024))
+    a = np.linspace(0.01, 0.6, 7)
+    np.testing.assert_allclose(wave.c1(a, C0) - wave.c2(a, C0), C0 * 3 * a**2 / 20, rtol=1e-9)
+
+
+def test_kdv_profile_shape():
+    A, x_p = 0.04, 3.0
+    k = np.sqrt(3 * A / (4 * H**3))
+    half = np.arccosh(np.sqrt(2.0)) / k
+    assert wave.kdv_profile(x_p, A, x_p, H) == pytest.approx(A, rel=1e-14)
+    np.testing.assert_allclose(wave.kdv_profile(np.array([x_p - half, x_p + half]), A, x_p, H), A / 2, rtol=1e-12)
+    with np.errstate(over="raise", invalid="raise", divide="raise"):
+        assert wave.kdv_profile(1e4, A, x_p, H) == 0.0
+
+
+def test_kdv_profile_travels_at_c1_under_kdv():
+    """A sech^2(k (x - c1 t)) with k of eq. 4 solves the KdV equation (paper eq. 2) exactly."""
+    A = 0.02
+    x = np.linspace(-1.5, 1.5, 6001)
+    h = x[1] - x[0]
+    eta = wave.kdv_profile(x, A, 0.0, H)
+    d1 = np.gradient(eta, h)
+    d3 = np.gradient(np.gradient(d1, h), h)
+    eta_t = -wave.c1(A / H, C0) * d1
+    residual = (eta_t + C0 * (d1 + H**2 / 6 * d3 + 1.5 * eta / H * d1))[5:-5]
+    assert np.max(np.abs(residual)) < 1e-4 * np.max(np.abs(eta_t))
+
+
+# --------------------------------------------------------------------------- peak tracking
+
+
+def test_track_peak_parabola_nan_and_plain():
+    x = 0.005 * (np.arange(40) + 0.5)
+    vertex = x[17] + 0.3 * 0.005
+    eta = np.vstack([0.03 - 50.0 * (x - vertex) ** 2, np.full(40, np.nan)])
+    eta[0, 30] = np.nan
+    x_p, A = wave.track_peak(x, eta)
+    assert x_p[0] == pytest.approx(vertex, abs=1e-12)
+    assert A[0] == pytest.approx(np.nanmax(eta[0]))
+    assert np.isnan(x_p[1]) and np.isnan(A[1])
+    plain, _ = wave.track_peak(x, eta, refine=False)
+    assert plain[0] == x[17]
+    with pytest.raises(ValueError):
+        wave.track_peak(x, eta, refine="spline")
+
+
+def test_track_peak_on_sampled_soliton(record_c2):
+    truth = record_c2["true"]["x_p"]
+    inside = (truth > WINDOW[0]) & (truth < WINDOW[1])
+    eta = record_c2["height"] - record_c2["level"]
+    err = {r: (wave.track_peak(record_c2["x"], eta, refine=r)[0] - truth)[inside] for r in (False, True)}
+    assert np.max(np.abs(err[False])) <= DELTA / 2 + DX
+    assert np.sqrt(np.mean(err[True] ** 2)) < 0.4 * np.sqrt(np.mean(err[False] ** 2))
+    A = wave.track_peak(record_c2["x"], eta)[1][inside]
+    np.testing.assert_allclose(A, record_c2["true"]["A"][inside], rtol=1e-4)
+
+
+def test_track_peak_cellmax_is_exact_for_continuous_cell_maxima():
+    rec = synthetic.soliton_record(amplitude=0.04, speed="c2", dx=4e-5, duration=2.0, length=3.0,
+                                   x_start=2.8)
+    eta = rec["height"] - rec["level"]
+    inside = slice(5, 55)
+    err = {r: (wave.track_peak(rec["x"], eta, refine=r)[0] - rec["true"]["x_p"])[inside]
+           for r in (True, "cellmax")}
+    assert np.max(np.abs(err["cellmax"])) < 2e-5
+    assert np.max(np.abs(err[True])) > 5 * np.max(np.abs(err["cellmax"]))
+
+
+# --------------------------------------------------------------------------- wave speed and sigma_II
+
+
+@pytest.mark.parametrize("resample", ["filter", "fine"])
+def test_wave_speed_recovers_c2(record_c2, resample):
+    s = _speeds(record_c2, resample)
+    assert s.resample == resample
+    assert s.t.size >= (5 if resample == "filter" else 100)
+    c_true = np.interp(s.t, record_c2["time"], record_c2["true"]["c"])
+    assert np.max(np.abs(s.c / c_true - 1.0)) < 2e-3
+    assert np.all((s.x >= WINDOW[0]) & (s.x <= WINDOW[1]))
+    assert wave.sigma_II(s.c, s.A, H, C0) < 2e-3
+    assert 0.25 < np.min(s.A / H) and np.max(s.A / H) < 0.45
+
+
+def test_wave_speed_filter_grid(record_c2):
+    s = _speeds(record_c2, "filter")
+    steps = s.t / (20 * T_S)
+    np.testing.assert_allclose(steps, np.round(steps), atol=1e-9)
+    np.testing.assert_allclose(np.diff(s.t), 20 * T_S, rtol=1e-9)
+
+
+def test_sigma_II_of_a_c1_wave_is_the_c1_c2_offset(record_c1):
+    s = _speeds(record_c1)
+    offset = np.mean(np.abs(wave.c1(s.A / H, C0) - wave.c2(s.A / H, C0))) / C0
+    assert offset > 0.01
+    assert wave.sigma_II(s.c, s.A, H, C0) == pytest.approx(offset, rel=0.10)
+    assert wave.rms_c1(s.c, s.A, H, C0) < 2e-3
+
+
+def test_wave_speed_short_record_and_bad_options():
+    t = T_S * np.arange(15)
+    s = wave.wave_speed(t, 9.0 - t, np.full(15, 0.04), t_s=T_S)
+    assert s.t.size == 0 and s.c.size == 0
+    assert np.isnan(wave.sigma_II(s.c, s.A, H, C0))
+    with pytest.raises(ValueError):
+        wave.wave_speed(t, 9.0 - t, np.full(15, 0.04), t_s=T_S, resample="spline")
+
+
+def test_wave_speed_nan_samples_are_dropped():
+    t = T_S * np.arange(200)
+    x_p = 9.0 - 1.2 * t
+    x_p[100] = np.nan
+    s = wave.wave_speed(t, x_p, np.full(200, 0.04), t_s=T_S, resample="fine")
+    # 181 smoothed samples, 20 of them touch the NaN; a central difference needs
+    # both neighbours: 179 - 22 speeds remain.
+    assert np.all(np.isfinite(s.c)) and s.t.size == 157
+    np.testing.assert_allclose(s.c, 1.2, rtol=1e-9)
+
+
+# --------------------------------------------------------------------------- still level, shape, synthetic
+
+
+def test_still_level_ignores_the_column_and_empty_cells(record_c2):
+    x, h = record_c2["x"], record_c2["height"][0].copy()
+    h[x > L - 0.13] = 0.17 + DX / 2
+    h[::7] = np.nan
+    level = wave.still_level(x, h, length=L)
+    assert level == pytest.approx(H + DX / 2, abs=1e-12)
+    with pytest.raises(ValueError):
+        wave.still_level(x, np.full_like(h, np.nan), length=L)
+
+
+def test_shape_fit_matches_kdv_and_detects_a_wrong_shape():
+    rec = synthetic.soliton_record(amplitude=0.04, speed="c2", duration=7.0)
+    eta = rec["height"] - rec["level"]
+    fit = wave.shape_fit(rec["time"], rec["x"], eta, H)
+    j = int(np.argmin(np.abs(rec["time"] - 6.6)))
+    assert fit.t == pytest.approx(6.6, abs=T_S / 2)
+    assert fit.x_p == pytest.approx(rec["true"]["x_p"][j], abs=DELTA / 4)
+    assert fit.A == pytest.approx(0.04, rel=1e-4)
+    assert fit.rms_over_A < 0.01 and fit.n_cells > 10
+    half = np.arccosh(np.sqrt(2.0)) / fit.k
+    assert fit.front == pytest.approx((fit.x_p - half, fit.x_p), abs=1e-12)
+    assert fit.n_cells == pytest.approx(half / DELTA, abs=1.01)
+    wide = synthetic.soliton_record(amplitude=0.04, speed="c2", duration=7.0, depth=1.3 * H)
+    wrong = wave.shape_fit(wide["time"], wide["x"], wide["height"] - wide["level"], H)
+    assert wrong.rms_over_A > 5 * fit.rms_over_A
+
+
+def test_synthetic_record_sampling():
+    rec = synthetic.soliton_record(amplitude=0.04, duration=1.0, quantise=True)
+    layers = (rec["height"] - rec["level"]) / DX
+    np.testing.assert_allclose(layers, np.round(layers), atol=1e-9)
+    assert np.max(layers) == pytest.approx(np.floor(0.04 / DX))
+    assert rec["level"] == pytest.approx(H + DX / 2)
+    assert np.median(rec["height"][0]) == pytest.approx(rec["level"], abs=1e-12)
+    assert rec["height"].shape == (rec["time"].size, 2026)
+    smooth = synthetic.soliton_record(amplitude=0.04, duration=1.0)
+    assert np.nanmax(smooth["height"][0]) - rec["level"] == pytest.approx(0.04, rel=1e-4)
+
+
+# --------------------------------------------------------------------------- report
+
+
+def _write_run(run_dir: Path, rec: dict, *, meta: bool, t_max: float | None = None):
+    import h5py
+
+    keep = slice(None) if t_max is None else rec["time"] <= t_max
+    run_dir.mkdir(parents=True)
+    with h5py.File(run_dir / "run.h5", "w") as f:
+        s = f.create_group("surface")
+        s["x"], s["time"], s["height"] = rec["x"], rec["time"][keep], rec["height"][keep]
+        for key, value in rec["attrs"].items():
+            s.attrs[key] = value
+        if meta:
+            m = f.create_group("meta")
+            m.attrs["config_toml"] = ('[resolution]\ndelta = 0.01\n[[fluid]]\nx = [0.0, 10.13]\nz = [0.0, 0.103]\n'
+                                      '[[fluid]]\nx = [10.0, 10.13]\nz = [0.0, 0.17]\n')
+            m.attrs["particle_steps"], m.attrs["wall_time_s"] = 1.5e9, 12.5
+            m.attrs["n_particles"], m.attrs["devices"] = 12345, "cuda:0"
+            i = int(np.argmin(np.abs(rec["x"] - (L - 4.0))))
+            f["gauges/x"] = [rec["x"][i]]
+            f["gauges/height"] = rec["height"][keep][:, i:i + 1]
+
+
+def test_analyze_runs_writes_figures_json_and_report(tmp_path):
+    rec = synthetic.soliton_record(amplitude=0.045, amplitude_end=0.031, delta=0.01, dx=0.0039)
+    _write_run(tmp_path / "full", rec, meta=True)
+    _write_run(tmp_path / "short", rec, meta=False, t_max=1.0)
+    summaries = report.analyze_runs([tmp_path / "full", tmp_path / "short"])
+    out = tmp_path / "analysis"
+    names = ["fig4_speed_amplitude.png", "fig5_sigma_delta.png", "report.md"] + [
+        f"{kind}_{run}.png" for kind in ("fig6", "fig7", "gauge") for run in ("full", "short")]
+    for name in names:
+        assert (out / name).stat().st_size > 0, name
+    full = json.loads((out / "summary_full.json").read_text())
+    assert full["n_speeds"] >= 5 and full["resample"] == "filter"
+    assert full["sigma_II"] < 5e-3 and full["particle_steps"] == 1.5e9 and full["devices"] == "cuda:0"
+    assert full["column_height"] == pytest.approx(0.17)
+    assert full["still_level_m"] == pytest.approx(H + 0.0039 / 2, abs=1e-9)
+    assert full["depth_used_m"] == H and full["depth_source"] == "depth_filled"
+    short = json.loads((out / "summary_short.json").read_text())
+    assert short["n_speeds"] == 0 and short["sigma_II"] is None and "no wave speed" in short["message"]
+    text = (out / "report.md").read_text()
+    assert "| full |" in text and "no wave speed" in text and "fig7_full.png" in text
+    assert [s["name"] for s in summaries] == ["full", "short"]
+
+
+def test_analyze_one_run_defaults_to_its_analysis_folder(tmp_path):
+    rec = synthetic.soliton_record(amplitude=0.04, delta=0.01, dx=0.0039, duration=1.5)
+    _write_run(tmp_path / "one", rec, meta=False)
+    (summary,) = report.analyze_runs(tmp_path / "one")
+    assert (tmp_path / "one" / "analysis" / "summary_one.json").is_file()
+    assert summary["n_speeds"] == 0 and summary["particle_steps"] is None

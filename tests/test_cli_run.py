@@ -1,0 +1,38 @@
+"""End-to-end: the CLI runs a case into a run directory and refuses to clobber it."""
+
+import subprocess
+import sys
+
+import h5py
+
+from conftest import ROOT, run_mpi
+
+
+def _run(args, **kw):
+    return subprocess.run([sys.executable, "-m", "distsph.cli", *map(str, args)], capture_output=True,
+                          text=True, cwd=ROOT, **kw)
+
+
+def test_run_writes_outputs_and_refuses_to_overwrite(tmp_path):
+    out = tmp_path / "run"
+    args = ["run", "cases/default.toml", "--out", out, "--set", "time.max_steps=20",
+            "--set", "output.interval=0.001", "--device", "cpu"]
+    proc = _run(args)
+    assert proc.returncode == 0, proc.stderr
+    assert (out / "config.toml").is_file() and (out / "vtk" / "run.pvd").is_file()
+    with h5py.File(out / "run.h5") as f:
+        assert f["surface/height"].shape[1] == f["surface/x"].shape[0]
+        assert f["snapshots/times"].shape[0] >= 2
+    again = _run(args)
+    assert again.returncode == 2 and "--overwrite" in again.stderr
+    proc = _run(["render", out])
+    assert proc.returncode == 0, proc.stderr
+    png = ROOT / proc.stdout.strip().splitlines()[-1]
+    assert png.suffix == ".png" and png.stat().st_size > 1000
+
+
+def test_two_rank_run_of_the_default_case(tmp_path):
+    out = tmp_path / "run2"
+    run_mpi(2, "-m", "distsph.cli", "run", ROOT / "cases" / "default.toml", "--out", out,
+            "--set", "time.max_steps=10", "--device", "cpu")
+    assert (out / "vtk" / "run.pvd").is_file()

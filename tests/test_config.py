@@ -1,0 +1,74 @@
+"""Case files: defaults, extends, overrides, refusal of bad keys (exit status 2)."""
+
+import subprocess
+import sys
+
+import pytest
+
+from distsph.config import ConfigError, load_case
+from conftest import ROOT
+
+
+def _write(tmp_path, text, name="case.toml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+BASE = """
+[domain]
+length = 1.0
+[[fluid]]
+x = [0.0, 1.0]
+z = [0.0, 0.1]
+"""
+
+
+def test_defaults_extends_and_overrides(tmp_path):
+    _write(tmp_path, BASE, "base.toml")
+    case = _write(tmp_path, 'extends = "base.toml"\n[resolution]\ndelta = 0.01\n')
+    cfg = load_case(case, ["time.end=0.5", "physics.walls=['z_min']"])
+    assert cfg.domain.length == 1.0 and cfg.resolution.delta == 0.01
+    assert cfg.time.end == 0.5 and cfg.physics.walls == ["z_min"]
+    assert cfg.time.cfl == 0.2 and cfg.physics.mach == 0.1  # documented defaults
+    assert abs(cfg.dx / cfg.resolution.delta - 0.3911) < 1e-3  # SCHEME.md: dx = 0.3911 delta
+    again = load_case(_write(tmp_path, cfg.to_toml(), "resolved.toml"))
+    assert again.as_dict() == cfg.as_dict()
+
+
+@pytest.mark.parametrize("text,key", [
+    ("[time]\ncfl = 5.0\n", "time.cfl"),
+    ("[time]\nnope = 1\n", "time.nope"),
+    ("[numerics]\nprecision = 'half'\n", "numerics.precision"),
+    ("[physics]\nwalls = ['floor']\n", "physics.walls"),
+    ("[resolution]\ndelta = -1.0\n", "resolution.delta"),
+])
+def test_bad_values_name_the_key(tmp_path, text, key):
+    case = _write(tmp_path, BASE + text)
+    with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
+        load_case(case)
+
+
+def test_bad_fluid_block_is_refused(tmp_path):
+    case = _write(tmp_path, BASE + "[[fluid]]\nx = [0.5, 2.0]\nz = [0.0, 0.1]\n")
+    with pytest.raises(ConfigError, match=r"fluid\[1\]\.x"):
+        load_case(case)
+
+
+def test_cli_bad_case_one_line_exit_2_nothing_written(tmp_path):
+    case = _write(tmp_path, BASE + "[time]\ncfl = 5.0\n")
+    out = tmp_path / "run"
+    proc = subprocess.run([sys.executable, "-m", "distsph.cli", "run", str(case), "--out", str(out)],
+                          capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 2
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip() and "CUDA" not in ln]
+    assert len(lines) == 1 and "time.cfl" in lines[0] and "(0.0, 2.0]" in lines[0]
+    assert not out.exists()
+
+
+def test_info_paper_case_e_matches_table_1():
+    cfg = load_case(ROOT / "cases" / "solitary_e.toml")
+    from distsph.geometry import count_particles
+
+    n = count_particles(cfg)
+    assert abs(n / 1.38e6 - 1) < 0.015

@@ -1,0 +1,41 @@
+"""The renormalised density gradient is exact for linear fields (SCHEME.md)."""
+
+import numpy as np
+import pytest
+
+from distsph.decomp.distributor import Distributor
+from distsph.solver import Solver
+
+from helpers import tank
+
+
+@pytest.mark.parametrize("precision,tol", [("float32", 1e-5), ("float64", 1e-10)])
+def test_linear_density_gradient_exact_inside_and_at_free_surface(wp, precision, tol):
+    cfg = tank(domain={"length": 0.2, "n_y": 2}, physics={"walls": []}, numerics={"precision": precision},
+               fluid=[{"x": [0.04, 0.16], "z": [0.02, 0.12]}])
+    s = Solver(cfg, Distributor(), "cpu")
+    s.populate()
+    st = s.state
+    n = st.n_own
+    rng = np.random.default_rng(3)
+    x = st["x"].numpy()[:n] + rng.uniform(-0.2, 0.2, size=(n, 3)) * cfg.dx
+    slope = np.array([30.0, 0.0, -80.0])  # kg/m^4
+    drho = (x - x.mean(axis=0)) @ slope
+    st["x"].assign(np.concatenate([x, st["x"].numpy()[n:]]))
+    st["drho"].assign(np.concatenate([drho, st["drho"].numpy()[n:]]).astype(st["drho"].dtype._type_))
+    grid = s.prepare()
+    s.n_fallback.zero_()
+    s.gradient_pass(grid)
+    grad = st["grad"].numpy()[:n]
+    assert int(s.n_fallback.numpy()[0]) == 0  # corners (det 0.03) stay above the threshold
+    err = np.linalg.norm(grad - slope, axis=1) / np.linalg.norm(slope)
+    top = x[:, 2] > x[:, 2].max() - 0.5 * cfg.dx
+    inner = np.all(np.abs(x - x.mean(axis=0)) < 0.02, axis=1)
+    assert top.sum() > 10 and inner.sum() > 10
+    assert err[top].max() < tol, f"free surface: {err[top].max():.2e}"
+    assert err[inner].max() < tol, f"interior: {err[inner].max():.2e}"
+    assert err.max() < 10 * tol
+    # images carry their source's G
+    img = slice(st.n_own + st.n_halo, st.n_total)
+    src = st["src"].numpy()[img]
+    np.testing.assert_array_equal(st["grad"].numpy()[img], st["grad"].numpy()[src])

@@ -1,0 +1,375 @@
+"""Tests of distsph.io: VTK series, run.h5, checkpoints, PNG rendering.
+
+Serial tests use a size-1 communicator (MPI.COMM_WORLD of this process); the two-rank
+tests start ``tests/mpi_scripts/io_two_rank.py`` under the ``mpiexec`` next to
+``sys.executable`` (rank 0 owns no particle at step 10, rank 1 none at step 20) and
+read the files back here.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import logging
+import os
+import shutil
+import struct
+import subprocess
+import sys
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+try:
+    import distsph  # noqa: F401
+except ImportError:  # running from a checkout that is not installed
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from distsph.io import checkpoint, hdf5, render  # noqa: E402
+from distsph.io.checkpoint import (  # noqa: E402
+    latest_checkpoint, read_checkpoint, write_checkpoint)
+from distsph.io.hdf5 import HDF5RunWriter  # noqa: E402
+from distsph.io.vtk import VTKSeriesWriter, read_pvd  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+SCRIPT = REPO / "tests" / "mpi_scripts" / "io_two_rank.py"
+MPIEXEC = str(Path(sys.executable).parent / "mpiexec")
+_spec = importlib.util.spec_from_file_location("io_two_rank", SCRIPT)
+scenario = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(scenario)
+
+
+def world():
+    from mpi4py import MPI
+
+    return MPI.COMM_WORLD
+
+
+def by_gid(fields: dict) -> dict:
+    order = np.argsort(fields["gid"])
+    return {key: np.asarray(values)[order] for key, values in fields.items()}
+
+
+def png_size(path: Path) -> tuple[int, int]:
+    """(width, height) from a PNG header; fails unless the file is a PNG."""
+    head = path.read_bytes()[:24]
+    assert head[:8] == b"\x89PNG\r\n\x1a\n"
+    return struct.unpack(">II", head[16:24])
+
+
+def launch_two_ranks(out: Path, mode: str) -> subprocess.CompletedProcess:
+    path = os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])
+    env = dict(os.environ, PYTHONPATH=path)
+    return subprocess.run([MPIEXEC, "-n", "2", sys.executable, str(SCRIPT), str(out), mode],
+                          capture_output=True, text=True, timeout=120, env=env)
+
+
+@pytest.fixture(scope="module")
+def two_rank_out(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("two_rank")
+    done = launch_two_ranks(out, "per-rank")
+    assert done.returncode == 0, done.stdout + done.stderr
+    return out
+
+
+# -- two ranks ------------------------------------------------------------------------
+
+@pytest.mark.mpi
+def test_two_rank_script_ran_every_check(two_rank_out):
+    for rank in (0, 1):
+        passed = json.loads((two_rank_out / f"checks_rank{rank}.json").read_text())
+        assert "1->2 ranks by slab" in passed and "previous checkpoint loads" in passed
+        assert len(passed) == 13, passed
+
+
+@pytest.mark.mpi
+def test_two_rank_vtk_series_reads_back(two_rank_out):
+    import pyvista
+
+    vtk_dir = two_rank_out / "run" / "vtk"
+    reader = pyvista.get_reader(vtk_dir / "run.pvd")
+    assert reader.time_values == [scenario.TIMES[s] for s in scenario.STEPS]
+    for step in scenario.STEPS:
+        expected = by_gid(scenario.all_particles(step))
+        reader.set_active_time_value(scenario.TIMES[step])
+        from_pvd = reader.read()[0]
+        from_pvtu = pyvista.read(vtk_dir / f"step_{step:08d}.pvtu")
+        for mesh in (from_pvd, from_pvtu):
+            assert mesh.n_points == sum(scenario.COUNTS[step])
+            got = by_gid({"position": mesh.points, **{k: mesh.point_data[k] for k in
+                          ("velocity", "density", "pressure", "rank", "gid")}})
+            for key, values in expected.items():
+                assert got[key].dtype == values.dtype, key
+                np.testing.assert_array_equal(got[key], values, err_msg=key)
+
+
+@pytest.mark.mpi
+def test_two_rank_run_h5_per_rank(two_rank_out, tmp_path):
+    moved = tmp_path / "moved_run"  # relative virtual-dataset paths survive a move
+    shutil.move(two_rank_out / "run", moved)
+    try:
+        check_run_h5(moved)
+    finally:
+        shutil.move(moved, two_rank_out / "run")
+
+
+def check_run_h5(run: Path) -> None:
+    with h5py.File(run / "run.h5", "r") as f:
+        assert f["meta"].attrs["io_mode"] == "per-rank" and f["meta"].attrs["n_ranks"] == 2
+        np.testing.assert_array_equal(f["snapshots/times"][:], [0.0, 0.125, 0.25])
+        np.testing.assert_array_equal(f["snapshots/steps"][:], scenario.STEPS)
+        for step in scenario.STEPS:
+            group = f[f"snapshots/{step:08d}"]
+            assert group.attrs["time"] == scenario.TIMES[step]
+            expected = scenario.all_particles(step)
+            assert sorted(group) == sorted(expected)
+            for key, values in expected.items():
+                assert group[key].is_virtual and group[key].shape == values.shape
+                np.testing.assert_array_equal(group[key][()], values, err_msg=key)
+                assert all(not os.path.isabs(source.file_name)
+                           for source in group[key].virtual_sources())
+    with h5py.File(run / "h5" / "rank_00000.h5", "r") as f:
+        assert sorted(f["snapshots"]) == ["00000000", "00000020"]  # 0 rows at step 10
+
+
+@pytest.mark.mpi
+def test_two_rank_samples_and_metadata_are_rank_0s(two_rank_out):
+    with h5py.File(two_rank_out / "run" / "run.h5", "r") as f:
+        np.testing.assert_array_equal(f["surface/time"][:], scenario.SAMPLE_TIMES)
+        rows = np.array([scenario.surface_row(k) for k in range(len(scenario.SAMPLE_TIMES))])
+        np.testing.assert_array_equal(f["surface/height"][()], rows)  # NaN where rank 0 had NaN
+        np.testing.assert_array_equal(f["surface/x"][:], scenario.SURFACE_X)
+        np.testing.assert_array_equal(f["gauges/height"][()], [[k, -k] for k in range(4)])
+        assert f["surface"].attrs["sample_interval"] == 0.05
+        assert f["meta"].attrs["wall_time_s"] == 1.5
+        assert f["meta"].attrs["config_toml"] == scenario.CONFIG
+
+
+@pytest.mark.mpi
+def test_two_rank_checkpoint_folders_and_pieces(two_rank_out):
+    root = two_rank_out / "run" / "checkpoints"
+    assert sorted(p.name for p in root.iterdir()) == [".tmp_00000030", "ckpt_00000010",
+                                                      "ckpt_00000020"]
+    info = checkpoint.read_manifest(root / "ckpt_00000010")
+    assert info["n_ranks"] == 2 and info["n_rows"] == 12
+    assert [rows for rank, _, rows in info["pieces"] if rank == 1] == [5, 5, 2]
+    assert all((root / "ckpt_00000010" / name).stat().st_size <= scenario.MAX_PIECE
+               for _, name, _ in info["pieces"])
+
+
+@pytest.mark.mpi
+def test_checkpoint_two_ranks_to_one_with_select(two_rank_out):
+    path = two_rank_out / "run" / "checkpoints" / "ckpt_00000010"
+    with pytest.raises(ValueError, match="select"):
+        read_checkpoint(path, world())
+    fields, scalars, config = read_checkpoint(path, world(),
+                                              select=lambda f: np.ones(len(f["gid"]), bool))
+    assert scenario.same_fields(fields, scenario.all_particles(10))  # rank order kept
+    assert scalars["n_steps"] == 10 and config == scenario.CONFIG
+    with pytest.raises(ValueError, match="exactly one rank"):  # rows lost: refused
+        read_checkpoint(path, world(), select=lambda f: f["position"][:, 0] < 0.75)
+
+
+@pytest.mark.skipif(not h5py.get_config().mpi, reason="h5py built without MPI")
+@pytest.mark.mpi
+def test_two_rank_collective_run_h5(tmp_path):
+    done = launch_two_ranks(tmp_path, "collective")
+    assert done.returncode == 0, done.stdout + done.stderr
+    with h5py.File(tmp_path / "run" / "run.h5", "r") as f:
+        assert f["meta"].attrs["io_mode"] == "collective"
+        for step in scenario.STEPS:
+            for key, values in scenario.all_particles(step).items():
+                np.testing.assert_array_equal(f[f"snapshots/{step:08d}/{key}"][()], values)
+        assert f["surface/height"].shape == (4, len(scenario.SURFACE_X))
+
+
+# -- one rank -------------------------------------------------------------------------
+
+def test_modules_do_not_import_mpi4py():
+    code = ("import sys; import distsph.io.vtk, distsph.io.hdf5, distsph.io.checkpoint, "
+            "distsph.io.render; assert 'mpi4py' not in sys.modules, 'mpi4py imported'")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          env=dict(os.environ, PYTHONPATH=str(REPO)))
+    assert done.returncode == 0, done.stderr
+
+
+def test_vtk_restart_keeps_earlier_times(tmp_path):
+    fields = scenario.particles(0, 0)
+    writer = VTKSeriesWriter(tmp_path, world())
+    for step, time in ((0, 0.0), (10, 0.5), (20, 1.0)):
+        writer.write(step, time, fields)
+    writer = VTKSeriesWriter(tmp_path, world(), restart_time=0.5)
+    assert read_pvd(tmp_path / "vtk" / "run.pvd") == [(0.0, "step_00000000.pvtu"),
+                                                      (0.5, "step_00000010.pvtu")]
+    assert not (tmp_path / "vtk" / "step_00000020.pvtu").exists()
+    writer.write(15, 0.75, fields)
+    assert [t for t, _ in read_pvd(tmp_path / "vtk" / "run.pvd")] == [0.0, 0.5, 0.75]
+
+
+def test_vtk_uncompressed_pieces_read_back(tmp_path):
+    import pyvista
+
+    fields = scenario.all_particles(0)
+    VTKSeriesWriter(tmp_path, world(), compression=None).write(3, 0.5, fields)
+    mesh = pyvista.read(tmp_path / "vtk" / "step_00000003.pvtu")
+    np.testing.assert_array_equal(mesh.points, fields["position"])
+    for key in ("velocity", "pressure", "rank", "gid"):
+        np.testing.assert_array_equal(mesh.point_data[key], fields[key])
+
+
+def test_vtk_rejects_bad_fields_without_writing_master(tmp_path):
+    writer = VTKSeriesWriter(tmp_path, world())
+    fields = dict(scenario.particles(0, 1), density=np.zeros(3))
+    with pytest.raises(RuntimeError, match="rows"):
+        writer.write(0, 0.0, fields)
+    assert not (tmp_path / "vtk" / "step_00000000.pvtu").exists()
+
+
+@pytest.fixture(params=["per-rank", "collective"])
+def h5_mode(request, monkeypatch):
+    """Both modes on one rank; without parallel h5py, "collective" runs its code path
+    (every rank creates, rank 0 writes the shared rows) on a plain serial file."""
+    if request.param == "collective" and not h5py.get_config().mpi:
+        monkeypatch.setattr(hdf5, "resolve_mode", lambda mode: "collective")
+        monkeypatch.setattr(HDF5RunWriter, "_open_master",
+                            lambda self, file_mode: h5py.File(self.path, file_mode))
+    return request.param
+
+
+def test_hdf5_snapshot_fields_and_shapes(tmp_path, h5_mode):
+    fields = scenario.all_particles(0)
+    for _ in range(2):  # a fresh run over an old run.h5 starts an empty file
+        writer = HDF5RunWriter(tmp_path, world(), metadata={"n_particles": 12}, mode=h5_mode)
+        writer.write_snapshot(7, 0.5, fields)
+        writer.write_snapshot(8, 0.75, scenario.particles(10, 0))  # 0 rows
+        writer.update_metadata(wall_time_s=2.5)
+        writer.close()
+    with h5py.File(tmp_path / "run.h5", "r") as f:
+        assert f["meta"].attrs["io_mode"] == h5_mode and f["meta"].attrs["wall_time_s"] == 2.5
+        np.testing.assert_array_equal(f["snapshots/steps"][:], [7, 8])
+        assert scenario.same_fields({k: f["snapshots/00000007"][k][()] for k in fields}, fields)
+        assert f["snapshots/00000008/velocity"].shape == (0, 3)
+        np.testing.assert_array_equal(f["snapshots/00000007"].attrs["rank_counts"], [12])
+    writer = HDF5RunWriter(tmp_path, world(), metadata={}, mode=h5_mode)
+    with pytest.raises(RuntimeError, match="leading dimension"):
+        writer.write_snapshot(9, 1.0, dict(fields, gid=np.arange(3)))
+
+
+def test_hdf5_restart_truncates_samples_and_snapshots(tmp_path, h5_mode):
+    x = np.linspace(0, 1, 4)
+    kwargs = dict(metadata={"version": "test"}, surface_attrs={"dx": 0.1}, surface_x=x,
+                  gauge_x=np.array([0.5]), mode=h5_mode)
+    writer = HDF5RunWriter(tmp_path, world(), **kwargs)
+    for k in range(5):
+        writer.write_snapshot(k, 0.1 * k, scenario.particles(0, 0))
+        writer.append_samples(0.1 * k, np.full(4, float(k)), None)
+    writer.close()
+    writer = HDF5RunWriter(tmp_path, world(), restart_time=0.2, **kwargs)
+    writer.write_snapshot(3, 0.25, scenario.particles(20, 0))
+    writer.append_samples(0.25, np.full(4, 9.0), np.array([1.0]))
+    writer.close()
+    with h5py.File(tmp_path / "run.h5", "r") as f:
+        np.testing.assert_allclose(f["snapshots/times"][:], [0.0, 0.1, 0.2, 0.25])
+        assert sorted(f["snapshots"]) == ["00000000", "00000001", "00000002", "00000003",
+                                          "steps", "times"]
+        assert f["snapshots/00000003/gid"].shape == (9,)
+        np.testing.assert_allclose(f["surface/time"][:], [0.0, 0.1, 0.2, 0.25])
+        np.testing.assert_array_equal(f["surface/height"][:, 0], [0, 1, 2, 9])
+        assert np.isnan(f["gauges/height"][:3]).all() and f["gauges/height"][3, 0] == 1.0
+
+
+def test_checkpoint_pieces_keep_and_rewrite(tmp_path):
+    fields = scenario.all_particles(10)  # 12 rows of 60 bytes
+    for step in (1, 2, 3, 3):
+        path = write_checkpoint(tmp_path, world(), step=step, time=0.1 * step, fields=fields,
+                                scalars={"dt": 0.5, "tag": "abc"}, config_toml="x = 1",
+                                max_piece_bytes=scenario.MAX_PIECE)
+    assert sorted(p.name for p in (tmp_path / "checkpoints").iterdir()) == [
+        "ckpt_00000002", "ckpt_00000003"]
+    assert len(list(path.glob("rank_00000_piece_*.h5"))) == 3
+    got, scalars, config = read_checkpoint(latest_checkpoint(tmp_path), world())
+    assert scenario.same_fields(got, fields)
+    assert scalars == {"dt": 0.5, "tag": "abc", "step": 3, "time": 0.1 * 3} and config == "x = 1"
+    with pytest.raises(RuntimeError, match="cannot hold one row"):
+        write_checkpoint(tmp_path, world(), step=4, time=0.4, fields=fields, scalars={},
+                         config_toml="", max_piece_bytes=4096)
+
+
+def test_checkpoint_interrupted_leaves_previous_loadable(tmp_path, monkeypatch):
+    fields = scenario.all_particles(0)
+    write_checkpoint(tmp_path, world(), step=10, time=1.0, fields=fields, scalars={},
+                     config_toml="")
+    root = tmp_path / "checkpoints"
+
+    def crash(*args, **kwargs):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(checkpoint, "_write_manifest", crash)
+    with pytest.raises(RuntimeError, match="disk full"):
+        write_checkpoint(tmp_path, world(), step=20, time=2.0, fields=fields, scalars={},
+                         config_toml="")
+    assert (root / ".tmp_00000020" / "rank_00000_piece_0000.h5").exists()
+    (root / "ckpt_00000030").mkdir()                      # no manifest
+    (root / "ckpt_00000040").mkdir()
+    (root / "ckpt_00000040" / "manifest.h5").write_bytes(b"not hdf5")
+    assert latest_checkpoint(tmp_path) == root / "ckpt_00000010"
+    got, scalars, _ = read_checkpoint(latest_checkpoint(tmp_path), world())
+    assert scenario.same_fields(got, fields) and scalars["time"] == 1.0
+
+
+def test_checkpoint_zero_rows_keeps_dtypes(tmp_path):
+    empty = scenario.particles(10, 0)
+    path = write_checkpoint(tmp_path, world(), step=1, time=0.0, fields=empty, scalars={},
+                            config_toml="")
+    got, _, _ = read_checkpoint(path, world())
+    assert scenario.same_fields(got, empty) and got["velocity"].shape == (0, 3)
+
+
+@pytest.fixture(scope="module")
+def channel_run(tmp_path_factory) -> Path:
+    """One-rank run folder: a 4 m x 0.2 m channel at t = 0.5 s and t = 1.0 s."""
+    run = tmp_path_factory.mktemp("channel")
+    x, z = np.meshgrid(np.arange(0, 4, 0.02), np.arange(0, 0.2, 0.02), indexing="ij")
+    position = np.stack([x.ravel(), np.zeros(x.size), z.ravel()], axis=1)
+    velocity = np.zeros_like(position, dtype=np.float32)
+    velocity[:, 0] = np.exp(-((position[:, 0] - 1.0) / 0.3) ** 2)
+    fields = {"position": position, "velocity": velocity, "gid": np.arange(len(position))}
+    vtk = VTKSeriesWriter(run, world())
+    h5 = HDF5RunWriter(run, world(), metadata={}, mode="per-rank")
+    for step, time in ((5, 0.5), (10, 1.0)):
+        vtk.write(step, time, fields)
+        h5.write_snapshot(step, time, fields)
+    h5.close()
+    return run
+
+
+def test_render_png_from_vtk(channel_run, caplog):
+    caplog.set_level(logging.INFO, logger="distsph.io.render")
+    out = render.render_png(channel_run)
+    assert out == channel_run / "render_t1.0000.png"
+    width, height = png_size(out)
+    assert width > 3 * height > 0 and out.stat().st_size > 5000
+    assert "from vtk/step_00000010.pvtu" in caplog.text
+
+
+def test_render_png_survives_a_crashing_vtk(channel_run, tmp_path, monkeypatch, caplog):
+    caplog.set_level(logging.INFO, logger="distsph.io.render")
+    monkeypatch.setattr(render, "_PROBE", "import os; os.abort()")  # as VTK without EGL/OSMesa
+    monkeypatch.setattr(render, "_probe_cache", {})
+    monkeypatch.delenv("DISTSPH_RENDER", raising=False)
+    out = render.render_png(channel_run, out=tmp_path / "fallback.png")
+    assert png_size(out)[0] > 0 and "with matplotlib" in caplog.text
+    assert render.vtk_render_env() is None
+
+
+def test_render_png_matplotlib_from_h5(channel_run, tmp_path, monkeypatch, caplog):
+    caplog.set_level(logging.INFO, logger="distsph.io.render")
+    monkeypatch.setenv("DISTSPH_RENDER", "matplotlib")
+    run = tmp_path / "run"
+    shutil.copytree(channel_run, run, ignore=shutil.ignore_patterns("vtk", "*.png"))
+    out = render.render_png(run, time=0.6, out=tmp_path / "p.png")
+    width, height = png_size(out)
+    assert width > 3 * height > 0 and out.stat().st_size > 5000
+    assert "run.h5:/snapshots/00000005 with matplotlib" in caplog.text

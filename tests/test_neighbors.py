@@ -1,0 +1,69 @@
+"""The cell list and the periodic images against brute force."""
+
+import numpy as np
+import warp as wp
+
+from distsph.decomp.distributor import Distributor
+from distsph.neighbors import Grid, cell_of, row_range
+from distsph.solver import Solver
+
+from helpers import tank
+
+
+@wp.kernel
+def _count(grid: Grid, x: wp.array(dtype=wp.vec3d), gid: wp.array(dtype=wp.int32), delta2: wp.float64,
+           count: wp.array(dtype=wp.int32), gsum: wp.array(dtype=wp.float64)):
+    i = wp.tid()
+    c = cell_of(grid, x[i])
+    for t in range(9):
+        rng = row_range(grid, c, t)
+        for k in range(rng[0], rng[1]):
+            j = grid.idx[k]
+            d = x[i] - x[j]
+            r2 = wp.dot(d, d)
+            if r2 < delta2 and r2 > wp.float64(0.0):
+                count[i] += 1
+                gsum[i] += wp.float64(gid[j])
+
+
+def _brute(x, gid, width, delta):
+    kmax = int(np.ceil(delta / width))
+    count = np.zeros(len(x), dtype=int)
+    gsum = np.zeros(len(x))
+    for k in range(-kmax, kmax + 1):
+        shifted = x + np.array([0.0, k * width, 0.0])
+        d = np.linalg.norm(x[:, None, :] - shifted[None, :, :], axis=2)
+        hit = (d < delta) & (d > 0)
+        count += hit.sum(axis=1)
+        gsum += (hit * gid[None, :]).sum(axis=1)
+    return count, gsum
+
+
+def _check(cfg, wp_module):
+    s = Solver(cfg, Distributor(), "cpu")
+    s.populate()
+    rng = np.random.default_rng(7)
+    x = s.state["x"].numpy()[: s.state.n_own]
+    x += rng.uniform(-0.3, 0.3, size=x.shape) * cfg.dx  # break the lattice symmetry
+    s.state["x"].assign(np.concatenate([x, s.state["x"].numpy()[s.state.n_own:]]))
+    grid = s.prepare()
+    st = s.state
+    n = st.n_own
+    count = wp.zeros(n, dtype=wp.int32)
+    gsum = wp.zeros(n, dtype=wp.float64)
+    wp.launch(_count, n, inputs=[grid, st["x"], st["gid"], cfg.resolution.delta ** 2, count, gsum])
+    xo = st["x"].numpy()[:n]
+    ref_count, ref_gsum = _brute(xo, st["gid"].numpy()[:n].astype(float), cfg.width, cfg.resolution.delta)
+    assert st.n_img > 0
+    np.testing.assert_array_equal(count.numpy(), ref_count)
+    np.testing.assert_allclose(gsum.numpy(), ref_gsum)
+    return ref_count
+
+
+def test_cell_list_equals_brute_force_with_images_narrow_slab(wp):
+    counts = _check(tank(domain={"length": 0.2, "n_y": 1}, fluid=[{"x": [0.0, 0.2], "z": [0.0, 0.1]}]), wp)
+    assert counts.max() > 40  # a narrow slab sees a full support through several images
+
+
+def test_cell_list_equals_brute_force_paper_slab(wp):
+    _check(tank(domain={"length": 0.12, "n_y": 5}, fluid=[{"x": [0.0, 0.12], "z": [0.0, 0.08]}]), wp)
