@@ -1,4 +1,5 @@
-"""Still water (about 1 s): the issue's hydrostatic criteria, measured over the second half."""
+"""Still water (1.5 s: the start-up sloshing settles by about 0.7 s): the issue's hydrostatic
+criteria, measured over the second half of the run."""
 
 import logging
 
@@ -13,7 +14,7 @@ log = logging.getLogger(__name__)
 
 @pytest.fixture(scope="module")
 def figures(wp):
-    cfg = tank(time={"end": 1.0})
+    cfg = tank(time={"end": 1.5})
     fig = still_water_figures(cfg)
     log.warning("still water figures: %s", fig)
     return fig

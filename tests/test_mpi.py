@@ -1,0 +1,77 @@
+"""Slab decomposition: 1 against 2 and 3 ranks, migration, halo content, empty slabs.
+
+Ranks are started with the mpiexec next to sys.executable (conftest.run_mpi).
+"""
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import ROOT, run_mpi
+
+SCRIPTS = Path(__file__).parent / "mpi_scripts"
+pytestmark = pytest.mark.mpi
+
+
+def _run(tmp_path, n, case, steps, precision, layout="balanced", rebalance=0):
+    out = tmp_path / f"{case}_{precision}_{n}_{layout}.npz"
+    run_mpi(n, SCRIPTS / "run_steps.py", case, steps, precision, out, layout, rebalance)
+    return dict(np.load(out))
+
+
+@pytest.mark.parametrize("case", ["still", "dam"])
+@pytest.mark.parametrize("precision,tol", [("float64", 1e-9), ("float32", 1e-3)])
+def test_serial_equals_parallel(tmp_path, case, precision, tol):
+    ref = _run(tmp_path, 1, case, 200, precision)
+    for n, rebalance in ((2, 0), (3, 50)):
+        par = _run(tmp_path, n, case, 200, precision, rebalance=rebalance)
+        np.testing.assert_array_equal(par["gid"], ref["gid"])
+        err = np.abs(par["x"] - ref["x"]).max() / float(ref["dx"])
+        print(f"{case} {precision} 1 vs {n} ranks: max |dx| = {err:.3e} dx")
+        assert err < tol, f"{n} ranks differ from 1 by {err:.3e} dx"
+        # one global time step, the same on every rank
+        assert np.all(par["dts"] == par["dts"][0])
+        assert (par["counts"][:, -1] > 0).all()
+
+
+def test_migration_conserves_particles_through_many_crossings(tmp_path):
+    out = tmp_path / "mig.npz"
+    run_mpi(3, SCRIPTS / "migrate_flow.py", out)
+    res = np.load(out)
+    assert res["crossings"] > 100
+    np.testing.assert_array_equal(np.sort(res["gid_end"]), np.sort(res["gid_start"]))
+    assert len(np.unique(res["gid_end"])) == len(res["gid_start"])
+
+
+def test_halo_content_is_exactly_the_neighbours_particles(tmp_path):
+    run_mpi(3, SCRIPTS / "halo_content.py")
+
+
+def test_more_ranks_than_slabs_with_fluid(tmp_path):
+    res = _run(tmp_path, 3, "still", 20, "float32", layout="uniform")
+    ref = _run(tmp_path, 1, "still", 20, "float32")
+    np.testing.assert_array_equal(res["gid"], ref["gid"])
+
+
+def test_physics_modules_never_import_mpi():
+    pkg = ROOT / "distsph"
+    allowed = {"decomp", "halo", "io"}
+    offenders = []
+    for path in pkg.rglob("*.py"):
+        rel = path.relative_to(pkg)
+        if rel.parts[0] in allowed:
+            continue
+        if re.search(r"^\s*(from|import)\s+mpi4py", path.read_text(), re.M):
+            offenders.append(str(rel))
+    assert offenders == []
+
+
+def test_package_import_does_not_initialise_mpi():
+    import subprocess
+    import sys
+
+    code = "import sys, distsph, distsph.solver, distsph.cli, distsph.driver; print('mpi4py.MPI' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+    assert out.stdout.strip() == "False", out.stderr
