@@ -3,7 +3,6 @@
 import math
 
 import numpy as np
-from scipy import integrate
 
 from distsph.kernel import normalization, w_numpy
 
@@ -11,8 +10,11 @@ from distsph.kernel import normalization, w_numpy
 def test_kernel_integrates_to_one_3d_and_2d():
     h, q = 0.004, 3.0
     delta = q * h
-    i3 = integrate.quad(lambda r: 4 * math.pi * r * r * w_numpy(r, h, q, 3), 0, delta, epsabs=1e-14, epsrel=1e-12)[0]
-    i2 = integrate.quad(lambda r: 2 * math.pi * r * w_numpy(r, h, q, 2), 0, delta, epsabs=1e-14, epsrel=1e-12)[0]
+    nodes, weights = np.polynomial.legendre.leggauss(200)  # exact far beyond 1e-12 for this smooth integrand
+    r = 0.5 * delta * (nodes + 1)
+    wts = 0.5 * delta * weights
+    i3 = np.sum(wts * 4 * math.pi * r * r * w_numpy(r, h, q, 3))
+    i2 = np.sum(wts * 2 * math.pi * r * w_numpy(r, h, q, 2))
     assert abs(i3 - 1) < 1e-6
     assert abs(i2 - 1) < 1e-6
 
