@@ -80,6 +80,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "end": Key(1.0, float, "simulated end time [s]", 0.0, 1e5),
         "cfl": Key(0.2, float, "CFL number of the adaptive step", 0.0, 2.0, True),
         "max_steps": Key(0, int, "stop after this many steps (0: no limit)", 0, 10**10),
+        "wall_limit": Key(0.0, float, "checkpoint and stop after this much wall time [s] (0: no limit); "
+                          "continue with --restart", 0.0, 1e8),
     },
     "output": {
         "interval": Key(0.1, float, "snapshot interval (VTK, HDF5) [s]; 0: none", 0.0, 1e5),
@@ -96,6 +98,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
                          choices=("float32", "float64")),
         "device": Key("auto", str, "Warp device: auto picks cuda:<local rank> when present",
                       choices=("auto", "cpu", "cuda")),
+        "cell_reach": Key(2, int, "neighbour stencil: cells of edge delta/reach, (2 reach + 1)^3 of them", 1, 3),
+        "reorder_every": Key(20, int, "sort owned particles by cell every this many steps (0: never)", 0, 10**9),
         "det_threshold": Key(0.01, float, "renormalisation fallback: det(M_i) below this uses L_i = I "
                              "(a full support has det(M) ~ 1, a free surface ~ 0.5, a fluid corner 0.03-0.1)", 0.0, 1.0),
     },

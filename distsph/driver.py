@@ -90,13 +90,15 @@ class Run:
         self.devices = dist.allgather(device)
         self.stats = RunStats()
         self.checkpoint = None
+        self.snapshot_step = -1    # step of the newest snapshot (-1: none yet)
+        self.checkpoint_step = -1  # step of the newest checkpoint (-1: none yet)
         if restart:
             self._restore(device)
         else:
             self.solver = Solver(cfg, dist, device)
             self.solver.populate()
-            if dist.rank == 0:
-                (self.out / "config.toml").write_text(cfg.to_toml())
+        if dist.rank == 0:  # on restart too: --set overrides (e.g. time.end) are part of the run now
+            (self.out / "config.toml").write_text(cfg.to_toml())
         s = self.solver
         self.snap_clock = Clock(cfg.output.interval)
         self.sample_clock = Clock(cfg.output.sample_interval)
@@ -131,6 +133,9 @@ class Run:
         solver.step_count = int(scalars["step"])
         solver.particle_steps = float(scalars.get("particle_steps", 0.0))
         self.stats.wall_before = float(scalars.get("wall_time", 0.0))
+        self.stats.io_time = float(scalars.get("io_time", 0.0))
+        self.snapshot_step = int(scalars.get("snapshot_step", -1))
+        self.checkpoint_step = solver.step_count
         self.solver = solver
         log.info("restarted from %s at t = %.6g s, step %d (%s rank count)", path, solver.time,
                  solver.step_count, "same" if same else f"new: {manifest['n_ranks']} -> {self.dist.size}")
@@ -174,11 +179,22 @@ class Run:
         return final
 
     def _step_limit(self) -> bool:
-        return self.cfg.time.max_steps > 0 and self.solver.step_count >= self.cfg.time.max_steps
+        """True when time.max_steps or time.wall_limit (this session's wall time) is reached."""
+        cfg, s = self.cfg.time, self.solver
+        if cfg.max_steps > 0 and s.step_count >= cfg.max_steps:
+            return True
+        if cfg.wall_limit <= 0 or s.step_count % 10:
+            return False
+        over = wallclock.perf_counter() - self.stats.wall_start > cfg.wall_limit
+        if self.dist.max(float(over)) > 0:  # every rank stops at the same step
+            log.warning("wall limit %.0f s reached at t = %.4f s (step %d): checkpointing; "
+                        "continue with --restart %s", cfg.wall_limit, s.time, s.step_count, self.out)
+            return True
+        return False
 
     def _events(self, force_snapshot: bool = False) -> None:
         s, t0 = self.solver, wallclock.perf_counter()
-        if force_snapshot or self.snap_clock.due(s.time):
+        if (force_snapshot and self.snap_clock.interval > 0) or self.snap_clock.due(s.time):
             self.snap_clock.advance(s.time)
             self.snapshot()
         if self.sample_clock.due(s.time) or (force_snapshot and self.sample_clock.interval > 0):
@@ -214,17 +230,21 @@ class Run:
                 "rank": np.full(st.n_own, self.dist.rank, dtype=np.int32), "gid": host["gid"].astype(np.int64)}
 
     def snapshot(self) -> None:
-        s = self.solver
+        s, t0 = self.solver, wallclock.perf_counter()
         fields = self.fields()
         if self.vtk:
             self.vtk.write(s.step_count, s.time, fields)
+        t_vtk = wallclock.perf_counter()
         if self.h5:
             self.h5.write_snapshot(s.step_count, s.time, fields)
+        t_h5 = wallclock.perf_counter()
+        self.snapshot_step = s.step_count
         d = s.diagnostics()
         log.info("output t = %.4f s step %d: N = %d, mass = %.6g kg, momentum = (%.3g, %.3g, %.3g) kg m/s, "
-                 "KE = %.4g J, PE = %.6g J, max |v| = %.4g m/s, bottom force = %.5g N",
+                 "KE = %.4g J, PE = %.6g J, max |v| = %.4g m/s, bottom force = %.5g N; "
+                 "written in %.4f s (VTK %.4f s, HDF5 %.4f s)",
                  s.time, s.step_count, d["count"], d["mass"], d["px"], d["py"], d["pz"], d["kinetic"],
-                 d["potential"], d["vmax"], d["bottom_force"])
+                 d["potential"], d["vmax"], d["bottom_force"], t_h5 - t0, t_vtk - t0, t_h5 - t_vtk)
 
     def sample(self) -> None:
         height, gauges = self.sampler.sample(self.solver.state, self.dist)
@@ -237,17 +257,22 @@ class Run:
         s = self.solver
         host = s.state.owned_numpy(CHECKPOINT_FIELDS)
         scalars = {"time": s.time, "step": s.step_count, "particle_steps": s.particle_steps,
-                   "wall_time": self.stats.wall(), "cuts": np.array(s.layout.cuts, dtype=np.float64)}
+                   "wall_time": self.stats.wall(), "io_time": self.stats.io_time,
+                   "snapshot_step": self.snapshot_step, "cuts": np.array(s.layout.cuts, dtype=np.float64)}
         path = write_checkpoint(self.out, self.dist.comm, step=s.step_count, time=s.time, fields=host,
                                 scalars=scalars, config_toml=self.cfg.to_toml())
         self.last_ckpt_wall = wallclock.perf_counter()
         self.checkpoint = path
+        self.checkpoint_step = s.step_count
 
     def _finish(self) -> dict:
-        s = self.solver
-        if self.snap_clock.interval > 0 and self.snap_clock.count * self.snap_clock.interval < s.time - 1e-12:
+        s, t0 = self.solver, wallclock.perf_counter()
+        # The final state is written once: not again when the last step's events already did.
+        if self.snap_clock.interval > 0 and self.snapshot_step != s.step_count:
             self.snapshot()
-        self.write_checkpoint()
+        if self.checkpoint_step != s.step_count:
+            self.write_checkpoint()
+        self.stats.io_time += wallclock.perf_counter() - t0
         final = s.diagnostics()
         wall = self.stats.wall()
         if self.h5:

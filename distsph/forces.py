@@ -21,17 +21,18 @@ from .diffusion import make_diffusion
 from .eos import make_eos
 from .kernel import make_kernel_funcs
 from .momentum import make_momentum
-from .neighbors import Grid, cell_of, row_range
+from .neighbors import Grid, cell_of, make_row_range
 from .params import params_struct
 from .timestep import make_dt_candidate
 from .walls import make_wall_accel
 
 
-def make_derivative_kernel(scalar, *, walls: tuple[str, ...], diffusion: str):
+def make_derivative_kernel(scalar, *, walls: tuple[str, ...], diffusion: str, reach: int = 1):
     S = scalar
     V = wp.types.vector(3, S)
     P = params_struct(scalar)
     _, kernel_f = make_kernel_funcs(scalar)
+    rows, row_range = make_row_range(reach)
     continuity_pair = make_continuity(scalar)
     diffusion_pair = make_diffusion(scalar, diffusion)
     pressure_pair = make_momentum(scalar)
@@ -57,7 +58,7 @@ def make_derivative_kernel(scalar, *, walls: tuple[str, ...], diffusion: str):
         diff = S(0.0)
         force = V()
         vmax = S(0.0)
-        for t in range(9):
+        for t in range(rows):
             rng = row_range(grid, c, t)
             for k in range(rng[0], rng[1]):
                 j = grid.idx[k]

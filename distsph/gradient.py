@@ -19,16 +19,17 @@ diagnostics).
 import warp as wp
 
 from .kernel import make_kernel_funcs
-from .neighbors import Grid, cell_of, row_range
+from .neighbors import Grid, cell_of, make_row_range
 from .params import params_struct
 
 
-def make_gradient_kernel(scalar):
+def make_gradient_kernel(scalar, *, reach: int = 1):
     S = scalar
     V = wp.types.vector(3, S)
     M33 = wp.types.matrix((3, 3), S)
     P = params_struct(scalar)
     _, kernel_f = make_kernel_funcs(scalar)
+    rows, row_range = make_row_range(reach)
 
     @wp.kernel(module="unique")
     def renormalized_gradient(p: P, grid: Grid, x: wp.array(dtype=wp.vec3d), drho: wp.array(dtype=S),
@@ -40,7 +41,7 @@ def make_gradient_kernel(scalar):
         c = cell_of(grid, xi)
         m = M33()
         g = V()
-        for t in range(9):
+        for t in range(rows):
             rng = row_range(grid, c, t)
             for k in range(rng[0], rng[1]):
                 j = grid.idx[k]

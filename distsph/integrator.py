@@ -6,6 +6,10 @@
 3. derivatives at the predicted state: drho', a'
 4. ``correct``: rho^{n+1} = rho^n + dt drho', v^{n+1} = v^n + dt a', r^{n+1} = r^n + dt v'
 
+r^n is not kept: the corrector writes r^{n+1} = r' + dt (v' - v^n / 2), which
+equals r^n + dt v' and saves 24 bytes per particle. The increment is formed in
+the arithmetic precision and added to the float64 position.
+
 The corrector also checks every particle: a non-finite value or a position
 beyond a wall plane is counted and the largest offending global id recorded,
 so the host sees it within the step (read with the step's other scalars).
@@ -27,12 +31,11 @@ def make_integrator(scalar, walls: tuple[str, ...]):
     @wp.kernel(module="unique")
     def predict(x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=V), drho: wp.array(dtype=S),
                 acc: wp.array(dtype=V), ddrho: wp.array(dtype=S), dt: S,
-                x0: wp.array(dtype=wp.vec3d), v0: wp.array(dtype=V), drho0: wp.array(dtype=S)):
+                v0: wp.array(dtype=V), drho0: wp.array(dtype=S)):
         i = wp.tid()
         half = S(0.5) * dt
         xn = x[i]
         vn = v[i]
-        x0[i] = xn
         v0[i] = vn
         drho0[i] = drho[i]
         x[i] = xn + wp.vec3d(half * vn)
@@ -55,12 +58,13 @@ def make_integrator(scalar, walls: tuple[str, ...]):
     @wp.kernel(module="unique")
     def correct(p: P, x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=V), drho: wp.array(dtype=S),
                 acc: wp.array(dtype=V), ddrho: wp.array(dtype=S), dt: S,
-                x0: wp.array(dtype=wp.vec3d), v0: wp.array(dtype=V), drho0: wp.array(dtype=S),
+                v0: wp.array(dtype=V), drho0: wp.array(dtype=S),
                 gid: wp.array(dtype=wp.int32), health: wp.array(dtype=wp.int32)):
         i = wp.tid()
         vh = v[i]
-        xn = x0[i] + wp.vec3d(dt * vh)
-        vn = v0[i] + dt * acc[i]
+        vold = v0[i]
+        xn = x[i] + wp.vec3d(dt * (vh - S(0.5) * vold))
+        vn = vold + dt * acc[i]
         dn = drho0[i] + dt * ddrho[i]
         x[i] = xn
         v[i] = vn

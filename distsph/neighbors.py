@@ -5,7 +5,9 @@ there are no hash collisions (a 128^3 hash grid on the 10 m channel cut
 throughput five-fold, ../shared/STACK.md). Particles are sorted by cell with
 Warp's stable radix sort, and ``lb[c]`` (the first sorted slot of cell c, for
 every c, empty ones too) makes each run of three x-adjacent cells one
-contiguous range: a neighbour loop visits 9 ranges instead of 27 cells.
+contiguous range: a neighbour loop visits 9 ranges instead of 27 cells
+(``reach`` = 1), or 25 ranges of five delta/2 cells (``reach`` = 2, fewer
+candidates per neighbour).
 
 Particles outside the grid are clamped into its border cells. Clamping is
 1-Lipschitz in the cell index, so two particles within delta still land in
@@ -39,24 +41,33 @@ def cell_of(grid: Grid, p: wp.vec3d):
     return wp.vec3i(ix, iy, iz)
 
 
-@wp.func
-def row_range(grid: Grid, c: wp.vec3i, t: int):
-    """Sorted-slot range of the three x-adjacent cells of row t (0..8) around cell c.
+def make_row_range(reach: int):
+    """A Warp function giving the sorted-slot range of row t of the stencil.
 
-    Returns (start, end); (0, 0) for a row outside the grid.
+    With cells of edge >= delta / reach, the stencil is (2 reach + 1)^2 rows
+    (y, z) of 2 reach + 1 x-adjacent cells; ``rows = (2 reach + 1)^2``.
+    ``row_range(grid, c, t)`` returns (start, end), (0, 0) for a row outside
+    the grid. reach = 2 (cells of delta/2) visits 15.6 delta^3 of candidates
+    instead of 27 delta^3 with reach = 1.
     """
-    iy = c[1] + t % 3 - 1
-    iz = c[2] + t / 3 - 1
-    if iy < 0 or iy >= grid.dims[1] or iz < 0 or iz >= grid.dims[2]:
-        return wp.vec2i(0, 0)
-    row = (iz * grid.dims[1] + iy) * grid.dims[0]
-    x0 = wp.max(c[0] - 1, 0)
-    x1 = wp.min(c[0] + 1, grid.dims[0] - 1)
-    return wp.vec2i(grid.lb[row + x0], grid.lb[row + x1 + 1])
+    width = 2 * reach + 1
+
+    @wp.func
+    def row_range(grid: Grid, c: wp.vec3i, t: int):
+        iy = c[1] + t % width - reach
+        iz = c[2] + t / width - reach
+        if iy < 0 or iy >= grid.dims[1] or iz < 0 or iz >= grid.dims[2]:
+            return wp.vec2i(0, 0)
+        row = (iz * grid.dims[1] + iy) * grid.dims[0]
+        x0 = wp.max(c[0] - reach, 0)
+        x1 = wp.min(c[0] + reach, grid.dims[0] - 1)
+        return wp.vec2i(grid.lb[row + x0], grid.lb[row + x1 + 1])
+
+    return width * width, row_range
 
 
 @wp.kernel
-def _cell_keys(grid: Grid, x: wp.array(dtype=wp.vec3d), keys: wp.array(dtype=wp.int32),
+def cell_keys(grid: Grid, x: wp.array(dtype=wp.vec3d), keys: wp.array(dtype=wp.int32),
                vals: wp.array(dtype=wp.int32)):
     i = wp.tid()
     c = cell_of(grid, x[i])
@@ -111,13 +122,18 @@ class CellList:
         g.lb = self.lb
         self.edge = edge
 
-    def build(self, x: wp.array, n: int) -> Grid:
-        """Sort the first n positions of x by cell; return the grid view."""
+    def sort_keys(self, x: wp.array, n: int):
+        """Cell keys of the first n positions, sorted, with the permutation (device arrays)."""
         if n > self.capacity:
             self._alloc(max(n, int(1.25 * self.capacity)))
         if n > 0:
-            wp.launch(_cell_keys, dim=n, inputs=[self.grid, x, self.keys, self.vals], device=self.device)
+            wp.launch(cell_keys, dim=n, inputs=[self.grid, x, self.keys, self.vals], device=self.device)
             wp.utils.radix_sort_pairs(self.keys, self.vals, n)
+        return self.keys, self.vals
+
+    def build(self, x: wp.array, n: int) -> Grid:
+        """Sort the first n positions of x by cell; return the grid view."""
+        self.sort_keys(x, n)
         wp.launch(_lower_bounds, dim=self._ncells + 1, inputs=[self.keys, n, self.lb], device=self.device)
         self.grid.idx = self.vals
         return self.grid

@@ -31,7 +31,8 @@ from .integrator import make_integrator
 from .neighbors import CellList
 from .params import make_params
 from .precision import Precision
-from .state import ParticleState
+from .halo.pack import gather
+from .state import MIGRATE, ParticleState
 from .walls import make_wall_force_kernel
 
 log = logging.getLogger(__name__)
@@ -69,8 +70,9 @@ class Solver:
         S, cfg = self.prec.scalar, self.cfg
         walls = tuple(cfg.physics.walls)
         mode = cfg.physics.density_diffusion
-        self.k_deriv = make_derivative_kernel(S, walls=walls, diffusion=mode)
-        self.k_grad = make_gradient_kernel(S) if mode == "renormalized" else None
+        reach = cfg.numerics.cell_reach
+        self.k_deriv = make_derivative_kernel(S, walls=walls, diffusion=mode, reach=reach)
+        self.k_grad = make_gradient_kernel(S, reach=reach) if mode == "renormalized" else None
         self.k_predict, self.k_correct = make_integrator(S, walls)
         self.k_wall = make_wall_force_kernel(S, walls)
         self.k_diag = make_diagnostics_kernel(S)
@@ -97,7 +99,7 @@ class Solver:
         lo, hi = self.layout.extent(self.dist.rank)
         box_lo = np.array([lo - 2 * delta, -delta, -delta])
         box_hi = np.array([max(hi, lo) + 2 * delta, cfg.width + delta, cfg.domain.height + delta])
-        self.cells.set_box(box_lo, box_hi, delta)
+        self.cells.set_box(box_lo, box_hi, delta / cfg.numerics.cell_reach)
 
     def set_layout(self, layout: SlabLayout) -> None:
         """Adopt new slab cuts; particles move to their owners at the next evaluation."""
@@ -137,21 +139,40 @@ class Solver:
                   inputs=[self.params, grid, st["x"], st["v"], st["drho"], st["mass"], st["grad"],
                           st["acc"], st["ddrho"], self.dt_min])
 
+    def reorder(self) -> None:
+        """Sort the owned particles by cell so neighbours sit close in memory.
+
+        Threads of a warp then read nearby particles and the neighbour ranges are
+        contiguous. Deterministic, so restarts and rank counts are unaffected.
+        """
+        st, n = self.state, self.state.n_own
+        if n == 0:
+            return
+        keys, order = self.cells.sort_keys(st["x"], n)
+        for name in MIGRATE:
+            old = st[name]
+            new = wp.empty_like(old)
+            wp.launch(gather, dim=n, inputs=[old, order, new], device=self.device)
+            st.arrays[name] = new
+
     def step(self) -> float:
         """Advance one predictor-corrector step; returns dt [s]."""
         st, dev = self.state, self.device
+        every = self.cfg.numerics.reorder_every
+        if every and self.step_count % every == 0:
+            self.reorder()
         self.n_fallback.zero_()
         self.evaluate()
         dt = self.cfg.time.cfl * self.dist.min(float(self.dt_min.numpy()[0]) if st.n_own else np.inf)
         if not np.isfinite(dt) or dt <= 0.0:
             raise ParticleLost(f"time step is {dt} at t = {self.time:.6g} s: the state is no longer finite")
         wp.launch(self.k_predict, dim=st.n_own, device=dev,
-                  inputs=[st["x"], st["v"], st["drho"], st["acc"], st["ddrho"], dt, st["x0"], st["v0"], st["drho0"]])
+                  inputs=[st["x"], st["v"], st["drho"], st["acc"], st["ddrho"], dt, st["v0"], st["drho0"]])
         self.evaluate()
         self.health.zero_()
         wp.launch(self.k_correct, dim=st.n_own, device=dev,
                   inputs=[self.params, st["x"], st["v"], st["drho"], st["acc"], st["ddrho"], dt,
-                          st["x0"], st["v0"], st["drho0"], st["gid"], self.health])
+                          st["v0"], st["drho0"], st["gid"], self.health])
         self._check_health()
         self.time += dt
         self.step_count += 1

@@ -8,8 +8,9 @@ Slots are laid out as::
 
 ``SHARED`` fields exist for every slot (neighbour kernels read them);
 ``OWNED`` fields only for owned particles. ``MIGRATE`` lists what travels with
-a particle that changes rank (the n-state too, since migration happens
-between predictor and corrector). Capacities grow by 25 % (or to what is
+a particle that changes rank (the n-state v^n, rho^n too, since migration
+happens between predictor and corrector; r^n is not stored, see
+``integrator.py``). Capacities grow by 25 % (or to what is
 needed) and the counts are always known before data is written, so nothing is
 ever truncated.
 """
@@ -20,8 +21,8 @@ import numpy as np
 import warp as wp
 
 SHARED = ("x", "v", "drho", "mass", "gid", "grad")
-OWNED = ("x0", "v0", "drho0", "acc", "ddrho")
-MIGRATE = ("x", "v", "drho", "mass", "gid", "x0", "v0", "drho0")
+OWNED = ("v0", "drho0", "acc", "ddrho")
+MIGRATE = ("x", "v", "drho", "mass", "gid", "v0", "drho0")
 HALO = ("x", "v", "drho", "mass", "gid")
 
 
@@ -43,7 +44,7 @@ class ParticleState:
 
     def dtype(self, name: str):
         p = self.prec
-        return {"x": wp.vec3d, "x0": wp.vec3d, "gid": wp.int32, "src": wp.int32,
+        return {"x": wp.vec3d, "gid": wp.int32, "src": wp.int32,
                 "v": p.vec3, "v0": p.vec3, "acc": p.vec3, "grad": p.vec3,
                 "drho": p.scalar, "drho0": p.scalar, "ddrho": p.scalar, "mass": p.scalar}[name]
 

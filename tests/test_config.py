@@ -72,3 +72,13 @@ def test_info_paper_case_e_matches_table_1():
 
     n = count_particles(cfg)
     assert abs(n / 1.38e6 - 1) < 0.015
+
+
+def test_readme_lists_every_case_key():
+    """The README's case-file reference is the schema's own description (no key undocumented)."""
+    from conftest import ROOT
+    from distsph.config import describe_schema
+
+    readme = (ROOT / "README.md").read_text()
+    for row in describe_schema().splitlines()[2:]:
+        assert row in readme, f"README.md case-key table is stale; missing row: {row}"

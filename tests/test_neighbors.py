@@ -4,26 +4,35 @@ import numpy as np
 import warp as wp
 
 from distsph.decomp.distributor import Distributor
-from distsph.neighbors import Grid, cell_of, row_range
+from distsph.neighbors import Grid, cell_of, make_row_range
 from distsph.solver import Solver
 
 from helpers import tank
 
 
-@wp.kernel
-def _count(grid: Grid, x: wp.array(dtype=wp.vec3d), gid: wp.array(dtype=wp.int32), delta2: wp.float64,
-           count: wp.array(dtype=wp.int32), gsum: wp.array(dtype=wp.float64)):
-    i = wp.tid()
-    c = cell_of(grid, x[i])
-    for t in range(9):
-        rng = row_range(grid, c, t)
-        for k in range(rng[0], rng[1]):
-            j = grid.idx[k]
-            d = x[i] - x[j]
-            r2 = wp.dot(d, d)
-            if r2 < delta2 and r2 > wp.float64(0.0):
-                count[i] += 1
-                gsum[i] += wp.float64(gid[j])
+ROWS1, ROW_RANGE1 = make_row_range(1)
+ROWS2, ROW_RANGE2 = make_row_range(2)
+
+
+def _make_count(reach):
+    rows, row_range = (ROWS1, ROW_RANGE1) if reach == 1 else (ROWS2, ROW_RANGE2)
+
+    @wp.kernel(module="unique")
+    def count_kernel(grid: Grid, x: wp.array(dtype=wp.vec3d), gid: wp.array(dtype=wp.int32), delta2: wp.float64,
+               count: wp.array(dtype=wp.int32), gsum: wp.array(dtype=wp.float64)):
+        i = wp.tid()
+        c = cell_of(grid, x[i])
+        for t in range(rows):
+            rng = row_range(grid, c, t)
+            for k in range(rng[0], rng[1]):
+                j = grid.idx[k]
+                d = x[i] - x[j]
+                r2 = wp.dot(d, d)
+                if r2 < delta2 and r2 > wp.float64(0.0):
+                    count[i] += 1
+                    gsum[i] += wp.float64(gid[j])
+
+    return count_kernel
 
 
 def _brute(x, gid, width, delta):
@@ -39,7 +48,7 @@ def _brute(x, gid, width, delta):
     return count, gsum
 
 
-def _check(cfg, wp_module):
+def _check(cfg, wp_module, reach=2):
     s = Solver(cfg, Distributor(), "cpu")
     s.populate()
     rng = np.random.default_rng(7)
@@ -51,7 +60,8 @@ def _check(cfg, wp_module):
     n = st.n_own
     count = wp.zeros(n, dtype=wp.int32)
     gsum = wp.zeros(n, dtype=wp.float64)
-    wp.launch(_count, n, inputs=[grid, st["x"], st["gid"], cfg.resolution.delta ** 2, count, gsum])
+    assert cfg.numerics.cell_reach == reach
+    wp.launch(_make_count(reach), n, inputs=[grid, st["x"], st["gid"], cfg.resolution.delta ** 2, count, gsum])
     xo = st["x"].numpy()[:n]
     ref_count, ref_gsum = _brute(xo, st["gid"].numpy()[:n].astype(float), cfg.width, cfg.resolution.delta)
     assert st.n_img > 0
@@ -67,3 +77,8 @@ def test_cell_list_equals_brute_force_with_images_narrow_slab(wp):
 
 def test_cell_list_equals_brute_force_paper_slab(wp):
     _check(tank(domain={"length": 0.12, "n_y": 5}, fluid=[{"x": [0.0, 0.12], "z": [0.0, 0.08]}]), wp)
+
+
+def test_cell_list_equals_brute_force_delta_cells(wp):
+    cfg = tank(domain={"length": 0.12, "n_y": 5}, numerics={"cell_reach": 1}, fluid=[{"x": [0.0, 0.12], "z": [0.0, 0.08]}])
+    _check(cfg, wp, reach=1)

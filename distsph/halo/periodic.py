@@ -73,6 +73,14 @@ class PeriodicImages:
         self.width = float(width)
         self.delta = float(delta)
         self.kmax = max(1, math.ceil(delta / width))
+        self._count = self._offset = None  # persistent scratch, grown as needed
+
+    def _scratch(self, n: int, device):
+        if self._count is None or self._count.shape[0] < n or self._count.device != device:
+            size = max(n, int(1.25 * (self._count.shape[0] if self._count is not None else 0)))
+            self._count = wp.empty(size, dtype=wp.int32, device=device)
+            self._offset = wp.empty(size, dtype=wp.int32, device=device)
+        return self._count[:n], self._offset[:n]
 
     def wrap(self, state: ParticleState) -> None:
         """Map owned y into [0, W_y)."""
@@ -86,9 +94,8 @@ class PeriodicImages:
         if n_src == 0:
             return
         dev = state.device
-        count = wp.empty(n_src, dtype=wp.int32, device=dev)
+        count, offset = self._scratch(n_src, dev)
         wp.launch(_count, dim=n_src, inputs=[state["x"], self.width, self.delta, self.kmax, count], device=dev)
-        offset = wp.empty(n_src, dtype=wp.int32, device=dev)
         wp.utils.array_scan(count, offset, inclusive=False)
         n_img = int(offset[n_src - 1 : n_src].numpy()[0] + count[n_src - 1 : n_src].numpy()[0])
         state.reserve(state.n_own, n_src + n_img)
