@@ -18,6 +18,7 @@ fixed reference point for the card.
 
 import argparse
 import math
+import os
 import platform
 import subprocess
 import sys
@@ -203,8 +204,12 @@ def main():
 
 
 def table(rows, ref, args) -> str:
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                            cwd=ROOT).stdout.strip() or "?"
+    try:
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                                cwd=ROOT).stdout.strip()
+    except OSError:  # no git on the GPU machine: pass DISTSPH_COMMIT
+        commit = ""
+    commit = commit or os.environ.get("DISTSPH_COMMIT", "?")
     lines = [f"# distsph throughput: {card(args.device)}", "",
              f"Warp {wp.__version__}, commit {commit}, {args.precision}, {args.steps} timed steps after 3 warm-up "
              f"steps; options {args.set or 'defaults'}.", "",

@@ -1,4 +1,4 @@
-"""Command line: ``distsph run | info | analyze | render``.
+"""Command line: ``distsph run | info | analyze | render | study``.
 
 Exit status: 0 done; 2 bad case file, bad option or unusable run directory
 (nothing written); 3 the run stopped because a particle was lost (the last
@@ -47,12 +47,21 @@ def _parser() -> argparse.ArgumentParser:
     ana.add_argument("run_dirs", nargs="+", type=Path)
     ana.add_argument("--out", type=Path, help="folder for figures and report")
     ana.add_argument("--resample", choices=("filter", "fine"), default="filter")
+    ana.add_argument("--peak", choices=("crest", "parabola", "cellmax", "none"), default="crest",
+                     help="sub-cell peak estimate (none: the paper's highest cell centre)")
+    ana.add_argument("--follow", type=float, default=0.25, metavar="M",
+                     help="search the peak within M metres of the previous one (0: global maximum, the paper's)")
     ana.set_defaults(func=cmd_analyze)
     ren = sub.add_parser("render", help="PNG of a snapshot coloured by speed")
     ren.add_argument("run_dir", type=Path)
     ren.add_argument("--time", type=float, help="simulated time [s] (default: last snapshot)")
     ren.add_argument("--out", type=Path, help="PNG path")
     ren.set_defaults(func=cmd_render)
+    stu = sub.add_parser("study", help="speed-against-accuracy sweep: runs, CSV, Markdown table, Pareto plot")
+    stu.add_argument("spec", type=Path, help="study spec TOML (distsph/study.py describes it)")
+    stu.add_argument("--out", type=Path, help="study folder (default: the spec's out)")
+    stu.add_argument("--retry-failed", action="store_true", help="run points that failed before again")
+    stu.set_defaults(func=cmd_study)
     return p
 
 
@@ -132,7 +141,8 @@ def cmd_analyze(args) -> int:
 
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     for summary in analyze_runs([str(d) for d in args.run_dirs], str(args.out) if args.out else None,
-                                resample=args.resample):
+                                resample=args.resample, refine=args.peak,
+                                follow=args.follow if args.follow > 0 else None):
         print(f"{summary.get('name', '?')}: sigma_II = {summary.get('sigma_II')}, "
               f"rms vs c1 = {summary.get('rms_c1')}, speeds = {summary.get('n_speeds')}")
     return 0
@@ -144,6 +154,16 @@ def cmd_render(args) -> int:
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     path = render_png(args.run_dir, time=args.time, out=args.out)
     print(path)
+    return 0
+
+
+def cmd_study(args) -> int:
+    from .study import load_spec, run_study
+
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    spec = load_spec(args.spec, out=args.out)  # every point checked before anything runs
+    result = run_study(spec, retry_failed=args.retry_failed)
+    print(result["table"])
     return 0
 
 

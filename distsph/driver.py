@@ -279,8 +279,9 @@ class Run:
             self.h5.update_metadata(wall_time_s=wall, particle_steps=s.particle_steps, steps=s.step_count,
                                     io_time_s=self.stats.io_time)
         self._close()
-        log.info("done: t = %.4f s, %d steps, %.3g particle-steps in %.1f s wall (%.3g per s), output %.1f %%",
-                 s.time, s.step_count, s.particle_steps, wall, s.particle_steps / max(wall, 1e-9),
+        ended = "done" if s.time >= self.cfg.time.end * (1 - 1e-12) else "stopped before time.end (step or wall limit)"
+        log.info("%s: t = %.4f s, %d steps, %.3g particle-steps in %.1f s wall (%.3g per s), output %.1f %%",
+                 ended, s.time, s.step_count, s.particle_steps, wall, s.particle_steps / max(wall, 1e-9),
                  100 * self.stats.io_time / max(wall, 1e-9))
         final.update(wall=wall, particle_steps=s.particle_steps, steps=s.step_count, io_time=self.stats.io_time)
         return final

@@ -115,6 +115,38 @@ def test_track_peak_cellmax_is_exact_for_continuous_cell_maxima():
     assert np.max(np.abs(err[True])) > 5 * np.max(np.abs(err["cellmax"]))
 
 
+def test_crest_fit_beats_three_cell_parabola_on_noisy_surface(record_c2):
+    """Particle noise (0.4 mm, about dx/5) on a broad crest: the crest fit averages it out."""
+    truth = record_c2["true"]["x_p"]
+    inside = (truth > WINDOW[0]) & (truth < WINDOW[1])
+    rng = np.random.default_rng(7)
+    eta = record_c2["height"] - record_c2["level"] + rng.normal(0.0, 4e-4, record_c2["height"].shape)
+    rms = {r: np.sqrt(np.mean((wave.track_peak(record_c2["x"], eta, refine=r)[0] - truth)[inside] ** 2))
+           for r in ("parabola", "crest")}
+    assert rms["crest"] < 0.25 * rms["parabola"], rms
+    assert rms["crest"] < DELTA, rms
+
+
+def test_follow_keeps_the_leading_crest():
+    """A higher hump behind the wave (the collapsing column) takes the global max, not the followed one."""
+    rec = synthetic.soliton_record(amplitude=0.03, speed="c2", duration=3.0)
+    eta = rec["height"] - rec["level"]
+    x = rec["x"]
+    late = rec["time"] > 1.0
+    eta[late] += 0.05 * np.exp(-(((x - 9.9) / 0.05) ** 2))  # appears 1 s in, far behind the crest
+    free = wave.track_peak(x, eta, refine="crest")[0]
+    kept = wave.track_peak(x, eta, refine="crest", follow=0.25)[0]
+    assert np.all(np.abs(free[late] - 9.9) < 0.05)  # the global maximum jumps back to the hump
+    assert np.max(np.abs(kept - rec["true"]["x_p"])) < DELTA
+
+
+def test_wave_speed_with_crest_tracking_recovers_c2(record_c2):
+    s = _speeds(record_c2, refine="crest")
+    c2 = wave.c2(s.A / H, C0)
+    assert np.max(np.abs(s.c / c2 - 1)) < 2e-3
+    assert wave.sigma_II(s.c, s.A, H, C0) < 1e-3
+
+
 # --------------------------------------------------------------------------- wave speed and sigma_II
 
 

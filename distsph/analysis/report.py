@@ -126,9 +126,21 @@ def run_parameters(run: dict) -> dict:
     return p
 
 
+PEAK_DEFAULT = "crest"
+"""Sub-cell peak estimate of ``distsph analyze`` (wave.track_peak; the paper's is "none")."""
+FOLLOW_DEFAULT = 0.25
+"""Search half-width around the previous peak [m] (wave.track_peak; the paper's is the global max)."""
+
+
 def measure_run(run: dict, *, window: int = 20, resample: str = "filter", t_fit: float = 6.6,
-                refine: bool | str = True) -> dict:
-    """Still level, elevation, peak track, speeds and shape fit of one run (SCHEME.md)."""
+                refine: bool | str = PEAK_DEFAULT, follow: float | None = FOLLOW_DEFAULT) -> dict:
+    """Still level, elevation, peak track, speeds and shape fit of one run (SCHEME.md).
+
+    ``refine`` and ``follow`` [m] choose the peak tracking (wave.track_peak); the
+    defaults fit a parabola over the crest and follow the leading crest, which
+    cut sigma_II by 2 to 4 times on the H100 runs of docs/results/ against the
+    paper's highest-cell track (``refine="none", follow=None``).
+    """
     p = run_parameters(run)
     level = wave.still_level(run["x"], run["height"][0], length=p["length"], column_width=p["column_width"])
     if p["depth"] is None:
@@ -137,13 +149,14 @@ def measure_run(run: dict, *, window: int = 20, resample: str = "filter", t_fit:
         log.warning("%s: still level %.5f m is not about dx/2 above the depth %.5f m",
                     run["name"], level, p["depth"])
     eta = run["height"] - level
-    x_p, A = wave.track_peak(run["x"], eta, refine=refine)
+    x_p, A = wave.track_peak(run["x"], eta, refine=refine, follow=follow)
     x_range = (p["length"] - WINDOW_FROM_RIGHT[0], p["length"] - WINDOW_FROM_RIGHT[1])
     speeds = wave.wave_speed(run["time"], x_p, A, t_s=p["t_s"], window=window, resample=resample,
                              x_range=x_range)
     shape = wave.shape_fit(run["time"], run["x"], eta, p["depth"], t_fit=t_fit, refine=refine)
     return {"params": p, "level": level, "eta": eta, "x_p": x_p, "A": A, "speeds": speeds,
-            "x_range": x_range, "window": window, "shape": shape, "c0": wave.c0(p["g"], p["depth"])}
+            "x_range": x_range, "window": window, "shape": shape, "c0": wave.c0(p["g"], p["depth"]),
+            "peak": {"refine": str(refine), "follow_m": follow}}
 
 
 def summarize(run: dict, m: dict) -> dict:
@@ -161,7 +174,7 @@ def summarize(run: dict, m: dict) -> dict:
            "level_minus_depth_m": m["level"] - p["depth"], "c0_m_s": c0,
            "shape_fit": m["shape"]._asdict(), "t_end_s": float(run["time"][-1]) if run["time"].size else None,
            "speeds": {"t_s": s.t.tolist(), "c_m_s": s.c.tolist(), "A_m": s.A.tolist()},
-           "message": _speed_message(run, m)}
+           "peak_tracking": m["peak"], "message": _speed_message(run, m)}
     out.update({k: p[k] for k in ("delta", "dx", "length", "t_s", "depth_nominal", "depth_filled",
                                   "column_height")})
     out.update({k: run["meta"].get(k) for k in COST_FIELDS})
@@ -207,13 +220,14 @@ def _clean(value):
 
 
 def analyze_runs(run_dirs, out_dir=None, *, window: int = 20, resample: str = "filter",
-                 t_fit: float = 6.6, refine: bool | str = True) -> list[dict]:
+                 t_fit: float = 6.6, refine: bool | str = PEAK_DEFAULT,
+                 follow: float | None = FOLLOW_DEFAULT) -> list[dict]:
     """Analyse runs and write figures, ``summary_<name>.json`` and ``report.md``.
 
     ``run_dirs``: one run directory or a list. ``out_dir`` defaults to
     ``RUN_DIR/analysis/`` for one run, else ``analysis/`` beside the first run.
     Returns the per-run summaries (the JSON contents). ``window``,
-    ``resample``, ``t_fit`` [s] and ``refine`` as in :func:`wave.wave_speed`,
+    ``resample``, ``t_fit`` [s], ``refine`` and ``follow`` [m] as in :func:`wave.wave_speed`,
     :func:`wave.shape_fit` and :func:`wave.track_peak`.
     """
     dirs = [Path(run_dirs)] if isinstance(run_dirs, (str, Path)) else [Path(d) for d in run_dirs]
@@ -223,7 +237,7 @@ def analyze_runs(run_dirs, out_dir=None, *, window: int = 20, resample: str = "f
     for d in dirs:
         run = load_run(d)
         run["name"] = _unique(run["name"], [s["name"] for s in summaries])
-        m = measure_run(run, window=window, resample=resample, t_fit=t_fit, refine=refine)
+        m = measure_run(run, window=window, resample=resample, t_fit=t_fit, refine=refine, follow=follow)
         summary = summarize(run, m)
         summary["figures"] = run_figures(run, m, out)
         (out / f"summary_{run['name']}.json").write_text(json.dumps(summary, indent=2))
@@ -376,11 +390,19 @@ def _fmt(value, spec: str = ".4g") -> str:
     return "-" if value is None else format(value, spec)
 
 
+def _peak_words(summaries: list) -> str:
+    kinds = {(s.get("peak_tracking") or {}).get("refine") for s in summaries}
+    follows = {(s.get("peak_tracking") or {}).get("follow_m") for s in summaries}
+    follow = ", ".join("global maximum" if f is None else f"within {f} m of the previous peak" for f in follows)
+    return f"sub-cell estimate {', '.join(map(str, kinds))}, {follow}"
+
+
 def report_markdown(summaries: list, study: dict) -> str:
     """The Markdown report: one table row per run, messages, then the figures."""
     lines = ["# Solitary-wave analysis", "",
              "SCHEME.md, wave analysis (Toth 2017 sec. 7). eta = surface height - still level; "
-             "c0 = sqrt(g H) with the depth H listed; speeds from peaks inside x in [L-9, L-4] m.", "",
+             "c0 = sqrt(g H) with the depth H listed; speeds from peaks inside x in [L-9, L-4] m; "
+             f"peak tracking: {_peak_words(summaries)}.", "",
              "| run | delta [mm] | H' [m] | depth H [m] (source) | still level [m] | n speeds (resample) "
              "| mean A/H | c/c0 range | sigma_II | rms vs c1 | mean abs(c1-c2)/c0 | shape rms/A "
              "| particle-steps | wall [s] | devices |",

@@ -4,9 +4,11 @@
 
 CASE is "still" or "dam" (tests/helpers.py). The npz holds gid, x, v, drho of
 every particle (gathered), the dt of every step as seen by each rank, and the
-owned counts per rank.
+owned counts per rank. The device is $DISTSPH_DEVICE (default cpu; benchmarks/gpu_check.py
+runs this script on cuda and compares with a CPU result).
 """
 
+import os
 import sys
 from pathlib import Path
 
@@ -30,7 +32,7 @@ def main():
     cfg = (tank if case == "still" else dam_break)(**over)
     dist = Distributor()
     layout = SlabLayout.uniform(dist.size, cfg.domain.length) if layout_kind == "uniform" else None
-    s = Solver(cfg, dist, "cpu", layout=layout)
+    s = Solver(cfg, dist, os.environ.get("DISTSPH_DEVICE", "cpu"), layout=layout)
     s.populate()
     dts, counts = [], []
     for _ in range(steps):
