@@ -88,6 +88,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "sample_interval": Key(0.033, float, "surface/gauge sampling interval t_s [s]; 0: off", 0.0, 1e5),
         "gauges": Key([], list, "x positions of wave gauges [m]"),
         "vtk": Key(True, bool, "write VTK pieces for ParaView"),
+        "vtk_compression": Key("zlib", str, "VTK piece compression (none: 1.7x larger, 4x faster to write)",
+                               choices=("zlib", "none")),
         "hdf5": Key(True, bool, "write the HDF5 run file"),
         "checkpoint_interval": Key(0.0, float, "checkpoint every this much simulated time [s]; 0: off", 0.0, 1e5),
         "checkpoint_wall": Key(1800.0, float, "checkpoint every this much wall time [s]; 0: off", 0.0, 1e7),

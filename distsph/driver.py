@@ -145,7 +145,9 @@ class Run:
         from .io.vtk import VTKSeriesWriter
 
         cfg, comm = self.cfg, self.dist.comm
-        self.vtk = VTKSeriesWriter(self.out, comm, restart_time=restart_time) if cfg.output.vtk else None
+        compression = None if cfg.output.vtk_compression == "none" else cfg.output.vtk_compression
+        self.vtk = VTKSeriesWriter(self.out, comm, restart_time=restart_time,
+                                   compression=compression) if cfg.output.vtk else None
         self.h5 = None
         if cfg.output.hdf5:
             meta = {"config_toml": cfg.to_toml(), "version": __version__, "n_ranks": self.dist.size,

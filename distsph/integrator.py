@@ -10,9 +10,12 @@ r^n is not kept: the corrector writes r^{n+1} = r' + dt (v' - v^n / 2), which
 equals r^n + dt v' and saves 24 bytes per particle. The increment is formed in
 the arithmetic precision and added to the float64 position.
 
-The corrector also checks every particle: a non-finite value or a position
-beyond a wall plane is counted and the largest offending global id recorded,
-so the host sees it within the step (read with the step's other scalars).
+The predictor checks the state the step starts from and the corrector the
+state it ends with: a non-finite value or a position beyond a wall plane is
+counted and the largest offending global id recorded (``health`` = [count and
+id after the step, count and id at its start]), so the host sees it within
+the step, read once with the step's other scalars. The start-of-step count
+names the particle that went bad before its neighbours caught it.
 """
 
 
@@ -28,20 +31,6 @@ def make_integrator(scalar, walls: tuple[str, ...]):
     P = params_struct(scalar)
     check = [name in walls for name in ("x_min", "x_max", "z_min", "z_max")]
 
-    @wp.kernel(module="unique")
-    def predict(x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=V), drho: wp.array(dtype=S),
-                acc: wp.array(dtype=V), ddrho: wp.array(dtype=S), dt: S,
-                v0: wp.array(dtype=V), drho0: wp.array(dtype=S)):
-        i = wp.tid()
-        half = S(0.5) * dt
-        xn = x[i]
-        vn = v[i]
-        v0[i] = vn
-        drho0[i] = drho[i]
-        x[i] = xn + wp.vec3d(half * vn)
-        v[i] = vn + half * acc[i]
-        drho[i] = drho[i] + half * ddrho[i]
-
     @wp.func
     def outside(x: wp.vec3d, p: P):
         bad = False
@@ -54,6 +43,28 @@ def make_integrator(scalar, walls: tuple[str, ...]):
         if wp.static(check[3]):
             bad = bad or x[2] > p.box_hi[2]
         return bad
+
+    @wp.func
+    def flag(x: wp.vec3d, v: V, d: S, p: P, g: wp.int32, health: wp.array(dtype=wp.int32), slot: int):
+        if not (wp.isfinite(x) and wp.isfinite(v) and wp.isfinite(d)) or outside(x, p):
+            wp.atomic_add(health, slot, 1)
+            wp.atomic_max(health, slot + 1, g)
+
+    @wp.kernel(module="unique")
+    def predict(p: P, x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=V), drho: wp.array(dtype=S),
+                acc: wp.array(dtype=V), ddrho: wp.array(dtype=S), dt: S,
+                v0: wp.array(dtype=V), drho0: wp.array(dtype=S),
+                gid: wp.array(dtype=wp.int32), health: wp.array(dtype=wp.int32)):
+        i = wp.tid()
+        half = S(0.5) * dt
+        xn = x[i]
+        vn = v[i]
+        flag(xn, vn, drho[i], p, gid[i], health, 2)  # the state the step starts from
+        v0[i] = vn
+        drho0[i] = drho[i]
+        x[i] = xn + wp.vec3d(half * vn)
+        v[i] = vn + half * acc[i]
+        drho[i] = drho[i] + half * ddrho[i]
 
     @wp.kernel(module="unique")
     def correct(p: P, x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=V), drho: wp.array(dtype=S),
@@ -69,9 +80,6 @@ def make_integrator(scalar, walls: tuple[str, ...]):
         x[i] = xn
         v[i] = vn
         drho[i] = dn
-        finite = wp.isfinite(xn) and wp.isfinite(vn) and wp.isfinite(dn)
-        if not finite or outside(xn, p):
-            wp.atomic_add(health, 0, 1)
-            wp.atomic_max(health, 1, gid[i])
+        flag(xn, vn, dn, p, gid[i], health, 0)
 
     return predict, correct

@@ -58,7 +58,7 @@ class Solver:
         self.halo = HaloExchange(dist, self.layout, delta)
         self._set_grid_box()
         self.dt_min = wp.zeros(1, dtype=self.prec.scalar, device=device)
-        self.health = wp.zeros(2, dtype=wp.int32, device=device)
+        self.health = wp.zeros(4, dtype=wp.int32, device=device)
         self.n_fallback = wp.zeros(1, dtype=wp.int32, device=device)
         self.time = 0.0
         self.step_count = 0
@@ -164,12 +164,16 @@ class Solver:
         self.n_fallback.zero_()
         self.evaluate()
         dt = self.cfg.time.cfl * self.dist.min(float(self.dt_min.numpy()[0]) if st.n_own else np.inf)
-        if not np.isfinite(dt) or dt <= 0.0:
-            raise ParticleLost(f"time step is {dt} at t = {self.time:.6g} s: the state is no longer finite")
-        wp.launch(self.k_predict, dim=st.n_own, device=dev,
-                  inputs=[st["x"], st["v"], st["drho"], st["acc"], st["ddrho"], dt, st["v0"], st["drho0"]])
-        self.evaluate()
         self.health.zero_()
+        if not np.isfinite(dt) or dt <= 0.0:
+            dt = 0.0  # the predictor's check still names the particles, moving nothing
+        wp.launch(self.k_predict, dim=st.n_own, device=dev,
+                  inputs=[self.params, st["x"], st["v"], st["drho"], st["acc"], st["ddrho"], dt, st["v0"],
+                          st["drho0"], st["gid"], self.health])
+        if dt == 0.0:
+            self._check_health()
+            raise ParticleLost(f"time step is not finite at t = {self.time:.6g} s: the state is no longer finite")
+        self.evaluate()
         wp.launch(self.k_correct, dim=st.n_own, device=dev,
                   inputs=[self.params, st["x"], st["v"], st["drho"], st["acc"], st["ddrho"], dt,
                           st["v0"], st["drho0"], st["gid"], self.health])
@@ -181,12 +185,16 @@ class Solver:
         return dt
 
     def _check_health(self) -> None:
-        count, gid = self.health.numpy()
-        bad = self.dist.sum(np.array([count, 0.0]))[0]
-        if bad > 0:
-            worst = self.dist.max(float(gid) if count else -1.0)
-            raise ParticleLost(f"{int(bad)} particle(s) non-finite or through a wall at step {self.step_count + 1} "
-                               f"(t = {self.time:.6g} s), e.g. global id {int(worst)}")
+        """Raise ParticleLost naming the particles the step found bad (all ranks agree)."""
+        count, gid, count_in, gid_in = self.health.numpy()
+        bad = self.dist.sum(np.array([count, count_in], dtype=np.float64))
+        if bad.sum() == 0:
+            return
+        where, n, g = ("at the start of", bad[1], gid_in if count_in else -1) if bad[1] else \
+            ("during", bad[0], gid if count else -1)
+        worst = int(self.dist.max(float(g)))
+        raise ParticleLost(f"{int(n)} particle(s) non-finite or through a wall {where} step {self.step_count + 1} "
+                           f"(t = {self.time:.6g} s), e.g. global id {worst}")
 
     # Load balance -----------------------------------------------------------
     def maybe_rebalance(self) -> bool:

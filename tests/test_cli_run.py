@@ -4,6 +4,7 @@ import subprocess
 import sys
 
 import h5py
+import pytest
 
 from conftest import ROOT, run_mpi
 
@@ -36,3 +37,15 @@ def test_two_rank_run_of_the_default_case(tmp_path):
     run_mpi(2, "-m", "distsph.cli", "run", ROOT / "cases" / "default.toml", "--out", out,
             "--set", "time.max_steps=10", "--device", "cpu")
     assert (out / "vtk" / "run.pvd").is_file()
+
+
+@pytest.mark.parametrize("compression", ["zlib", "none"])
+def test_vtk_compression_key_reaches_the_pieces(tmp_path, compression):
+    out = tmp_path / "run"
+    proc = _run(["run", "cases/default.toml", "--out", out, "--set", "time.max_steps=3", "--device", "cpu",
+                 "--set", f'output.vtk_compression="{compression}"', "--set", "output.sample_interval=0"])
+    assert proc.returncode == 0, proc.stderr
+    piece = next((out / "vtk").glob("step_*/piece_*.vtu")).read_text(errors="replace")
+    assert ('compressor="vtkZLibDataCompressor"' in piece) == (compression == "zlib")
+    bad = _run(["run", "cases/default.toml", "--out", tmp_path / "bad", "--set", 'output.vtk_compression="gzip"'])
+    assert bad.returncode == 2 and "output.vtk_compression" in bad.stderr and "zlib" in bad.stderr

@@ -189,6 +189,7 @@ def render_png(run_dir: str | os.PathLike, *, time: float | None = None,
     """
     snap = load_snapshot(run_dir, time=time)
     out = Path(out) if out is not None else Path(run_dir) / f"render_t{snap.time:.4f}.png"
+    out.parent.mkdir(parents=True, exist_ok=True)
     choice = os.environ.get("DISTSPH_RENDER", "auto").lower()
     env = vtk_render_env() if choice in ("auto", "vtk") and len(snap.position) else None
     used = "matplotlib"

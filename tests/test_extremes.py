@@ -1,0 +1,113 @@
+"""The solver at the edges of its range: it stays stable, or stops clearly (issue: stability at the extremes).
+
+Coarse CPU cases from tests/helpers.py (a 0.3 m still-water tank, a 0.8 m dam
+break whose column stands H' = 0.24 m, the paper's breaking case). Slab
+emptying and more ranks than fluid slabs are in test_mpi.py; the long
+still-water run (energy must not grow) is test_still_water.py.
+"""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from conftest import ROOT
+from distsph.decomp.distributor import Distributor
+from distsph.io.checkpoint import latest_checkpoint, read_manifest
+from distsph.solver import ParticleLost, Solver
+from helpers import dam_break, tank
+
+
+def _solver(cfg, wp):
+    s = Solver(cfg, Distributor(), "cpu")
+    s.populate()
+    return s
+
+
+def _energy(d) -> float:
+    return d["kinetic"] + d["potential"]
+
+
+def _poke(s, field, index, component, value):
+    """Set one owned particle's field component on the device; returns its global id."""
+    a = s.state[field].numpy()
+    a[index, component] = value
+    s.state[field].assign(a)
+    return int(s.state["gid"].numpy()[index])
+
+
+def test_particle_through_the_bottom_is_reported_with_its_id(wp):
+    s = _solver(tank(), wp)
+    s.step()
+    gid = _poke(s, "x", 17, 2, -0.05)  # 5 cm below the bottom wall
+    with pytest.raises(ParticleLost, match=rf"^1 particle\(s\) .* at the start of step 2 .*global id {gid}\b"):
+        s.step()
+
+
+def test_non_finite_velocity_is_caught_within_one_step(wp):
+    s = _solver(tank(), wp)
+    gids = [_poke(s, "v", i, 0, np.nan) for i in (3, 40)]
+    with pytest.raises(ParticleLost, match=rf"^2 particle\(s\) .* at the start of step 1 .*global id {max(gids)}\b"):
+        s.step()
+
+
+def test_cfl_past_the_stable_limit_stops_with_exit_3_and_keeps_a_checkpoint(tmp_path):
+    """CFL 2.0 (the key's upper end) loses a particle near step 270 of the coarse dam break."""
+    cfg = dam_break(time={"cfl": 2.0, "end": 0.3}, output={"interval": 0.0, "sample_interval": 0.0,
+                                                        "checkpoint_interval": 0.02})
+    case = tmp_path / "cfl2.toml"
+    case.write_text(cfg.to_toml())
+    out = tmp_path / "run"
+    proc = subprocess.run([sys.executable, "-m", "distsph.cli", "run", case, "--out", out, "--device", "cpu"],
+                          capture_output=True, text=True, cwd=ROOT, timeout=600)
+    assert proc.returncode == 3, proc.stderr[-2000:]
+    assert "global id" in proc.stderr and "last checkpoint is kept" in proc.stderr
+    ckpt = latest_checkpoint(out)
+    assert ckpt is not None
+    manifest = read_manifest(ckpt)
+    assert 0.0 < manifest["time"] < 0.3 and manifest["n_rows"] == 1614  # every particle, before the loss
+
+
+@pytest.mark.parametrize("mach", [0.2, 0.05])
+def test_mach_number_sets_the_compression_and_stays_stable(wp, mach):
+    """Linear EOS with c_s = sqrt(g H) / M: the bottom is compressed by about M^2 (SCHEME.md)."""
+    s = _solver(tank(physics={"mach": mach}), wp)
+    e0, rho0, dx, depth = _energy(s.diagnostics()), s.cfg.physics.rho0, s.cfg.dx, s.cfg.physics.depth
+    ratios = []  # bottom layer's mean drho / (rho0 g (H - z) / c_s^2), sampled over 0.05 .. 0.2 s
+    while s.time < 0.2:
+        s.step()
+        if s.time > 0.05 and s.step_count % 5 == 0:
+            own = s.state.owned_numpy(("drho", "x"))
+            z = own["x"][:, 2]
+            bottom = z < dx  # the bottom layer, at z ~ dx/2
+            ratios.append(own["drho"][bottom].mean() / rho0 / (mach**2 * (depth - z[bottom].mean()) / depth))
+    d = s.diagnostics()
+    assert np.mean(ratios) == pytest.approx(1.0, abs=0.1)  # the time mean; acoustic ringing about it
+    assert d["count"] == 494 and _energy(d) <= e0 * (1 + 1e-4)
+    assert d["vmax"] < 0.15 * np.sqrt(9.81 * depth)  # start-up sloshing, no growth
+
+
+def test_six_particles_over_the_depth_stay_stable(wp):
+    """delta = 44 mm: dx = 17 mm, H / dx = 6; half a second of still water."""
+    s = _solver(tank(resolution={"delta": 0.044}, time={"end": 0.5}), wp)
+    assert round(0.103 / s.cfg.dx) == 6
+    e0, n0 = _energy(s.diagnostics()), s.n_global
+    while s.time < 0.5:
+        s.step()
+    d = s.diagnostics()
+    assert d["count"] == n0 and _energy(d) <= e0 * (1 + 1e-4)
+    assert d["vmax"] < 0.1 * np.sqrt(9.81 * 0.103)
+
+
+def test_breaking_column_of_0_24_m_runs_and_loses_energy_only(wp):
+    """The taller column (H' = 0.24 m) breaks; the inviscid scheme may only dissipate."""
+    s = _solver(dam_break(time={"end": 0.5}), wp)
+    e0, n0, m0 = _energy(s.diagnostics()), s.n_global, s.diagnostics()["mass"]
+    while s.time < 0.5:
+        s.step()
+    d = s.diagnostics()
+    assert d["count"] == n0 and d["mass"] == pytest.approx(m0, rel=1e-12)
+    assert _energy(d) < e0 and d["kinetic"] > 0.01 * (e0 - _energy(d))
+    x = s.state.owned_numpy(("x",))["x"]
+    assert np.max(x[:, 2][x[:, 0] < 0.5]) > 0.103 + 0.01  # the wave has left the column

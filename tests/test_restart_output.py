@@ -1,0 +1,318 @@
+"""Acceptance of the run outputs and of restart, on real solver runs of the default case.
+
+Every run is ``python -m distsph.cli run cases/default.toml`` shortened by ``--set``
+(33 steps to 2T = 4 ms, a snapshot every 1 ms, samples every 0.5 ms, a checkpoint
+every T = 2 ms), started as a subprocess on 2 ranks (1 for the rank-count change).
+The module-scoped fixtures make each run once; the tests only read the run folders
+or copy them before restarting. About 8 short runs: ~40 s on 2 CPU cores.
+"""
+
+import re
+import shutil
+import subprocess
+import sys
+import tomllib
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from conftest import ROOT, run_mpi
+from distsph.config import load_case
+from distsph.geometry import count_particles
+from distsph.io.checkpoint import latest_checkpoint, read_checkpoint, read_manifest
+from distsph.io.vtk import read_pvd
+
+pytestmark = pytest.mark.mpi
+
+T = 0.002  # first leg [s]; the full run goes to 2T
+CASE = ROOT / "cases" / "default.toml"
+COMMON = ("--device", "cpu", "--set", "output.interval=0.001", "--set", "output.sample_interval=0.0005",
+          "--set", f"output.checkpoint_interval={T}")
+FIELDS = ("position", "velocity", "density", "pressure", "rank", "gid")
+TOL = {"float64": 1e-12, "float32": 1e-6}  # max position difference [m], restart vs one go
+
+
+def cli_run(n_ranks: int, *args) -> subprocess.CompletedProcess:
+    """``distsph run ARGS`` on n ranks (fails the test with the run's output if it fails)."""
+    return run_mpi(n_ranks, "-m", "distsph.cli", "run", *args, timeout=300)
+
+
+def fresh_run(out: Path, precision: str, end: float, n_ranks: int = 2) -> Path:
+    cli_run(n_ranks, CASE, "--out", out, *COMMON, "--set", f'numerics.precision="{precision}"',
+            "--set", f"time.end={end}")
+    return out
+
+
+def restart(run_dir: Path, *extra, n_ranks: int = 2) -> subprocess.CompletedProcess:
+    return cli_run(n_ranks, "--restart", run_dir, *extra)
+
+
+# -- reading a run folder ---------------------------------------------------------------
+
+def by_gid(fields: dict) -> dict:
+    order = np.argsort(fields["gid"], kind="stable")
+    return {k: np.asarray(v)[order] for k, v in fields.items()}
+
+
+def final_checkpoint(run_dir: Path) -> tuple[dict, dict]:
+    """(fields by gid, manifest) of the newest complete checkpoint, read piece by piece."""
+    path = latest_checkpoint(run_dir)
+    assert path is not None, f"no complete checkpoint in {run_dir}"
+    info = read_manifest(path)
+    parts = []
+    for _, name, _ in info["pieces"]:
+        with h5py.File(path / name, "r") as f:
+            parts.append({k: f[k][()] for k in f})
+    fields = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    return by_gid(fields), info
+
+
+def h5_snapshot(run_dir: Path, index: int = -1) -> tuple[float, dict]:
+    """(time [s], fields by gid) of one ``run.h5`` snapshot (default: the last written)."""
+    with h5py.File(run_dir / "run.h5", "r") as f:
+        step = int(f["snapshots/steps"][index])
+        group = f[f"snapshots/{step:08d}"]
+        return float(group.attrs["time"]), by_gid({k: group[k][()] for k in FIELDS})
+
+
+def pvd_times(run_dir: Path) -> list[float]:
+    return [t for t, _ in read_pvd(run_dir / "vtk" / "run.pvd")]
+
+
+def pvd_files(run_dir: Path) -> list[str]:
+    """Every DataSet file of run.pvd in file order (read raw: duplicates must show)."""
+    root = ET.parse(run_dir / "vtk" / "run.pvd").getroot()
+    return [ds.get("file") for ds in root.iter("DataSet")]
+
+
+def assert_each_written_once(run_dir: Path) -> None:
+    """Within one session, no step's snapshot or checkpoint is written twice (log.txt)."""
+    log = (run_dir / "log.txt").read_text()
+    snaps = re.findall(r"output t = \S+ s step (\d+):", log)
+    ckpts = re.findall(r"checkpoint \S+/ckpt_(\d+): step", log)
+    assert snaps and len(snaps) == len(set(snaps)), f"snapshot written twice: {snaps}"
+    assert ckpts and len(ckpts) == len(set(ckpts)), f"checkpoint written twice: {ckpts}"
+
+
+def n_expected(run_dir: Path) -> int:
+    return count_particles(load_case(run_dir / "config.toml"))
+
+
+def assert_same_state(a: dict, b: dict, tol: float) -> None:
+    assert np.array_equal(a["gid"], b["gid"])
+    dx = np.abs(a["x"] - b["x"]).max()
+    assert dx < tol, f"max position difference {dx:.3e} m >= {tol:g} m"
+    for key in ("v", "drho"):  # the same bound, relative to the field's size
+        scale = max(1.0, float(np.abs(a[key]).max()))
+        assert np.abs(a[key] - b[key]).max() <= tol * scale, key
+
+
+def assert_outputs_listed_once(run_dir: Path) -> None:
+    files, times = pvd_files(run_dir), pvd_times(run_dir)
+    assert len(files) == len(set(files)) and len(times) == len(set(times)), files
+    on_disk = sorted(p.name for p in (run_dir / "vtk").glob("step_*.pvtu"))
+    assert on_disk == sorted(files), "stray or missing .pvtu next to run.pvd"
+    with h5py.File(run_dir / "run.h5", "r") as f:
+        h5_times = f["snapshots/times"][:]
+        steps = f["snapshots/steps"][:]
+        groups = sorted(k for k in f["snapshots"] if isinstance(f["snapshots"][k], h5py.Group))
+        surface_t = f["surface/time"][:]
+    assert len(set(steps.tolist())) == len(steps) and sorted(f"{s:08d}" for s in steps) == groups
+    assert np.array_equal(np.sort(h5_times), np.array(times)), "run.h5 and run.pvd disagree on output times"
+    assert np.all(np.diff(surface_t) > 0), "a sample time appears twice or out of order"
+
+
+# -- the runs ---------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def runs64(tmp_path_factory):
+    """float64: 2T in one go; T alone (kept); T then --restart to 2T."""
+    base = tmp_path_factory.mktemp("runs64")
+    full = fresh_run(base / "full", "float64", 2 * T)
+    half = fresh_run(base / "half", "float64", T)
+    split = base / "split"
+    shutil.copytree(half, split)
+    restart(split, "--set", f"time.end={2 * T}")
+    return {"full": full, "half": half, "split": split}
+
+
+@pytest.fixture(scope="module")
+def runs32(tmp_path_factory):
+    base = tmp_path_factory.mktemp("runs32")
+    full = fresh_run(base / "full", "float32", 2 * T)
+    split = fresh_run(base / "split", "float32", T)
+    restart(split, "--set", f"time.end={2 * T}")
+    return {"full": full, "split": split}
+
+
+# -- 1. what a two-rank run leaves behind -----------------------------------------------
+
+def test_two_rank_run_vtk_and_hdf5_layout(runs64):
+    import pyvista
+
+    run = runs64["full"]
+    n = n_expected(run)
+    assert n == 3634  # distsph info's count of the default case at delta = 20 mm
+    entries = read_pvd(run / "vtk" / "run.pvd")
+    assert len(entries) == 5 and entries[0][0] == 0.0 and entries[-1][0] >= 2 * T
+    reader = pyvista.get_reader(str(run / "vtk" / "run.pvd"))
+    assert np.allclose(reader.time_values, [t for t, _ in entries], rtol=1e-12, atol=0)
+    for time, name in entries:
+        reader.set_active_time_value(time)
+        block = reader.read()
+        assert block.n_blocks == 1 and block[0].n_points == n
+        mesh = pyvista.read(run / "vtk" / name)  # the .pvtu over both ranks' pieces
+        assert mesh.n_points == n, name
+        for field in FIELDS[1:]:
+            assert field in mesh.point_data, f"{name} lacks {field}"
+        assert mesh.point_data["velocity"].shape == (n, 3)
+        assert np.array_equal(np.sort(mesh.point_data["gid"]), np.arange(n))
+        assert set(np.unique(mesh.point_data["rank"]).tolist()) == {0, 1}
+        assert np.all(mesh.point_data["density"] > 900)
+    with h5py.File(run / "run.h5", "r") as f:
+        assert f["meta"].attrs["n_particles"] == n and f["meta"].attrs["n_ranks"] == 2
+        assert f["meta"].attrs["io_time_s"] > 0 and f["meta"].attrs["wall_time_s"] > f["meta"].attrs["io_time_s"]
+        assert np.array_equal(f["snapshots/times"][:], [t for t, _ in entries])
+        for step in f["snapshots/steps"][:]:
+            group = f[f"snapshots/{step:08d}"]
+            assert sorted(group) == sorted(FIELDS)
+            for field in FIELDS:
+                want = (n, 3) if field in ("position", "velocity") else (n,)
+                assert group[field].shape == want, (step, field)
+            assert group.attrs["rank_counts"].sum() == n and len(group.attrs["rank_counts"]) == 2
+            assert np.array_equal(np.sort(group["gid"][()]), np.arange(n))
+    # the last VTK and HDF5 snapshot hold the same particles, value for value
+    _, h5_last = h5_snapshot(run)
+    mesh = pyvista.read(run / "vtk" / entries[-1][1])
+    vtk_last = by_gid({"position": np.asarray(mesh.points), "gid": mesh.point_data["gid"],
+                       "velocity": mesh.point_data["velocity"], "pressure": mesh.point_data["pressure"]})
+    for field in ("position", "velocity", "pressure"):
+        assert np.array_equal(vtk_last[field], h5_last[field]), field
+    assert_outputs_listed_once(run)
+    assert_each_written_once(run)
+
+
+# -- 2. T + T with --restart equals 2T in one go ------------------------------------------
+
+@pytest.mark.parametrize("precision", ["float64", "float32"])
+def test_restart_continues_bit_for_bit(request, precision):
+    runs = request.getfixturevalue("runs64" if precision == "float64" else "runs32")
+    full, split = runs["full"], runs["split"]
+    # --restart RUN_DIR --set time.end=...: the saved config.toml, then the override
+    cfg = tomllib.loads((split / "config.toml").read_text())
+    assert cfg["time"]["end"] == 2 * T and cfg["numerics"]["precision"] == precision
+    assert "restarted from" in (split / "log.txt").read_text()
+    a, info_a = final_checkpoint(full)
+    b, info_b = final_checkpoint(split)
+    assert info_a["step"] == info_b["step"] == 33 and info_a["time"] == info_b["time"]
+    assert_same_state(a, b, TOL[precision])
+    ta, sa = h5_snapshot(full)
+    tb, sb = h5_snapshot(split)
+    assert ta == tb == info_a["time"]
+    assert np.abs(sa["position"] - sb["position"]).max() < TOL[precision]
+    # the restarted run lists each output time once, and the same ones as the run in one go
+    assert_outputs_listed_once(split)
+    assert pvd_times(split) == pvd_times(full)
+    with h5py.File(full / "run.h5") as fa, h5py.File(split / "run.h5") as fb:
+        assert np.array_equal(fa["surface/time"][:], fb["surface/time"][:])
+        assert np.allclose(fa["gauges/height"][:], fb["gauges/height"][:], rtol=0, atol=TOL[precision],
+                           equal_nan=True)
+        io_total, wall_total = fb["meta"].attrs["io_time_s"], fb["meta"].attrs["wall_time_s"]
+    # wall and output time accumulate over both sessions (the first session's are in ckpt 17)
+    first = read_manifest(split / "checkpoints" / "ckpt_00000017")["scalars"]
+    assert 0 < first["io_time"] < io_total < wall_total and first["wall_time"] < wall_total
+
+
+def test_restart_of_a_finished_run_writes_nothing_twice(runs64, tmp_path):
+    run = tmp_path / "again"
+    shutil.copytree(runs64["half"], run)
+    before = pvd_files(run)
+    restart(run)  # nothing left to do: t >= time.end already
+    assert pvd_files(run) == before
+    assert_each_written_once(run)
+    assert_outputs_listed_once(run)
+    assert [p.name for p in sorted((run / "checkpoints").iterdir())] == ["ckpt_00000017"]
+
+
+# -- 3. a 2-rank checkpoint continued on 1 rank --------------------------------------------
+
+@pytest.fixture(scope="module")
+def one_rank_restart(runs64, tmp_path_factory):
+    run = tmp_path_factory.mktemp("to_one") / "run"
+    shutil.copytree(runs64["half"], run)
+    restart(run, "--set", f"time.end={2 * T}", n_ranks=1)
+    return run
+
+
+def test_restart_on_one_rank_from_two_rank_checkpoint(runs64, one_rank_restart):
+    run = one_rank_restart
+    n = n_expected(run)
+    assert "new: 2 -> 1" in (run / "log.txt").read_text()
+    fields, info = final_checkpoint(run)
+    assert info["n_ranks"] == 1 and info["n_rows"] == n and info["time"] >= 2 * T * (1 - 1e-12)
+    assert np.array_equal(fields["gid"], np.arange(n))
+    time, snap = h5_snapshot(run)
+    assert time == info["time"] and np.array_equal(snap["gid"], np.arange(n))
+    assert np.all(snap["rank"] == 0)
+    for _, name in read_pvd(run / "vtk" / "run.pvd"):  # every output time has every particle
+        with h5py.File(run / "run.h5") as f:
+            step = int(name[len("step_"):-len(".pvtu")])
+            assert f[f"snapshots/{step:08d}/gid"].shape == (n,)
+    assert_outputs_listed_once(run)
+    # one rank computes what two do, to round-off (tests/test_mpi.py: serial == parallel)
+    ref, ref_info = final_checkpoint(runs64["full"])
+    assert ref_info["step"] == info["step"]
+    assert np.abs(ref["x"] - fields["x"]).max() < 1e-9
+
+
+# -- 4. a checkpoint interrupted mid-write -------------------------------------------------
+
+def test_interrupted_checkpoint_leaves_previous_one_in_use(runs64, tmp_path):
+    from mpi4py import MPI
+
+    run = tmp_path / "crashed"
+    shutil.copytree(runs64["full"], run)
+    ckpts = run / "checkpoints"
+    # the run died while writing its step-33 checkpoint: only a partial piece, no manifest
+    good, last = ckpts / "ckpt_00000017", ckpts / "ckpt_00000033"
+    tmp = ckpts / ".tmp_00000033"
+    tmp.mkdir()
+    piece = (last / "rank_00000_piece_0000.h5").read_bytes()
+    (tmp / "rank_00000_piece_0000.h5").write_bytes(piece[: len(piece) // 2])
+    shutil.rmtree(last)
+    # and a renamed folder that lost a piece is not a checkpoint either
+    broken = ckpts / "ckpt_00000040"
+    shutil.copytree(good, broken)
+    (broken / "rank_00001_piece_0000.h5").unlink()
+
+    assert latest_checkpoint(run) == good
+    n = n_expected(run)
+    fields, scalars, config_toml = read_checkpoint(good, MPI.COMM_SELF,
+                                                   select=lambda f: np.ones(len(f["x"]), dtype=bool))
+    assert len(fields["x"]) == n and np.array_equal(np.sort(fields["gid"]), np.arange(n))
+    assert scalars["step"] == 17 and "float64" in config_toml
+
+    restart(run)  # config.toml already asks for 2T
+    log = (run / "log.txt").read_text()
+    assert f"restarted from {good}" in log
+    assert sorted(p.name for p in ckpts.iterdir()) == ["ckpt_00000017", "ckpt_00000033"]
+    a, _ = final_checkpoint(runs64["full"])
+    b, info = final_checkpoint(run)
+    assert info["step"] == 33
+    assert_same_state(a, b, TOL["float64"])
+    assert pvd_times(run) == pvd_times(runs64["full"])
+    assert_outputs_listed_once(run)
+
+
+# -- 5. render of a run whose series mixes 2-piece and 1-piece output times ------------------
+
+def test_render_after_rank_count_change(one_rank_restart, tmp_path):
+    png = tmp_path / "mixed.png"
+    proc = subprocess.run([sys.executable, "-m", "distsph.cli", "render", one_rank_restart, "--time", "0.001",
+                           "--out", png], capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    data = png.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 1000

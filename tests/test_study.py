@@ -1,0 +1,255 @@
+"""`distsph study`: the CI-sized still-water study end to end, resume, bad specs, failures.
+
+The module fixture runs studies/quick_still.toml once (6 CPU runs of ~6 s on
+an idle core); the resume test, which changes that study folder, comes last.
+"""
+
+import csv
+import math
+import re
+import shutil
+import subprocess
+import sys
+import time
+
+import pytest
+
+from conftest import ROOT
+from distsph import cli, study
+
+QUICK = ROOT / "studies" / "quick_still.toml"
+METRIC_COLUMNS = study.METRICS["still_water"]
+
+
+def _study_cli(*args):
+    return subprocess.run([sys.executable, "-m", "distsph.cli", "study", *map(str, args)], capture_output=True,
+                          text=True, cwd=ROOT, env=study.child_env(), timeout=900)
+
+
+def _rows(out):
+    with open(out / "study.csv", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    out = tmp_path_factory.mktemp("study") / "quick"
+    start = time.perf_counter()
+    proc = _study_cli(QUICK, "--out", out)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return {"out": out, "proc": proc, "seconds": time.perf_counter() - start}
+
+
+def _settings(row):
+    return row["physics.density_diffusion"], row["numerics.precision"]
+
+
+def test_one_row_per_point_with_finite_metrics(quick):
+    rows, out = _rows(quick["out"]), quick["out"]
+    assert [int(r["point"]) for r in rows] == list(range(6))
+    settings = {_settings(r) for r in rows}
+    assert settings == {(d, p) for d in ("renormalized", "molteni", "off") for p in ("float32", "float64")}
+    for r in rows:
+        assert r["status"] == "ok", r["message"]
+        config = (out / f"point_{r['point']}" / "config.toml").read_text()
+        diffusion, precision = _settings(r)
+        assert f'density_diffusion = "{diffusion}"' in config and f'precision = "{precision}"' in config
+        for key in METRIC_COLUMNS + ("particle_steps", "run_wall_s", "psteps_per_s", "wall_s", "peak_rss_mib"):
+            assert math.isfinite(float(r[key])), (r["point"], key, r[key])
+        assert float(r["particle_steps"]) > 0 and float(r["peak_rss_mib"]) > 50
+        assert float(r["psteps_per_s"]) == pytest.approx(float(r["particle_steps"]) / float(r["run_wall_s"]))
+    by = {_settings(r): float(r["p_err_max"]) for r in rows}
+    for p in ("float32", "float64"):  # the axis reaches the solver: no diffusion, noisier pressure
+        assert by[("off", p)] > 2 * by[("renormalized", p)]
+
+
+def _log_energies(log_text):
+    """(mass [kg], KE + PE [J]) of the first and the last output line of a run's log.txt."""
+    pat = re.compile(r"output t = \S+ s step \d+: N = \d+, mass = (\S+) kg.*KE = (\S+) J, PE = (\S+) J")
+    found = [tuple(map(float, m.groups())) for m in pat.finditer(log_text)]
+    assert len(found) >= 2
+    (m0, k0, p0), (m1, k1, p1) = found[0], found[-1]
+    return m0, k0 + p0, k1 + p1
+
+
+def test_still_water_drifts_agree_with_the_solver_log(quick):
+    """Masses rebuilt as density(t=0) dx^3 and KE + PE from the snapshots match the solver's own sums."""
+    from distsph.config import load_case
+
+    for r in _rows(quick["out"]):
+        run_dir = quick["out"] / f"point_{r['point']}"
+        m_log, e0_log, e1_log = _log_energies((run_dir / "log.txt").read_text())
+        _, snaps = study.read_snapshots(run_dir)
+        dx = load_case(run_dir / "config.toml").dx
+        assert (snaps[0]["density"] * dx**3).sum() == pytest.approx(m_log, rel=2e-6)
+        drift = float(r["energy_drift"])
+        assert drift == pytest.approx((e1_log - e0_log) / e0_log, rel=0.02, abs=2e-5)
+        assert abs(drift) > 1e-5 and float(r["mass_drift"]) == 0.0
+
+
+def test_markdown_table_and_plot_are_written(quick):
+    table = quick["proc"].stdout.strip()
+    lines = table.splitlines()
+    assert lines[0].startswith("| point | density_diffusion | precision |") and len(lines) == 2 + 6
+    assert table in (quick["out"] / "study.md").read_text()
+    png = (quick["out"] / "pareto.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 5000
+
+
+def test_pareto_front_is_non_empty_and_non_dominated(quick):
+    rows = _rows(quick["out"])
+    pts = [(float(r["run_wall_s"]), abs(float(r["p_err_max"])), r["pareto"] == "True") for r in rows]
+
+    def dominated(c, e):
+        return any(c2 <= c and e2 <= e and (c2 < c or e2 < e) for c2, e2, _ in pts)
+
+    assert any(on for _, _, on in pts)
+    for c, e, on in pts:
+        assert on != dominated(c, e), (c, e, on)
+    starred = [ln for ln in quick["proc"].stdout.splitlines()[2:] if ln.rstrip().endswith("| * |")]
+    assert len(starred) == sum(on for _, _, on in pts)
+
+
+def test_pareto_front_function():
+    assert study.pareto_front([1, 2, 3, 4, 2], [4, 1, 3, 0.5, 1]) == [0, 1, 3, 4]
+    assert study.pareto_front([], []) == []
+
+
+def test_points_of_grid_and_axis_modes():
+    axes = {"a": [1, 2, 3], "b": ["x", "y"]}
+    grid = [tuple(p.values.values()) for p in study.make_points(axes, "grid")]
+    assert grid == [(1, "x"), (1, "y"), (2, "x"), (2, "y"), (3, "x"), (3, "y")]
+    axis = [tuple(p.values.values()) for p in study.make_points(axes, "axis")]
+    assert axis == [(1, "x"), (2, "x"), (3, "x"), (1, "y")]
+
+
+def _spec(tmp_path, body, name="s.toml"):
+    path = tmp_path / name
+    path.write_text(f'case = "{ROOT / "cases" / "still_water.toml"}"\nmetric = "still_water"\n'
+                    f'out = "{tmp_path / "never"}"\n' + body)
+    return path
+
+
+@pytest.mark.parametrize("body, named", [
+    ('[axes]\n"physics.nonsense" = [1, 2]\n', "physics.nonsense"),
+    ('colour = "red"\n[axes]\n"time.cfl" = [0.2]\n', "colour"),
+    ('[axes]\n"time.cfl" = [0.2, 5.0]\n', "time.cfl"),
+    ('[axes]\ntime.cfl = [0.2]\n[set]\nphysics.xi = "lots"\n', "physics.xi"),
+    ('error = "sigma_II"\n[axes]\n"time.cfl" = [0.2]\n', "error"),
+    ('mode = "diagonal"\n[axes]\n"time.cfl" = [0.2]\n', "mode"),
+])
+def test_bad_spec_is_exit_2_naming_the_key(tmp_path, capsys, body, named):
+    code = cli.main(["study", str(_spec(tmp_path, body))])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and f"'{named}'" in err and len(err.splitlines()) == 1, err
+    assert not (tmp_path / "never").exists()
+
+
+def test_nested_tables_are_dotted_keys(tmp_path):
+    body = "[axes.time]\ncfl = [0.2, 0.3]\n[set.time]\nend = 0.05\n[set.output]\ninterval = 0.01\n"
+    spec = study.load_spec(_spec(tmp_path, body))
+    assert spec.common == ("time.end=0.05", "output.interval=0.01")
+    assert [p.values for p in spec.points] == [{"time.cfl": 0.2}, {"time.cfl": 0.3}]
+
+
+def test_failed_runs_are_recorded_and_do_not_stop_the_study(tmp_path, monkeypatch):
+    calls = []
+
+    def failing(spec, point, run_dir):
+        calls.append(point.index)
+        return [sys.executable, "-c", "import sys; print('[0] stopping: boom at step 7', file=sys.stderr); "
+                "sys.exit(3)"]
+
+    monkeypatch.setattr(study, "run_command", failing)
+    spec = study.load_spec(_spec(tmp_path, '[axes]\n"time.cfl" = [0.2, 0.3]\n[set]\n"time.end" = 0.05\n'
+                                     '"output.interval" = 0.01\n'),
+                           out=tmp_path / "failing")
+    result = study.run_study(spec)
+    assert calls == [0, 1] and result["front"] == []
+    for r in _rows(spec.out):
+        assert r["status"] == "failed" and r["exit_code"] == "3"
+        assert r["message"] == "particle lost: [0] stopping: boom at step 7"
+        assert all(math.isnan(float(r[k])) for k in METRIC_COLUMNS)
+    assert (spec.out / "pareto.png").stat().st_size > 1000 and "| failed |" in result["table"]
+    study.run_study(spec)
+    assert calls == [0, 1]  # failed points are not run again ...
+    study.run_study(spec, retry_failed=True)
+    assert calls == [0, 1, 0, 1]  # ... unless asked
+
+
+def test_changed_settings_do_not_reuse_a_point(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(study, "run_command", lambda *a: [sys.executable, "-c", "raise SystemExit(3)"])
+    out = tmp_path / "changed"
+    study.run_study(study.load_spec(_spec(tmp_path, '[axes]\n"time.cfl" = [0.2]\n'), out=out))
+    code = cli.main(["study", str(_spec(tmp_path, '[axes]\n"time.cfl" = [0.3]\n', "t.toml")), "--out", str(out)])
+    assert code == 2 and "point_0.json was made with other settings" in capsys.readouterr().err
+
+
+FAKE_SOLITARY_RUN = """
+import sys
+from pathlib import Path
+import h5py
+from distsph.analysis import synthetic
+run_dir, speed, psteps = Path(sys.argv[1]), sys.argv[2], float(sys.argv[3])
+rec = synthetic.soliton_record(amplitude=0.045, amplitude_end=0.031, speed=speed, delta=0.01, dx=0.0039)
+run_dir.mkdir(parents=True)
+(run_dir / "config.toml").write_text("")
+with h5py.File(run_dir / "run.h5", "w") as f:
+    s = f.create_group("surface")
+    s["x"], s["time"], s["height"] = rec["x"], rec["time"], rec["height"]
+    s.attrs.update(rec["attrs"])
+    m = f.create_group("meta")
+    m.attrs["config_toml"] = ("[resolution]\\ndelta = 0.01\\n[[fluid]]\\nx = [0.0, 10.13]\\nz = [0.0, 0.103]\\n"
+                              "[[fluid]]\\nx = [10.0, 10.13]\\nz = [0.0, 0.17]\\n")
+    m.attrs.update(particle_steps=psteps, wall_time_s=10.0, n_particles=1000, steps=7, devices="cuda:0")
+"""
+
+
+def test_solitary_metric_on_synthetic_runs(tmp_path, monkeypatch):
+    """Fake runs write exact c2 and c1 solitons: sigma_II is ~0 for c2 and the c1-c2 offset for c1."""
+    script = tmp_path / "fake_run.py"
+    script.write_text(FAKE_SOLITARY_RUN)
+    fake = {0.2: ("c2", "2e9"), 0.3: ("c1", "1e9")}  # the exact wave costs more: both on the front
+    monkeypatch.setattr(study, "run_command", lambda spec, point, run_dir: [
+        sys.executable, str(script), str(run_dir), *fake[point.values["time.cfl"]]])
+    spec_path = tmp_path / "sol.toml"
+    spec_path.write_text(f'case = "{ROOT / "cases" / "solitary_e.toml"}"\nmetric = "solitary"\n'
+                         '[axes]\n"time.cfl" = [0.2, 0.3]\n')
+    spec = study.load_spec(spec_path, out=tmp_path / "sol")
+    result = study.run_study(spec)
+    c2, c1 = _rows(spec.out)
+    assert c2["status"] == c1["status"] == "ok" and c2["peak_mem_mib"] == "n/a"
+    assert float(c2["particle_steps"]) == 2e9 and float(c2["psteps_per_s"]) == 2e8
+    assert float(c2["sigma_II"]) < 5e-3 < float(c1["sigma_II"]) and float(c1["rms_c1"]) < 5e-3
+    assert int(c2["n_speeds"]) >= 5 and result["front"] == [0, 1]
+
+
+def test_launch_measures_each_child_and_times_out(tmp_path):
+    big = study.launch([sys.executable, "-c", "import time; b = b'x' * (300 * 2**20); time.sleep(0.3)"],
+                       tmp_path / "big.log")
+    small = study.launch([sys.executable, "-c", "pass"], tmp_path / "small.log")
+    assert big.exit_code == 0 and big.maxrss_kib / 1024 > 300
+    assert small.maxrss_kib / 1024 < 100  # its own peak, not the largest child's so far, nor this process's
+    slow = study.launch([sys.executable, "-c", "import time; time.sleep(60)"], tmp_path / "slow.log", timeout_s=1)
+    assert slow.timed_out and slow.exit_code != 0 and slow.wall_s < 20
+
+
+def test_resumed_study_does_not_rerun_finished_points(quick):
+    """Last in this file: it deletes point 5 of the shared study and resumes the study."""
+    out = quick["out"]
+    stamps = {k: ((out / f"point_{k}" / "run.h5").stat().st_mtime_ns, (out / f"point_{k}.json").stat().st_mtime_ns)
+              for k in range(5)}
+    for path in out.glob("point_5*"):
+        if path.is_dir():
+            shutil.rmtree(path)
+        else:
+            path.unlink()
+    proc = _study_cli(QUICK, "--out", out)
+    assert proc.returncode == 0, proc.stderr
+    assert re.findall(r"(point_\d+): running", proc.stderr) == ["point_5"]
+    assert len(re.findall(r"point_\d+: finished earlier, not run again", proc.stderr)) == 5
+    for k, stamp in stamps.items():
+        assert ((out / f"point_{k}" / "run.h5").stat().st_mtime_ns,
+                (out / f"point_{k}.json").stat().st_mtime_ns) == stamp
+    rows = _rows(out)
+    assert len(rows) == 6 and rows[5]["status"] == "ok" and (out / "point_5" / "run.h5").is_file()
