@@ -10,13 +10,14 @@ the sizes up to 2.5 M, a 3D block (a wide periodic dam-break block), warms up
 sorting, both neighbour passes of both evaluations, integration and the CFL
 reduction included) and prints a table: particles, steps, wall seconds,
 particle-steps per second (PSPS), neighbour pairs evaluated per second,
-device memory per particle, and the share of each kernel in the step
+device memory per particle (steady and peak), and the share of each kernel in the step
 (CUDA activity timing on a GPU, host timing of the phases on a CPU).
 It also times Warp's own ``example_sph`` at a similar particle count, as a
 fixed reference point for the card.
 """
 
 import argparse
+import gc
 import math
 import os
 import platform
@@ -116,25 +117,49 @@ def _short(name: str) -> str:
     return name[:24]
 
 
+def timed(step, device: str, *, warm: int, count: int) -> float:
+    """Wall seconds of ``count`` calls of ``step`` after ``warm`` untimed ones, device synchronised."""
+    for _ in range(warm):
+        step()
+    wp.synchronize_device(device)
+    t0 = time.perf_counter()
+    for _ in range(count):
+        step()
+    wp.synchronize_device(device)
+    return time.perf_counter() - t0
+
+
 def measure(cfg, device: str, steps: int) -> dict:
+    """Time ``steps`` whole steps after 3 warm-up steps; device memory of this case alone.
+
+    Memory: the mempool's bytes in use after the steps minus before the solver
+    existed (the steady footprint), and its high-water mark over the same
+    baseline when this case set a new one (Warp cannot reset the mark, so a
+    smaller case after a larger one reports no peak). CPU: the state's arrays.
+    """
+    gpu = device != "cpu"
+    gc.collect()
+    base = wp.get_mempool_used_mem_current(device) if gpu else 0
+    high0 = wp.get_mempool_used_mem_high(device) if gpu else 0
     dist = Distributor()
     s = Solver(cfg, dist, device)
     s.populate()
-    for _ in range(3):
-        s.step()
-    wp.synchronize_device(device)
-    mem0 = wp.get_mempool_used_mem_current(device) if device != "cpu" else 0
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        s.step()
-    wp.synchronize_device(device)
-    wall = time.perf_counter() - t0
+    wall = timed(s.step, device, warm=3, count=steps)
     nbrs = mean_neighbours(s)
-    mem = wp.get_mempool_used_mem_high(device) if device != "cpu" else s.state.nbytes()
+    if gpu:
+        steady = wp.get_mempool_used_mem_current(device) - base
+        high = wp.get_mempool_used_mem_high(device)
+        peak = high - base if high > high0 else float("nan")
+    else:
+        steady = peak = s.state.nbytes()
     psps = s.n_global * steps / wall
-    return {"n": s.n_global, "steps": steps, "wall": wall, "psps": psps, "nbrs": nbrs,
-            "pairs": psps * nbrs * (4 if s.k_grad is not None else 2), "bytes": max(mem, mem0) / s.n_global,
-            "shares": kernel_shares(s), "images": s.state.n_img / max(s.state.n_own, 1)}
+    out = {"n": s.n_global, "steps": steps, "wall": wall, "psps": psps, "nbrs": nbrs,
+           "pairs": psps * nbrs * (4 if s.k_grad is not None else 2), "bytes": steady / s.n_global,
+           "peak_bytes": peak / s.n_global, "shares": kernel_shares(s),
+           "images": s.state.n_img / max(s.state.n_own, 1)}
+    del s
+    gc.collect()
+    return out
 
 
 def warp_example_sph(n_target: float, device: str, frames: int = 2) -> dict:
@@ -155,13 +180,7 @@ def warp_example_sph(n_target: float, device: str, frames: int = 2) -> dict:
     spec.loader.exec_module(mod)
     with wp.ScopedDevice(device):
         ex = mod.Example(stage_path=None)
-        ex.step()
-        wp.synchronize_device(device)
-        t0 = time.perf_counter()
-        for _ in range(frames):
-            ex.step()
-        wp.synchronize_device(device)
-        wall = time.perf_counter() - t0
+        wall = timed(ex.step, device, warm=1, count=frames)
     substeps = ex.sim_step_to_frame_ratio * frames
     return {"n": ex.n, "steps": substeps, "wall": wall, "psps": ex.n * substeps / wall}
 
@@ -214,11 +233,11 @@ def table(rows, ref, args) -> str:
              f"Warp {wp.__version__}, commit {commit}, {args.precision}, {args.steps} timed steps after 3 warm-up "
              f"steps; options {args.set or 'defaults'}.", "",
              "| case | particles | images/particle | steps | wall s | particle-steps/s | neighbours | pairs/s | "
-             "device B/particle |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+             "device B/particle (steady) | peak B/particle |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for kind, r in rows:
         lines.append(f"| {kind} | {r['n']:,d} | {r['images']:.2f} | {r['steps']} | {r['wall']:.3f} | {r['psps']:.3g} | "
-                     f"{r['nbrs']:.1f} | {r['pairs']:.3g} | {r['bytes']:.0f} |")
+                     f"{r['nbrs']:.1f} | {r['pairs']:.3g} | {r['bytes']:.0f} | {r['peak_bytes']:.0f} |")
     if ref:
         lines += ["", f"Warp example_sph reference: {ref['n']:,d} particles, {ref['steps']} steps in "
                       f"{ref['wall']:.3f} s: {ref['psps']:.3g} particle-steps/s (one neighbour pass pair per step)."]

@@ -51,7 +51,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "length": Key(2.0, float, "tank length L along x [m]; walls at x=0 and x=L", 0.0, 1e4, True),
         "height": Key(0.4, float, "top of the neighbour grid [m]; particles above are still handled", 0.0, 1e3, True),
         "n_y": Key(1, int, "spanwise lattice count; periodic slab width = n_y*dx", 1, 4096),
-        "dimension": Key(3, int, "spatial dimension (the quasi-2D slab is 3)", choices=(3,)),
+        "dimension": Key(3, int, "3: the paper's quasi-2D periodic slab; 2: a true x-z plane "
+                         "(2D kernel, no y, masses per metre of width)", choices=(2, 3)),
     },
     "resolution": {
         "delta": Key(0.02, float, "kernel support radius delta [m]", 0.0, 1.0, True),
@@ -152,10 +153,23 @@ class Config:
 
     # Derived quantities (SCHEME.md, notation) -------------------------------------
     @property
+    def dim(self) -> int:
+        """Spatial dimension: 3 (quasi-2D slab) or 2 (x-z plane)."""
+        return self.domain.dimension
+
+    @property
     def dx(self) -> float:
-        """Lattice spacing dx = (4 pi delta^3 / (3 N))^(1/3) [m]."""
+        """Lattice spacing [m]: N particles in the support, (4 pi delta^3 / (3 N))^(1/3) in 3D,
+        (pi delta^2 / N)^(1/2) in 2D (N = 20 in 2D gives the dx of N = 70 in 3D)."""
         d, n = self.resolution.delta, self.resolution.neighbours
+        if self.dim == 2:
+            return math.sqrt(math.pi * d**2 / n)
         return (4.0 * math.pi * d**3 / (3.0 * n)) ** (1.0 / 3.0)
+
+    @property
+    def cell_volume(self) -> float:
+        """Lattice cell volume dx^3 [m^3] in 3D, area dx^2 [m^2] in 2D (mass = rho * this)."""
+        return self.dx**self.dim
 
     @property
     def h(self) -> float:
@@ -171,8 +185,8 @@ class Config:
 
     @property
     def width(self) -> float:
-        """Spanwise (periodic) width W_y = n_y dx [m]."""
-        return self.domain.n_y * self.dx
+        """Spanwise (periodic) width W_y = n_y dx [m]; 0 in 2D."""
+        return 0.0 if self.dim == 2 else self.domain.n_y * self.dx
 
     def to_toml(self) -> str:
         return dumps_toml(self.as_dict())
@@ -354,7 +368,13 @@ def _check_cross(tree) -> None:
     walls, periodic = tree["physics"]["walls"], tree["physics"]["periodic"]
     if "y" in periodic and ({"y_min", "y_max"} & set(walls)):
         raise ConfigError("'physics.walls': y walls cannot be combined with a periodic y axis")
-    if "y" not in periodic:
+    if tree["domain"]["dimension"] == 2:
+        if periodic or {"y_min", "y_max"} & set(walls):
+            raise ConfigError("'physics.periodic': a 2D case (domain.dimension = 2) has no y axis: set periodic = [] "
+                              "and no y walls")
+        if tree["domain"]["n_y"] != 1:
+            raise ConfigError("'domain.n_y': must be 1 in 2D (domain.dimension = 2)")
+    elif "y" not in periodic:
         raise ConfigError("'physics.periodic': the quasi-2D slab needs 'y' periodic (y walls are not implemented)")
 
 

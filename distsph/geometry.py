@@ -94,10 +94,11 @@ def build_particles(cfg, x_lo: float = -np.inf, x_hi: float = np.inf) -> dict[st
         mine = keep & (x >= x_lo) & (x < x_hi)
         z = (k[mine] + 0.5) * dx
         drho = rho0 * g * (lat.level - z) / cs**2
+        y = np.zeros(z.shape) if cfg.dim == 2 else (j[mine] + 0.5) * dx
         parts.append({
-            "x": np.stack([x[mine], (j[mine] + 0.5) * dx, z], axis=1),
+            "x": np.stack([x[mine], y, z], axis=1),
             "drho": drho,
-            "mass": (rho0 + drho) * dx**3,
+            "mass": (rho0 + drho) * cfg.cell_volume,
             "gid": (base + local_id[mine]).astype(np.int32),
         })
         base += int(np.count_nonzero(keep))

@@ -1,6 +1,6 @@
 """Renormalised density gradient, the "L" correction (SCHEME.md):
 
-    M_i = sum_j (r_j - r_i) (x) gradW_ij V_j       (symmetric 3x3)
+    M_i = sum_j (r_j - r_i) (x) gradW_ij V_j       (symmetric 3x3; 2x2 in 2D, padded with M_yy = 1)
     G_i = inverse(M_i) sum_j (rho_j - rho_i) gradW_ij V_j      [kg/m^4]
 
 With this sign convention G_i is exact for any linear density field, at a free
@@ -23,10 +23,12 @@ from .neighbors import Grid, cell_of, make_row_range
 from .params import params_struct
 
 
-def make_gradient_kernel(scalar, *, reach: int = 1):
+def make_gradient_kernel(scalar, *, reach: int = 1, dim: int = 3):
     S = scalar
     V = wp.types.vector(3, S)
     M33 = wp.types.matrix((3, 3), S)
+    # In 2D (x-z) the sum leaves M's y row and column zero: M + e_y e_y^T is the 2x2 block's inverse problem.
+    y_fill = M33(S(0.0), S(0.0), S(0.0), S(0.0), S(1.0 if dim == 2 else 0.0), S(0.0), S(0.0), S(0.0), S(0.0))
     P = params_struct(scalar)
     _, kernel_f = make_kernel_funcs(scalar)
     rows, row_range = make_row_range(reach)
@@ -39,7 +41,7 @@ def make_gradient_kernel(scalar, *, reach: int = 1):
         xi = x[i]
         drho_i = drho[i]
         c = cell_of(grid, xi)
-        m = M33()
+        m = y_fill
         g = V()
         for t in range(rows):
             rng = row_range(grid, c, t)

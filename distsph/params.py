@@ -47,7 +47,7 @@ def make_params(cfg, precision):
     P = params_struct(precision.scalar)()
     h = cfg.h
     q = cfg.resolution.support
-    c0, c1 = normalization(h, q, 3, cfg.physics.kernel_normalization)
+    c0, c1 = normalization(h, q, cfg.dim, cfg.physics.kernel_normalization)
     cs = cfg.sound_speed
     dx = cfg.dx
     k = cfg.walls.stiffness * (cs / dx) ** 2

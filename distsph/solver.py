@@ -72,7 +72,7 @@ class Solver:
         mode = cfg.physics.density_diffusion
         reach = cfg.numerics.cell_reach
         self.k_deriv = make_derivative_kernel(S, walls=walls, diffusion=mode, reach=reach)
-        self.k_grad = make_gradient_kernel(S, reach=reach) if mode == "renormalized" else None
+        self.k_grad = make_gradient_kernel(S, reach=reach, dim=self.cfg.dim) if mode == "renormalized" else None
         self.k_predict, self.k_correct = make_integrator(S, walls)
         self.k_wall = make_wall_force_kernel(S, walls)
         self.k_diag = make_diagnostics_kernel(S)

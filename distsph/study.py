@@ -603,7 +603,7 @@ def pressure_error(cfg, level: float, snaps: list[dict]) -> tuple[float, float]:
 
 def drifts(cfg, first: dict, last: dict) -> dict:
     """Relative change of KE + PE, of the mass and of the mean density from ``first`` (t = 0) to ``last``."""
-    mass0 = first["density"] * cfg.dx**3  # geometry.build_particles: m = (rho0 + drho) dx^3
+    mass0 = first["density"] * cfg.cell_volume  # geometry.build_particles: m = (rho0 + drho) dx^dim
     where = np.searchsorted(first["gid"], last["gid"])
     if np.any(where >= first["gid"].size) or np.any(first["gid"][np.minimum(where, first["gid"].size - 1)]
                                                     != last["gid"]):

@@ -39,3 +39,28 @@ def test_linear_density_gradient_exact_inside_and_at_free_surface(wp, precision,
     img = slice(st.n_own + st.n_halo, st.n_total)
     src = st["src"].numpy()[img]
     np.testing.assert_array_equal(st["grad"].numpy()[img], st["grad"].numpy()[src])
+
+
+@pytest.mark.parametrize("precision,tol", [("float32", 1e-5), ("float64", 1e-10)])
+def test_linear_density_gradient_exact_in_2d(wp, precision, tol):
+    """The 2D mode (x-z plane): the 2x2 renormalisation, padded with M_yy = 1, is exact too."""
+    cfg = tank(domain={"length": 0.2, "n_y": 1, "dimension": 2}, physics={"walls": [], "periodic": []},
+               resolution={"neighbours": 20}, numerics={"precision": precision},
+               fluid=[{"x": [0.04, 0.16], "z": [0.02, 0.12]}])
+    s = Solver(cfg, Distributor(), "cpu")
+    s.populate()
+    st, n = s.state, s.state.n_own
+    rng = np.random.default_rng(5)
+    x = st["x"].numpy()[:n] + rng.uniform(-0.2, 0.2, size=(n, 3)) * cfg.dx * np.array([1.0, 0.0, 1.0])
+    slope = np.array([30.0, 0.0, -80.0])  # kg/m^4
+    drho = (x - x.mean(axis=0)) @ slope
+    st["x"].assign(x)
+    st["drho"].assign(drho.astype(st["drho"].dtype._type_))
+    grid = s.prepare()
+    s.n_fallback.zero_()
+    s.gradient_pass(grid)
+    grad = st["grad"].numpy()[:n]
+    assert st.n_total == n and int(s.n_fallback.numpy()[0]) == 0  # no images in 2D, no fallback
+    err = np.linalg.norm(grad - slope, axis=1) / np.linalg.norm(slope)
+    assert err.max() < 10 * tol, f"{err.max():.2e}"
+    assert np.all(grad[:, 1] == 0.0)
