@@ -148,7 +148,7 @@ class Solver:
         st, n = self.state, self.state.n_own
         if n == 0:
             return
-        keys, order = self.cells.sort_keys(st["x"], n)
+        _, order = self.cells.sort_keys(st["x"], n)
         for name in MIGRATE:
             old = st[name]
             new = wp.empty_like(old)

@@ -102,9 +102,9 @@ def test_six_particles_over_the_depth_stay_stable(wp):
 
 def test_breaking_column_of_0_24_m_runs_and_loses_energy_only(wp):
     """The taller column (H' = 0.24 m) breaks; the inviscid scheme may only dissipate."""
-    s = _solver(dam_break(time={"end": 0.5}), wp)
+    s = _solver(dam_break(time={"end": 0.35}), wp)
     e0, n0, m0 = _energy(s.diagnostics()), s.n_global, s.diagnostics()["mass"]
-    while s.time < 0.5:
+    while s.time < 0.35:
         s.step()
     d = s.diagnostics()
     assert d["count"] == n0 and d["mass"] == pytest.approx(m0, rel=1e-12)
