@@ -1,8 +1,9 @@
 """Command line: ``distsph run | info | analyze | render | study``.
 
-Exit status: 0 done; 2 bad case file, bad option or unusable run directory
-(nothing written); 3 the run stopped because a particle was lost (the last
-checkpoint is kept).
+Exit status: 0 done (or stopped at time.max_steps / time.wall_limit, with a
+checkpoint); 2 bad case file, bad option or unusable run directory (nothing
+written); 3 the run stopped because a particle was lost (the last checkpoint is
+kept); 4 stopped by SIGTERM or SIGINT, checkpointed (continue with --restart).
 """
 
 import argparse
@@ -96,13 +97,14 @@ def cmd_run(args) -> int:
     setup_logging(dist.rank, out / "log.txt")
     device = dist.choose_device(cfg.numerics.device)
     try:
-        Run(cfg, dist, device, out, restart=args.restart is not None).execute()
+        run = Run(cfg, dist, device, out, restart=args.restart is not None)
+        run.execute()
     except RunDirError as exc:
         log.error("%s", exc)
         return 2
     except ParticleLost:
         return 3
-    return 0
+    return 4 if run.signalled else 0
 
 
 def cmd_info(args) -> int:

@@ -13,6 +13,7 @@ newest, and the CLI exits with status 3.
 
 import logging
 import shutil
+import signal
 import time as wallclock
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -161,7 +162,26 @@ class Run:
 
     # The loop ---------------------------------------------------------------
     def execute(self) -> dict:
-        """Step to the end time; returns the final diagnostics."""
+        """Step to the end time; returns the final diagnostics.
+
+        SIGTERM or SIGINT (a batch system's time limit, Ctrl-C) does not kill
+        the run: it finishes the step, every rank agrees within 10 steps, the
+        state is checkpointed and ``self.signalled`` names the signal (the CLI
+        then exits with status 4; continue with ``--restart``).
+        """
+        s, cfg = self.solver, self.cfg
+        self.signalled = None
+        previous = {sig: signal.signal(sig, self._on_signal) for sig in (signal.SIGTERM, signal.SIGINT)}
+        try:
+            return self._loop()
+        finally:
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
+
+    def _on_signal(self, signum, frame) -> None:
+        self.signalled = signal.Signals(signum).name
+
+    def _loop(self) -> dict:
         s, cfg = self.solver, self.cfg
         log.info("run %s: %d particles on %d rank(s) [%s], dx = %.4g m, c_s = %.4g m/s",
                  cfg.case.name, s.n_global, self.dist.size, ", ".join(self.devices), cfg.dx, cfg.sound_speed)
@@ -185,14 +205,19 @@ class Run:
         cfg, s = self.cfg.time, self.solver
         if cfg.max_steps > 0 and s.step_count >= cfg.max_steps:
             return True
-        if cfg.wall_limit <= 0 or s.step_count % 10:
+        if s.step_count % 10:
             return False
-        over = wallclock.perf_counter() - self.stats.wall_start > cfg.wall_limit
-        if self.dist.max(float(over)) > 0:  # every rank stops at the same step
+        over = cfg.wall_limit > 0 and wallclock.perf_counter() - self.stats.wall_start > cfg.wall_limit
+        code = self.dist.max(float(over) + 2.0 * float(self.signalled is not None))  # 1: wall, 2: signal
+        stop = (code in (1.0, 3.0), code >= 2.0)
+        if stop[0]:  # every rank stops at the same step
             log.warning("wall limit %.0f s reached at t = %.4f s (step %d): checkpointing; "
                         "continue with --restart %s", cfg.wall_limit, s.time, s.step_count, self.out)
-            return True
-        return False
+        if stop[1]:
+            self.signalled = self.signalled or "a signal on another rank"
+            log.warning("stopping on %s at t = %.4f s (step %d): checkpointing; continue with --restart %s",
+                        self.signalled, s.time, s.step_count, self.out)
+        return code > 0
 
     def _events(self, force_snapshot: bool = False) -> None:
         s, t0 = self.solver, wallclock.perf_counter()

@@ -6,16 +6,21 @@ emptying and more ranks than fluid slabs are in test_mpi.py; the long
 still-water run (energy must not grow) is test_still_water.py.
 """
 
+import os
+import signal
 import subprocess
 import sys
+import time
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from conftest import ROOT
+from conftest import ROOT, mpiexec
 from distsph.decomp.distributor import Distributor
 from distsph.io.checkpoint import latest_checkpoint, read_manifest
 from distsph.solver import ParticleLost, Solver
+from distsph.study import child_env
 from helpers import dam_break, tank
 
 
@@ -111,3 +116,57 @@ def test_breaking_column_of_0_24_m_runs_and_loses_energy_only(wp):
     assert _energy(d) < e0 and d["kinetic"] > 0.01 * (e0 - _energy(d))
     x = s.state.owned_numpy(("x",))["x"]
     assert np.max(x[:, 2][x[:, 0] < 0.5]) > 0.103 + 0.01  # the wave has left the column
+
+
+def _descendants(pid: int) -> list[int]:
+    out, todo = [], [pid]
+    while todo:
+        p = todo.pop()
+        try:
+            for task in Path(f"/proc/{p}/task").iterdir():
+                kids = [int(c) for c in (task / "children").read_text().split()]
+                out += kids
+                todo += kids
+        except OSError:
+            continue
+    return out
+
+
+def _wait_for_stepping(proc, log_path: Path, timeout: float = 180.0) -> None:
+    start = time.monotonic()
+    while time.monotonic() - start < timeout:
+        if proc.poll() is not None:
+            pytest.fail(f"run ended early ({proc.returncode}): {proc.stderr.read()[-2000:]}")
+        if log_path.exists() and "particle-steps/s" in log_path.read_text():
+            return
+        time.sleep(0.2)
+    pytest.fail("the run did not start stepping")
+
+
+@pytest.mark.parametrize("ranks", [1, 2])
+def test_sigterm_checkpoints_and_the_run_continues(tmp_path, ranks):
+    """A batch system's SIGTERM: exit 4 with a checkpoint of the step reached; --restart goes on.
+
+    With two ranks only rank 1's process gets the signal: the ranks must agree to stop together.
+    """
+    out = tmp_path / "run"
+    args = ["-m", "distsph.cli", "run", "cases/default.toml", "--out", str(out), "--device", "cpu",
+            "--set", "output.interval=0", "--set", "output.progress_interval=0.2"]
+    launcher = [mpiexec(), "-n", str(ranks)] if ranks > 1 else []
+    proc = subprocess.Popen([*launcher, sys.executable, *args], cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=child_env())
+    _wait_for_stepping(proc, out / "log.txt")
+    pythons = [p for p in _descendants(proc.pid) if "python" in Path(f"/proc/{p}/exe").resolve().name]
+    target = proc.pid if ranks == 1 else sorted(pythons)[-1]
+    os.kill(target, signal.SIGTERM)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 4, err[-2000:]
+    assert "stopping on SIGTERM" in err or "stopping on a signal on another rank" in err, err[-2000:]
+    print(next(line for line in err.splitlines() if "stopping on" in line))
+    manifest = read_manifest(latest_checkpoint(out))
+    assert manifest["step"] > 0 and 0.0 < manifest["time"] < 1.0 and manifest["n_rows"] == 3634
+    more = subprocess.run([*launcher, sys.executable, "-m", "distsph.cli", "run", "--restart", str(out),
+                           "--set", f"time.max_steps={manifest['step'] + 10}"], cwd=ROOT, capture_output=True,
+                          text=True, env=child_env(), timeout=300)
+    assert more.returncode == 0, more.stderr[-2000:]
+    assert read_manifest(latest_checkpoint(out))["step"] == manifest["step"] + 10
