@@ -267,11 +267,12 @@ class Run:
         t_h5 = wallclock.perf_counter()
         self.snapshot_step = s.step_count
         d = s.diagnostics()
-        log.info("output t = %.4f s step %d: N = %d, mass = %.6g kg, momentum = (%.3g, %.3g, %.3g) kg m/s, "
-                 "KE = %.4g J, PE = %.6g J, max |v| = %.4g m/s, bottom force = %.5g N; "
+        per = "/m" if self.cfg.dim == 2 else ""  # 2D: per metre of width
+        log.info("output t = %.4f s step %d: N = %d, mass = %.6g kg%s, momentum = (%.3g, %.3g, %.3g) kg m/s%s, "
+                 "KE = %.4g J%s, PE = %.6g J%s, max |v| = %.4g m/s, bottom force = %.5g N%s; "
                  "written in %.4f s (VTK %.4f s, HDF5 %.4f s)",
-                 s.time, s.step_count, d["count"], d["mass"], d["px"], d["py"], d["pz"], d["kinetic"],
-                 d["potential"], d["vmax"], d["bottom_force"], t_h5 - t0, t_vtk - t0, t_h5 - t_vtk)
+                 s.time, s.step_count, d["count"], d["mass"], per, d["px"], d["py"], d["pz"], per, d["kinetic"],
+                 per, d["potential"], per, d["vmax"], d["bottom_force"], per, t_h5 - t0, t_vtk - t0, t_h5 - t_vtk)
 
     def sample(self) -> None:
         height, gauges = self.sampler.sample(self.solver.state, self.dist)
