@@ -56,7 +56,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
     },
     "resolution": {
         "delta": Key(0.02, float, "kernel support radius delta [m]", 0.0, 1.0, True),
-        "neighbours": Key(70, int, "mean neighbour count N: dx = (4 pi delta^3/(3N))^(1/3)", 8, 1000),
+        "neighbours": Key(70, int, "mean neighbour count N: dx = (4 pi delta^3/(3N))^(1/3); 2D: (pi delta^2/N)^(1/2)", 8, 1000),
         "support": Key(3.0, float, "delta/h", 1.5, 5.0),
     },
     "physics": {
