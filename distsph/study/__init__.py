@@ -1,0 +1,211 @@
+"""``distsph study SPEC.toml``: the speed-against-accuracy sweep of one case.
+
+A study spec is TOML data (nothing in it is executed)::
+
+    case = "../cases/still_water.toml"   # relative to the spec file
+    ranks = 1                            # MPI ranks per run (mpiexec next to sys.executable if > 1)
+    device = "cpu"                       # auto | cpu | cuda, passed to `distsph run --device`
+    out = "studies/quick_still"          # study folder, relative to the working directory
+    metric = "still_water"               # still_water | solitary
+    mode = "grid"                        # grid: every combination; axis: one axis at a time
+    cost = "wall_time"                   # Pareto abscissa: particle_steps | wall_time
+    error = "p_err_max"                  # Pareto ordinate: a column of the metric
+    timeout_s = 0                        # kill a run after this wall time [s]; 0: no limit
+
+    [axes]                               # case key -> list of values (TOML values)
+    "physics.density_diffusion" = ["renormalized", "molteni", "off"]
+    "numerics.precision" = ["float32", "float64"]
+
+    [set]                                # overrides common to every run
+    "time.end" = 0.3
+
+Keys may be quoted (``"time.end" = 0.3``) or nested tables (``[set.time]``).
+The spec is checked like a case file before anything runs or is written: an
+unknown key or a bad value is a :class:`ConfigError` naming it (exit status
+2), and every point's case is loaded with its overrides, so an axis key that
+is not a case key, or a value out of its range, stops the study at once.
+
+Each point K runs ``distsph run CASE --set ... --out OUT/point_K`` in a child
+process. ``OUT/point_K.json`` records the child (settings, exit status,
+message, wall time [s], peak RSS [MiB]) and ``OUT/point_K.log`` its output. A
+point whose record says it finished is not run again (a study resumes where
+it stopped); a record made with other settings stops the study (exit 2).
+Failed points (non-zero exit; 3 = a particle was lost) are recorded, not run
+again unless ``retry_failed``, and never abort the study.
+
+Outputs: ``OUT/study.csv``, ``OUT/study.md`` (the Markdown table),
+``OUT/pareto.png`` (error against cost, log axes, Pareto front marked and
+labelled) and a copy of the spec, ``OUT/spec.toml``. Metrics are measured
+again from each run directory every time the study is (re)run.
+
+Still-water metrics (``metric = "still_water"``), from the ``run.h5``
+snapshots (docs/run_layout.md); the second half is the snapshots with
+t >= t_end / 2 (t = 0 excluded):
+
+- ``p_err_max``, ``p_err_rms``: max and RMS over interior particles of
+  |p_mean - p_ref| / p_ref, where p_mean is each particle's (by ``gid``)
+  time-mean pressure over the second half and p_ref = rho0 g (level - z_mean)
+  at its time-mean height; level = the still-water level of the case's
+  (single) fluid block as the lattice fills it (``geometry.filled_levels``),
+  interior = more than delta from the walls x = 0, x = L, z = 0 and below
+  level - delta.
+- ``vmax_over_c0``: the largest speed over the second half / sqrt(g H), H =
+  ``physics.depth``.
+- ``energy_drift``: (E(t_end) - E(0)) / E(0) with E = sum m (|v|^2/2 + g z)
+  (kinetic + potential about z = 0; the elastic energy of the weakly
+  compressible fluid is not included), m = density(t = 0) dx^3 per particle,
+  which is exactly the mass ``geometry.build_particles`` gives (snapshots do
+  not store mass).
+- ``mass_drift``: (M(t_end) - M(0)) / M(0) with the same m per gid: masses are
+  constant in this scheme, so it is non-zero only if particles go missing
+  from the snapshots (a lost particle fails the run with exit 3 first).
+- ``density_drift``: relative change of the mean density from t = 0 to
+  t_end (the compression of the column, which the mass cannot show).
+
+Solitary metrics (``metric = "solitary"``): ``sigma_II`` (RMS deviation from
+the second-order speed c2), ``rms_c1``, ``n_speeds`` and ``mean_A_over_H``
+from ``analysis.report``'s ``load_run``, ``measure_run`` and ``summarize``
+(the functions behind ``analyze_runs``, without its figures).
+
+Cost columns: ``particle_steps`` and ``run_wall_s`` (the solver's wall time
+[s]) from ``run.h5`` /meta, ``psteps_per_s`` their ratio, ``wall_s`` the
+child's whole wall time [s] (start-up and kernel compilation included),
+``peak_rss_mib`` the child's peak resident set size [MiB] (VmHWM, see :func:`launch`)
+(the largest single process: with several ranks, one rank, not their sum)
+and ``peak_mem_mib`` the same on CPU runs, ``n/a`` when a run used a GPU
+(device memory is not measured).
+
+Modules: ``spec`` (the spec and its points), ``launch`` (one child process),
+``metrics`` (cost and accuracy columns from a run directory), ``report`` (the
+Pareto front and the written outputs); this module runs the points.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import shutil
+import sys
+from pathlib import Path
+
+from ..config import ConfigError, _value
+from .launch import Launch, child_env, launch
+from .metrics import measure, read_snapshots, run_costs
+from .report import markdown_table, pareto_front, write_outputs
+from .spec import METRICS, Point, StudySpec, _settings_text, load_spec, make_points, mpiexec
+
+__all__ = ["METRICS", "Launch", "Point", "StudySpec", "child_env", "launch", "load_spec", "make_points",
+           "markdown_table", "measure", "mpiexec", "pareto_front", "read_snapshots", "run_costs", "run_study",
+           "write_outputs"]
+
+log = logging.getLogger(__name__)
+
+
+def run_command(spec: StudySpec, point: Point, run_dir: Path) -> list[str]:
+    """The ``distsph run`` command line of one point (under mpiexec when ranks > 1)."""
+    cmd = [sys.executable, "-m", "distsph.cli", "run", str(spec.case), "--out", str(run_dir),
+           "--device", spec.device, "--overwrite"]
+    for item in spec.overrides(point):
+        cmd += ["--set", item]
+    if spec.ranks > 1:
+        cmd = [str(mpiexec()), "-n", str(spec.ranks)] + cmd
+    return cmd
+
+
+def _record_key(spec: StudySpec, point: Point) -> dict:
+    return {"case": str(spec.case), "settings": spec.overrides(point), "ranks": spec.ranks, "device": spec.device}
+
+
+def previous_record(spec: StudySpec, point: Point) -> dict | None:
+    """The record of an earlier run of this point, or None; ConfigError if it was another point."""
+    path = spec.out / f"{point.name}.json"
+    if not path.is_file():
+        return None
+    record = json.loads(path.read_text())
+    if {k: record.get(k) for k in _record_key(spec, point)} != _record_key(spec, point):
+        raise ConfigError(f"{path} was made with other settings ({', '.join(record.get('settings', []))}): "
+                          f"use another study folder (--out) or delete {spec.out / point.name}*")
+    return record
+
+
+def run_point(spec: StudySpec, point: Point) -> dict:
+    """Run one point into ``OUT/point_K``; write and return its record."""
+    run_dir = spec.out / point.name
+    log.info("%s: running %s", point.name, _settings_text(point))
+    done = launch(run_command(spec, point, run_dir), spec.out / f"{point.name}.log", spec.timeout_s, child_env())
+    ok = done.exit_code == 0 and _finished(run_dir)
+    record = {**_record_key(spec, point), "index": point.index, "values": point.values,
+              "status": "ok" if ok else "failed", "exit_code": done.exit_code,
+              "message": "" if ok else _failure_message(done, spec.out / f"{point.name}.log"),
+              "wall_s": done.wall_s, "peak_rss_mib": done.maxrss_kib / 1024.0}
+    (spec.out / f"{point.name}.json").write_text(json.dumps(record, indent=2))
+    log.info("%s: %s in %.1f s%s", point.name, record["status"], done.wall_s,
+             f" ({record['message']})" if record["message"] else "")
+    return record
+
+
+def _finished(run_dir: Path) -> bool:
+    """A run finished if run.h5 /meta has the wall time that the driver writes at the end."""
+    import h5py
+
+    try:
+        with h5py.File(run_dir / "run.h5", "r") as f:
+            return "wall_time_s" in f["meta"].attrs
+    except (OSError, KeyError):
+        return False
+
+
+def _failure_message(done: Launch, log_path: Path) -> str:
+    """One line: the exit status and the child's most telling output line."""
+    if done.timed_out:
+        return "timed out"
+    lines = [ln.strip() for ln in log_path.read_text(errors="replace").splitlines() if ln.strip()]
+    tell = [ln for ln in lines if "stopping:" in ln or ln.startswith("distsph:") or "Error" in ln]
+    what = {3: "particle lost", 2: "bad case or run directory"}.get(done.exit_code, f"exit {done.exit_code}")
+    if done.exit_code == 0:
+        what = "exit 0 but run.h5 has no final /meta wall_time_s"
+    last = (tell or lines or ["no output"])[-1]
+    return f"{what}: {last}"[:300]
+
+
+def run_study(spec: StudySpec, retry_failed: bool = False) -> dict:
+    """Run (or resume) every point, measure it, write the CSV, Markdown and Pareto plot.
+
+    Returns {"rows": [...], "table": Markdown table, "front": [point indices]}.
+    """
+    records = [previous_record(spec, p) for p in spec.points]  # all checked before anything runs
+    spec.out.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(spec.path, spec.out / "spec.toml")
+    rows = []
+    for point, record in zip(spec.points, records):
+        if record is not None and (record["status"] == "ok" or not retry_failed):
+            log.info("%s: %s earlier, not run again", point.name, "finished" if record["status"] == "ok" else "failed")
+        else:
+            record = run_point(spec, point)
+        rows.append(point_row(spec, point, record))
+    return write_outputs(spec, rows)
+
+
+def point_row(spec: StudySpec, point: Point, record: dict) -> dict:
+    """One CSV row: settings, status, costs and metrics (NaN where there are none)."""
+    row = {"point": point.index, **{k: _cell(v) for k, v in point.values.items()},
+           "status": record["status"], "exit_code": record["exit_code"], "message": record["message"],
+           "wall_s": record["wall_s"], "peak_rss_mib": record["peak_rss_mib"]}
+    row.update(dict.fromkeys(("n_particles", "steps", "particle_steps", "run_wall_s", "psteps_per_s"), math.nan))
+    row.update(peak_mem_mib="n/a", devices="")
+    row.update(dict.fromkeys(METRICS[spec.metric], math.nan))
+    if record["status"] == "ok":
+        run_dir = spec.out / point.name
+        row.update(run_costs(run_dir, record["peak_rss_mib"]))
+        try:
+            row.update(measure(spec.metric, run_dir))
+        except (ValueError, KeyError, OSError) as exc:
+            row["message"] = f"metric: {exc}"
+            log.warning("%s: no metric: %s", point.name, exc)
+    return row
+
+
+def _cell(value):
+    """An axis value as a CSV cell: scalars as they are, lists as TOML text."""
+    return value if isinstance(value, (str, int, float)) else _value(value)

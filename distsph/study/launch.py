@@ -1,0 +1,101 @@
+"""One point's child process: exit status, wall time, peak memory, timeout, environment."""
+
+from __future__ import annotations
+
+import logging
+import os
+import signal
+import subprocess
+import time as wallclock
+from dataclasses import dataclass
+from pathlib import Path
+
+from .spec import PACKAGE_ROOT
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class Launch:
+    """What one child process did: exit status, wall time [s], peak RSS [KiB]."""
+
+    exit_code: int
+    wall_s: float
+    maxrss_kib: int
+    timed_out: bool = False
+
+
+def launch(cmd: list[str], log_path: Path, timeout_s: float = 0.0, env: dict | None = None) -> Launch:
+    """Run ``cmd`` with stdout+stderr into ``log_path`` and wait for it.
+
+    Peak memory is the largest ``VmHWM`` (the high-water resident set of one
+    process's own address space, /proc/PID/status) of the child and its
+    descendants (e.g. the ranks under mpiexec), sampled every 50 ms. Not
+    ``ru_maxrss``: on Linux a child's ru_maxrss starts at the parent's
+    resident set at fork (measured: a child running ``pass`` from a 500 MB
+    parent reported 529 MB), so it would charge this process's memory to every
+    point. ``timeout_s`` > 0 ends the child's process group after that many seconds.
+    """
+    start = wallclock.perf_counter()
+    with open(log_path, "w") as sink:
+        proc = subprocess.Popen(cmd, stdout=sink, stderr=subprocess.STDOUT, env=env, start_new_session=True)
+    try:
+        status, usage, timed_out = _wait(proc, start, timeout_s)
+    except BaseException:
+        _end_group(proc)
+        raise
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    return Launch(proc.returncode, wallclock.perf_counter() - start, int(usage), timed_out)
+
+
+def _hwm_kib(pid: int) -> int:
+    """Largest VmHWM [KiB] of ``pid`` and its descendants (0 where /proc has none)."""
+    peak, todo = 0, [pid]
+    while todo:
+        p = todo.pop()
+        try:
+            for line in Path(f"/proc/{p}/status").read_text().splitlines():
+                if line.startswith("VmHWM:"):
+                    peak = max(peak, int(line.split()[1]))
+            for task in Path(f"/proc/{p}/task").iterdir():
+                todo += [int(c) for c in (task / "children").read_text().split()]
+        except (OSError, ValueError):
+            continue
+    return peak
+
+
+def _wait(proc, start: float, timeout_s: float):
+    """(wait status, peak VmHWM [KiB], timed out) of the child."""
+    timed_out, peak = False, 0
+    while True:
+        peak = max(peak, _hwm_kib(proc.pid))
+        pid, status, _ = os.wait4(proc.pid, os.WNOHANG)
+        if pid:
+            return status, peak, timed_out
+        if timeout_s > 0 and not timed_out and wallclock.perf_counter() - start > timeout_s:
+            log.warning("pid %d: over %.0f s, ending it", proc.pid, timeout_s)
+            _signal_group(proc, signal.SIGTERM)
+            timed_out = True
+        wallclock.sleep(0.05)
+
+
+def _signal_group(proc, sig) -> None:
+    try:
+        os.killpg(proc.pid, sig)
+    except ProcessLookupError:
+        pass
+
+
+def _end_group(proc) -> None:
+    """Stop the child we started (its own process group) and reap it."""
+    _signal_group(proc, signal.SIGTERM)
+    try:
+        os.wait4(proc.pid, 0)
+    except ChildProcessError:
+        pass
+
+
+def child_env() -> dict:
+    """The environment of a run: this one, with this package first on PYTHONPATH."""
+    path = os.environ.get("PYTHONPATH", "")
+    return dict(os.environ, PYTHONPATH=str(PACKAGE_ROOT) + (os.pathsep + path if path else ""))

@@ -1,0 +1,125 @@
+"""A study's outputs: the Pareto front, study.csv, study.md and pareto.png."""
+
+from __future__ import annotations
+
+import csv
+import logging
+from pathlib import Path
+
+import numpy as np
+
+from .spec import COST_COLUMNS, METRICS, StudySpec
+
+log = logging.getLogger(__name__)
+
+
+def pareto_front(costs, errors) -> list[int]:
+    """Indices of the points that no other point dominates (lower is better in both)."""
+    pts = list(zip(costs, errors))
+    return [i for i, (c, e) in enumerate(pts)
+            if not any(c2 <= c and e2 <= e and (c2 < c or e2 < e) for c2, e2 in pts)]
+
+
+def _pareto_inputs(spec: StudySpec, rows: list[dict]) -> list[tuple[int, float, float]]:
+    """(row index, cost, |error|) of the rows that can be placed on log axes."""
+    out = []
+    for i, row in enumerate(rows):
+        cost, err = row[COST_COLUMNS[spec.cost]], abs(row[spec.error])
+        if row["status"] == "ok" and np.isfinite(cost) and np.isfinite(err) and cost > 0 and err > 0:
+            out.append((i, float(cost), float(err)))
+    return out
+
+
+def write_outputs(spec: StudySpec, rows: list[dict]) -> dict:
+    """Mark the Pareto front, write study.csv, study.md and pareto.png; return rows, table, front."""
+    placed = _pareto_inputs(spec, rows)
+    front = [placed[j][0] for j in pareto_front([c for _, c, _ in placed], [e for _, _, e in placed])]
+    for i, row in enumerate(rows):
+        row["pareto"] = i in front
+    write_csv(spec.out / "study.csv", rows)
+    table = markdown_table(spec, rows)
+    (spec.out / "study.md").write_text(study_markdown(spec, rows, table))
+    plot_pareto(spec, rows, placed, front, spec.out / "pareto.png")
+    log.info("wrote %s, %s and %s", spec.out / "study.csv", spec.out / "study.md", spec.out / "pareto.png")
+    return {"rows": rows, "table": table, "front": [rows[i]["point"] for i in front]}
+
+
+def write_csv(path: Path, rows: list[dict]) -> None:
+    """One row per point; floats written exactly (repr), NaN as ``nan``."""
+    with open(path, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def _short_names(keys: list[str]) -> dict:
+    """Axis key -> column title: its last part unless two axes share it."""
+    last = [k.rsplit(".", 1)[-1] for k in keys]
+    return {k: (s if last.count(s) == 1 else k) for k, s in zip(keys, last)}
+
+
+def _fmt(value, spec: str = ".3g") -> str:
+    if isinstance(value, str):
+        return value or "-"
+    return "-" if value is None or not np.isfinite(value) else format(value, spec)
+
+
+def markdown_table(spec: StudySpec, rows: list[dict]) -> str:
+    """The study as a Markdown table, one row per point; * marks the Pareto front."""
+    names = _short_names(list(spec.axes))
+    metrics = METRICS[spec.metric]
+    head = (["point"] + list(names.values()) + ["status", "particles", "particle-steps", "run wall [s]",
+                                                 "p-steps/s", "peak mem [MiB]"] + list(metrics) + ["Pareto"])
+    lines = ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
+    for r in rows:
+        cells = ([str(r["point"])] + [str(r[k]) for k in names] + [r["status"], _fmt(r["n_particles"], ".0f"),
+                 _fmt(r["particle_steps"]), _fmt(r["run_wall_s"], ".3g"), _fmt(r["psteps_per_s"]),
+                 _fmt(r["peak_mem_mib"], ".0f")] + [_fmt(r[m], ".3e") for m in metrics]
+                 + ["*" if r["pareto"] else ""])
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def study_markdown(spec: StudySpec, rows: list[dict], table: str) -> str:
+    """study.md: what was varied, the table, failure messages and the Pareto plot."""
+    lines = [f"# Study {spec.name}", "",
+             f"Case `{spec.case}`, {spec.ranks} rank(s), device {spec.device}, mode {spec.mode}, "
+             f"metric {spec.metric}; Pareto front (*) of |{spec.error}| against {COST_COLUMNS[spec.cost]}.",
+             "Common overrides: " + (", ".join(f"`{s}`" for s in spec.common) or "none") + ".", "", table, ""]
+    lines += [f"- point {r['point']}: {r['message']}" for r in rows if r["message"]]
+    lines += ["", "![Pareto front](pareto.png)", ""]
+    return "\n".join(lines)
+
+
+def _label(spec: StudySpec, row: dict) -> str:
+    varied = [k for k, v in spec.axes.items() if len(v) > 1]
+    return f"{row['point']}: " + ", ".join(str(row[k]) for k in varied)
+
+
+def plot_pareto(spec: StudySpec, rows: list[dict], placed, front: list[int], path: Path) -> None:
+    """Error against cost on log axes; the front joined, marked and labelled with its settings
+    (the other points with their number)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6.5, 4.5))
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    xy = {i: (c, e) for i, c, e in placed}
+    if xy:
+        ax.plot([c for c, _ in xy.values()], [e for _, e in xy.values()], "o", color="0.6", label="points")
+        line = sorted((xy[i] for i in front))
+        ax.plot(*zip(*line), "s-", color="C3", label="Pareto front")
+        for i in xy:
+            on = i in front
+            ax.annotate(_label(spec, rows[i]) if on else str(rows[i]["point"]), xy[i], textcoords="offset points",
+                        xytext=(5, 4), fontsize=7, color="k" if on else "0.5")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.legend(fontsize=8)
+    else:
+        ax.text(0.5, 0.5, "no finished point with a finite error", ha="center", transform=ax.transAxes)
+    unit = " [s]" if spec.cost == "wall_time" else ""
+    ax.set(xlabel=f"{COST_COLUMNS[spec.cost]}{unit}", ylabel=f"|{spec.error}|", title=f"study {spec.name}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)

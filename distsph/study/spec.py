@@ -1,0 +1,222 @@
+"""Study specs: loading, validation and the points of a sweep (the package docstring describes the spec)."""
+
+from __future__ import annotations
+
+import itertools
+import sys
+import tomllib
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+from ..config import ConfigError, Key, _check, _value, load_case
+
+
+
+PACKAGE_ROOT = Path(__file__).resolve().parents[2]
+"""The checkout (or site-packages folder) that holds the distsph package."""
+
+METRICS = {
+    "still_water": ("p_err_max", "p_err_rms", "vmax_over_c0", "energy_drift", "mass_drift", "density_drift"),
+    "solitary": ("sigma_II", "rms_c1", "n_speeds", "mean_A_over_H"),
+}
+"""The metric columns of each metric kind; the first is the default Pareto error."""
+
+SPEC_KEYS = {
+    "name": Key("", str, "study name (default: the spec file's stem)"),
+    "description": Key("", str, "free text"),
+    "case": Key("", str, "case TOML, relative to the spec file (required)"),
+    "ranks": Key(1, int, "MPI ranks per run", 1, 4096),
+    "device": Key("auto", str, "device of every run (distsph run --device)", choices=("auto", "cpu", "cuda")),
+    "out": Key("", str, "study folder, relative to the working directory (default studies/<name>)"),
+    "metric": Key("", str, "what is measured (required)", choices=tuple(METRICS)),
+    "mode": Key("grid", str, "grid: all combinations; axis: one axis at a time about the first values",
+                choices=("grid", "axis")),
+    "cost": Key("particle_steps", str, "Pareto abscissa", choices=("particle_steps", "wall_time")),
+    "error": Key("", str, "Pareto ordinate: a metric column (default: the metric's first)"),
+    "timeout_s": Key(0.0, float, "kill a run after this wall time [s]; 0: no limit", 0.0, 1e7),
+}
+TABLE_KEYS = ("axes", "set")
+COST_COLUMNS = {"particle_steps": "particle_steps", "wall_time": "run_wall_s"}
+
+
+# --------------------------------------------------------------------------- the spec
+
+
+@dataclass(frozen=True)
+class Point:
+    """One run of the study: its number and the axis values it takes."""
+
+    index: int
+    values: dict
+
+    @property
+    def name(self) -> str:
+        return f"point_{self.index}"
+
+
+@dataclass(frozen=True)
+class StudySpec:
+    """A validated study spec (paths resolved)."""
+
+    path: Path
+    name: str
+    case: Path
+    ranks: int
+    device: str
+    out: Path
+    metric: str
+    mode: str
+    cost: str
+    error: str
+    timeout_s: float
+    axes: dict
+    common: tuple
+    points: tuple = field(default=())
+
+    def overrides(self, point: Point) -> list[str]:
+        """The ``--set`` items of one point: the common ones, then its axis values."""
+        return list(self.common) + [f"{k}={_value(v)}" for k, v in point.values.items()]
+
+
+def load_spec(path, out=None) -> StudySpec:
+    """Read and check a study spec; ``out`` replaces its ``out`` key. Raises ConfigError."""
+    path = Path(path)
+    raw = _read_toml(path)
+    where = f"study spec {path}"
+    unknown = sorted(set(raw) - set(SPEC_KEYS) - set(TABLE_KEYS))
+    if unknown:
+        raise ConfigError(f"{where}: unknown key '{unknown[0]}' "
+                          f"(allowed: {', '.join(list(SPEC_KEYS) + list(TABLE_KEYS))})")
+    v = {k: _spec_value(where, k, spec, raw.get(k, spec.default)) for k, spec in SPEC_KEYS.items()}
+    for k in ("case", "metric"):
+        if not v[k]:
+            raise ConfigError(f"{where}: '{k}' is required")
+    axes, common = _axes(where, raw.get("axes")), _common(where, raw.get("set", {}))
+    _check_tables(where, axes, common)
+    name = v["name"] or path.stem
+    spec = StudySpec(path=path, name=name, case=(path.parent / v["case"]).resolve(), ranks=v["ranks"],
+                     device=v["device"], out=Path(out or v["out"] or Path("studies") / name),
+                     metric=v["metric"], mode=v["mode"], cost=v["cost"],
+                     error=_error_column(where, v["metric"], v["error"]), timeout_s=v["timeout_s"],
+                     axes=axes, common=tuple(f"{k}={_value(x)}" for k, x in common.items()))
+    spec = _with_points(spec)
+    _check_launcher(where, spec.ranks)
+    return spec
+
+
+def _read_toml(path: Path) -> dict:
+    if not path.is_file():
+        raise ConfigError(f"study spec not found: {path}")
+    try:
+        return tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML: {exc}") from None
+
+
+def _spec_value(where: str, key: str, spec: Key, value):
+    try:
+        return _check(key, spec, value)
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+
+
+def _flatten(table: dict, prefix: str = "") -> dict:
+    """Nested tables to dotted keys: {"time": {"end": 1}} -> {"time.end": 1}."""
+    out = {}
+    for key, value in table.items():
+        if isinstance(value, dict):
+            out.update(_flatten(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+def _axes(where: str, table) -> dict:
+    """[axes]: dotted case key -> non-empty list of distinct values."""
+    if not isinstance(table, dict) or not table:
+        raise ConfigError(f"{where}: '[axes]' is required: case key -> list of values")
+    axes = _flatten(table)
+    for key, values in axes.items():
+        if not isinstance(values, list) or not values:
+            raise ConfigError(f"{where}: axes '{key}' must be a non-empty list of values, got {values!r}")
+        if any(values.count(x) > 1 for x in values):
+            raise ConfigError(f"{where}: axes '{key}' = {values!r}: values must be distinct")
+    return axes
+
+
+def _common(where: str, table) -> dict:
+    if not isinstance(table, dict):
+        raise ConfigError(f"{where}: 'set' must be a table of case key = value")
+    return _flatten(table)
+
+
+def _check_tables(where: str, axes: dict, common: dict) -> None:
+    for key in list(axes) + list(common):
+        if key == "numerics.device":
+            raise ConfigError(f"{where}: '{key}': use the spec's 'device' key")
+        if key in axes and key in common:
+            raise ConfigError(f"{where}: '{key}' is both in [axes] and in [set]")
+    for key, value in list(axes.items()) + list(common.items()):
+        for item in value if key in axes else [value]:
+            try:
+                _value(item)
+            except TypeError:
+                raise ConfigError(f"{where}: '{key}' = {item!r}: not a plain TOML value") from None
+
+
+def _error_column(where: str, metric: str, error: str) -> str:
+    columns = METRICS[metric]
+    if error and error not in columns:
+        raise ConfigError(f"{where}: 'error' = {error!r} is not allowed for metric {metric!r} "
+                          f"(choose from {', '.join(map(repr, columns))})")
+    return error or columns[0]
+
+
+def _check_launcher(where: str, ranks: int) -> None:
+    if ranks > 1 and not mpiexec().exists():
+        raise ConfigError(f"{where}: 'ranks' = {ranks} needs {mpiexec()}, which does not exist")
+
+
+def mpiexec() -> Path:
+    """The launcher next to sys.executable (the MPI that mpi4py uses)."""
+    return Path(sys.executable).parent / "mpiexec"
+
+
+def make_points(axes: dict, mode: str) -> list[Point]:
+    """grid: every combination (first axis slowest); axis: the first values, then one axis at a time."""
+    keys, lists = list(axes), list(axes.values())
+    if mode == "grid":
+        combos = list(itertools.product(*lists))
+    else:
+        base = [values[0] for values in lists]
+        combos = [tuple(base)] + [tuple(base[:i] + [x] + base[i + 1:])
+                                  for i, values in enumerate(lists) for x in values[1:]]
+    return [Point(i, dict(zip(keys, c))) for i, c in enumerate(combos)]
+
+
+def _with_points(spec: StudySpec) -> StudySpec:
+    """Load the case of every point with its overrides (the check of every axis key and value)."""
+    points = make_points(spec.axes, spec.mode)
+    for point in points:
+        try:
+            cfg = load_case(spec.case, spec.overrides(point) + [f'numerics.device="{spec.device}"'])
+        except ConfigError as exc:
+            raise ConfigError(f"study spec {spec.path}: {point.name} ({_settings_text(point)}): {exc}") from None
+        _check_outputs(spec, point, cfg)
+    return replace(spec, points=tuple(points))
+
+
+def _settings_text(point: Point) -> str:
+    return ", ".join(f"{k}={_value(v)}" for k, v in point.values.items())
+
+
+def _check_outputs(spec: StudySpec, point: Point, cfg) -> None:
+    """The metric needs the HDF5 file and its snapshots (still water) or surface samples (solitary)."""
+    where = f"study spec {spec.path}: {point.name}"
+    if not cfg.output.hdf5:
+        raise ConfigError(f"{where}: 'output.hdf5' must be true: the metrics read run.h5")
+    if spec.metric == "still_water" and not 0 < cfg.output.interval <= cfg.time.end / 4:
+        raise ConfigError(f"{where}: 'output.interval' = {cfg.output.interval!r} must be in "
+                          f"(0, time.end/4 = {cfg.time.end / 4:g}] for the still-water metric")
+    if spec.metric == "solitary" and cfg.output.sample_interval <= 0:
+        raise ConfigError(f"{where}: 'output.sample_interval' must be > 0 for the solitary metric")
