@@ -201,15 +201,14 @@ class Run:
         return final
 
     def _step_limit(self) -> bool:
-        """True when time.max_steps or time.wall_limit (this session's wall time) is reached."""
+        """True at time.max_steps, at time.wall_limit (this session's wall time) or after SIGTERM/SIGINT."""
         cfg, s = self.cfg.time, self.solver
         if cfg.max_steps > 0 and s.step_count >= cfg.max_steps:
             return True
         if s.step_count % 10:
             return False
         over = cfg.wall_limit > 0 and wallclock.perf_counter() - self.stats.wall_start > cfg.wall_limit
-        code = self.dist.max(float(over) + 2.0 * float(self.signalled is not None))  # 1: wall, 2: signal
-        stop = (code in (1.0, 3.0), code >= 2.0)
+        stop = self.dist.sum(np.array([over, self.signalled is not None], dtype=np.float64)) > 0
         if stop[0]:  # every rank stops at the same step
             log.warning("wall limit %.0f s reached at t = %.4f s (step %d): checkpointing; "
                         "continue with --restart %s", cfg.wall_limit, s.time, s.step_count, self.out)
@@ -217,7 +216,7 @@ class Run:
             self.signalled = self.signalled or "a signal on another rank"
             log.warning("stopping on %s at t = %.4f s (step %d): checkpointing; continue with --restart %s",
                         self.signalled, s.time, s.step_count, self.out)
-        return code > 0
+        return bool(stop.any())
 
     def _events(self, force_snapshot: bool = False) -> None:
         s, t0 = self.solver, wallclock.perf_counter()

@@ -170,3 +170,15 @@ def test_sigterm_checkpoints_and_the_run_continues(tmp_path, ranks):
                           text=True, env=child_env(), timeout=300)
     assert more.returncode == 0, more.stderr[-2000:]
     assert read_manifest(latest_checkpoint(out))["step"] == manifest["step"] + 10
+
+
+def test_wall_limit_checkpoints_and_stops_cleanly(tmp_path):
+    """time.wall_limit: a planned stop (exit 0) with a checkpoint before time.end, then --restart goes on."""
+    out = tmp_path / "run"
+    proc = subprocess.run([sys.executable, "-m", "distsph.cli", "run", "cases/default.toml", "--out", str(out),
+                           "--device", "cpu", "--set", "output.interval=0", "--set", "time.wall_limit=2"],
+                          cwd=ROOT, capture_output=True, text=True, env=child_env(), timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "wall limit 2 s reached" in proc.stderr and "stopped before time.end" in proc.stderr
+    manifest = read_manifest(latest_checkpoint(out))
+    assert 0 < manifest["step"] and manifest["step"] % 10 == 0 and manifest["time"] < 1.0
