@@ -165,12 +165,12 @@ class Solver:
         self.evaluate()
         dt = self.cfg.time.cfl * self.dist.min(float(self.dt_min.numpy()[0]) if st.n_own else np.inf)
         self.health.zero_()
-        if not np.isfinite(dt) or dt <= 0.0:
-            dt = 0.0  # the predictor's check still names the particles, moving nothing
+        bad_dt = not np.isfinite(dt) or dt <= 0.0
+        # with a bad dt the predictor moves nothing (dt = 0) but still names the bad particles
         wp.launch(self.k_predict, dim=st.n_own, device=dev,
-                  inputs=[self.params, st["x"], st["v"], st["drho"], st["acc"], st["ddrho"], dt, st["v0"],
-                          st["drho0"], st["gid"], self.health])
-        if dt == 0.0:
+                  inputs=[self.params, st["x"], st["v"], st["drho"], st["acc"], st["ddrho"], 0.0 if bad_dt else dt,
+                          st["v0"], st["drho0"], st["gid"], self.health])
+        if bad_dt:
             self._check_health()
             raise ParticleLost(f"time step is not finite at t = {self.time:.6g} s: the state is no longer finite")
         self.evaluate()
