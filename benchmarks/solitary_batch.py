@@ -2,11 +2,15 @@
 
     python benchmarks/solitary_batch.py start ROOT NAME=CASE[@KEY=VALUE@...] ... [--device cuda]
     python benchmarks/solitary_batch.py start ROOT --runs FILE        (one NAME=CASE@... per line)
+    python benchmarks/solitary_batch.py start ROOT --runs FILE --serial --deadline SECONDS [--resume]
     python benchmarks/solitary_batch.py wait ROOT [--for SECONDS] [--ckpt] --out DIR
 
 ``start`` launches one ``distsph run`` per NAME in its own process session (so that
 a lent machine's call may return while the runs go on), logging to ROOT/NAME.log,
-and returns. ``wait`` polls until every run has ended or it has waited SECONDS, printing each run's last progress line every 30 s, then packs what a
+and returns. ``--serial`` runs them one after another instead (one GPU: several
+processes only time-slice it), each with ``time.wall_limit`` set to what is left
+of ``--deadline`` so the last one checkpoints in time; ``--resume`` skips runs
+whose log says done and continues the others from their checkpoints. ``wait`` polls until every run has ended or it has waited SECONDS, printing each run's last progress line every 30 s, then packs what a
 later ``distsph analyze`` needs (run.h5, config.toml, log; the newest checkpoint of
 a run still going or stopped at its wall limit) into DIR/results.tar.gz and, per
 unfinished run, DIR/ckpt_NAME.tar (kept under 16 MiB a file when it fits).
@@ -26,16 +30,54 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def start(root: Path, specs: list[str], device: str) -> None:
-    root.mkdir(parents=True, exist_ok=True)
-    procs = {}
-    for spec in specs:
-        name, _, rest = spec.partition("=")
-        case, *sets = rest.split("@")
+def run_cmd(root: Path, spec: str, device: str, resume: bool) -> tuple[str, list[str]]:
+    """(name, the distsph command) of one spec; with ``resume`` a run that has a checkpoint restarts."""
+    name, _, rest = spec.partition("=")
+    case, *sets = rest.split("@")
+    if resume and (root / name / "checkpoints").is_dir():
+        cmd = [sys.executable, "-m", "distsph.cli", "run", "--restart", str(root / name), "--device", device]
+    else:
         cmd = [sys.executable, "-m", "distsph.cli", "run", case, "--out", str(root / name), "--device", device,
                "--overwrite"]
-        for s in sets:
-            cmd += ["--set", s]
+    for s in sets:
+        cmd += ["--set", s]
+    return name, cmd
+
+
+def done(log: Path) -> bool:
+    return log.exists() and "done: t =" in log.read_text(errors="replace")
+
+
+def chain(root: Path, specs: list[str], device: str, deadline: float, resume: bool) -> None:
+    """Run the specs one after another, each stopped (checkpointed) before the deadline [s from now]."""
+    t_end = time.time() + deadline
+    for spec in specs:
+        name, cmd = run_cmd(root, spec, device, resume)
+        left = t_end - time.time() - 20.0  # the checkpoint and the exit inside the deadline
+        if (resume and done(root / f"{name}.log")) or left < 60.0:
+            continue
+        with open(root / f"{name}.log", "a") as log:
+            subprocess.run([*cmd, "--set", f"time.wall_limit={left:.0f}"], cwd=ROOT, stdout=log,
+                           stderr=subprocess.STDOUT, env=dict(os.environ, PYTHONUNBUFFERED="1"))
+
+
+def start(root: Path, specs: list[str], device: str, serial: bool = False, deadline: float = 540.0,
+          resume: bool = False) -> None:
+    root.mkdir(parents=True, exist_ok=True)
+    procs = {}
+    if serial:
+        for spec in specs:
+            (root / f"{spec.partition('=')[0]}.log").touch()
+        cmd = [sys.executable, __file__, "chain", str(root), *specs, "--device", device, "--deadline", str(deadline)]
+        cmd += ["--resume"] if resume else []
+        p = subprocess.Popen(cmd, cwd=ROOT, start_new_session=True, stdout=subprocess.DEVNULL,
+                             stderr=open(root / "chain.err", "a"))
+        procs = {spec.partition("=")[0]: {"pid": p.pid, "cmd": cmd} for spec in specs}
+        print(f"started the chain: pid {p.pid}: {' '.join(cmd)}", flush=True)
+        (root / "batch.json").write_text(json.dumps({"t0": time.time(), "runs": procs}, indent=1))
+        return
+    for spec in specs:
+        name, cmd = run_cmd(root, spec, device, resume=False)
         log = open(root / f"{name}.log", "w")
         env = dict(os.environ, PYTHONUNBUFFERED="1")
         p = subprocess.Popen(cmd, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT, start_new_session=True, env=env)
@@ -87,17 +129,17 @@ def pack(root: Path, runs: dict, out: Path, ckpt: bool) -> None:
                 if (root / name / f).exists():
                     tar.add(root / name / f, arcname=f"{name}/{f}")
     for name in runs:
-        done = "done: t =" in (root / f"{name}.log").read_text(errors="replace")
-        print(f"{name}: {'finished' if done else 'NOT finished'}; {last_line(root / f'{name}.log', 'done') or last_line(root / f'{name}.log', 't = ')}")
+        finished = done(root / f"{name}.log")
+        print(f"{name}: {'finished' if finished else 'NOT finished'}; {last_line(root / f'{name}.log', 'done') or last_line(root / f'{name}.log', 't = ')}")
         ckpts = sorted((root / name / "checkpoints").glob("ckpt_*")) if (root / name / "checkpoints").exists() else []
-        if ckpt and not done and ckpts:
+        if ckpt and not finished and ckpts:
             with tarfile.open(out / f"ckpt_{name}.tar", "w") as tar:
                 tar.add(ckpts[-1], arcname=f"{name}/checkpoints/{ckpts[-1].name}")
 
 
 def main() -> int:
     ap = argparse.ArgumentParser()
-    ap.add_argument("mode", choices=("start", "wait"))
+    ap.add_argument("mode", choices=("start", "wait", "chain"))
     ap.add_argument("root", type=Path)
     ap.add_argument("specs", nargs="*")
     ap.add_argument("--device", default="cuda")
@@ -105,12 +147,17 @@ def main() -> int:
     ap.add_argument("--for", dest="wait_for", type=float, default=540.0, help="wait at most this long [s]")
     ap.add_argument("--ckpt", action="store_true", help="also pack checkpoints of unfinished runs")
     ap.add_argument("--out", type=Path)
+    ap.add_argument("--serial", action="store_true", help="one run after another (one GPU)")
+    ap.add_argument("--deadline", type=float, default=540.0, help="serial: all runs stop by then [s]")
+    ap.add_argument("--resume", action="store_true", help="serial: skip finished runs, restart the others")
     args = ap.parse_args()
+    specs = list(args.specs)
+    if args.runs:
+        specs += [ln.strip() for ln in args.runs.read_text().splitlines() if ln.strip() and ln[0] != "#"]
     if args.mode == "start":
-        specs = list(args.specs)
-        if args.runs:
-            specs += [ln.strip() for ln in args.runs.read_text().splitlines() if ln.strip() and ln[0] != "#"]
-        start(args.root, specs, args.device)
+        start(args.root, specs, args.device, args.serial, args.deadline, args.resume)
+    elif args.mode == "chain":
+        chain(args.root, specs, args.device, args.deadline, args.resume)
     else:
         wait(args.root, args.wait_for, args.out or args.root, args.ckpt)
     return 0

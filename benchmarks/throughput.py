@@ -1,12 +1,13 @@
 """Throughput of the full solver step (a benchmark, not a test).
 
     python benchmarks/throughput.py [--device cuda:0] [--sizes 0.25,1,2.5,5] [--steps 20]
-                                    [--precision float32] [--no-reference] [--out FILE.md]
+                                    [--block-sizes 1] [--sizes-2d 0.27] [--precision float32]
+                                    [--set KEY=VALUE ...] [--no-reference] [--out FILE.md]
 
 For each target size (millions of particles) it builds the paper's quasi-2D
 channel (cases/solitary_e.toml with delta scaled to reach the size) and, for
 the sizes up to 2.5 M, a 3D block (a wide periodic dam-break block), warms up
-(kernel compile, first allocations), then times whole steps (walls, images,
+(kernel compile, first allocations), then times whole steps (walls, periodic y,
 sorting, both neighbour passes of both evaluations, integration and the CFL
 reduction included) and prints a table: particles, steps, wall seconds,
 particle-steps per second (PSPS), neighbour pairs evaluated per second,
@@ -49,6 +50,16 @@ def channel_case(n_target: float, precision: str, extra):
                      [f"resolution.delta={delta}", f'numerics.precision="{precision}"', *extra])
 
 
+def channel2d_case(n_target: float, precision: str, extra):
+    """The true 2D channel of cases/solitary_e_2d.toml, delta scaled to reach the size."""
+    base = load_case(ROOT / "cases" / "solitary_e_2d.toml")
+    from distsph.geometry import count_particles
+
+    delta = 0.005 * math.sqrt(count_particles(base) / n_target)
+    return load_case(ROOT / "cases" / "solitary_e_2d.toml",
+                     [f"resolution.delta={delta}", f'numerics.precision="{precision}"', *extra])
+
+
 def block_case(n_target: float, precision: str, extra):
     """A 3D block: water 0.5 m x W x 0.4 m in a 1 m tank (periodic in y), W from the size."""
     from distsph.config import _apply_override, config_from_dict
@@ -68,23 +79,25 @@ def block_case(n_target: float, precision: str, extra):
 
 
 def mean_neighbours(solver) -> float:
-    """Mean count of neighbours within delta of the owned particles (incl. images)."""
+    """Mean count of neighbours within delta of the owned particles (periodic copies included)."""
     from distsph.neighbors import Grid, cell_of, make_row_range
 
-    rows, row_range = make_row_range(solver.cfg.numerics.cell_reach)
+    width, row_range, row_origin = make_row_range(solver.cfg.numerics.cell_reach, "y" in solver.cfg.physics.periodic)
 
     @wp.kernel(module="unique")
     def count(grid: Grid, x: wp.array(dtype=wp.vec3d), delta2: wp.float64, out: wp.array(dtype=wp.int64)):
         i = wp.tid()
         c = cell_of(grid, x[i])
         k_n = int(0)
-        for t in range(rows):
-            rng = row_range(grid, c, t)
-            for k in range(rng[0], rng[1]):
-                d = x[i] - x[grid.idx[k]]
-                r2 = wp.dot(d, d)
-                if r2 < delta2 and r2 > wp.float64(0.0):
-                    k_n += 1
+        for dz in range(width):
+            for dy in range(grid.wy):
+                rng = row_range(grid, c, dz, dy)
+                xr = row_origin(x[i], grid, rng)
+                for k in range(rng[0], rng[1]):
+                    d = xr - x[grid.idx[k]]
+                    r2 = wp.dot(d, d)
+                    if r2 < delta2 and r2 > wp.float64(0.0):
+                        k_n += 1
         wp.atomic_add(out, 0, wp.int64(k_n))
 
     grid = solver.prepare()
@@ -132,6 +145,10 @@ def timed(step, device: str, *, warm: int, count: int) -> float:
 def measure(cfg, device: str, steps: int) -> dict:
     """Time ``steps`` whole steps after 3 warm-up steps; device memory of this case alone.
 
+    The step runs as configured (one rank: a captured graph), then the same
+    number of steps launched eagerly (``eager_psps``; the kernel shares come
+    from eager steps, since a graph replay is one timed item).
+
     Memory: the mempool's bytes in use after the steps minus before the solver
     existed (the steady footprint), and its high-water mark over the same
     baseline when this case set a new one (Warp cannot reset the mark, so a
@@ -145,6 +162,10 @@ def measure(cfg, device: str, steps: int) -> dict:
     s = Solver(cfg, dist, device)
     s.populate()
     wall = timed(s.step, device, warm=3, count=steps)
+    eager = float("nan")
+    if s.use_graph:  # the same steps launched one by one, for the graph's gain and the kernel shares
+        s.use_graph = False
+        eager = timed(s.step, device, warm=1, count=steps)
     nbrs = mean_neighbours(s)
     if gpu:
         steady = wp.get_mempool_used_mem_current(device) - base
@@ -156,7 +177,8 @@ def measure(cfg, device: str, steps: int) -> dict:
     out = {"n": s.n_global, "steps": steps, "wall": wall, "psps": psps, "nbrs": nbrs,
            "pairs": psps * nbrs * (4 if s.k_grad is not None else 2), "bytes": steady / s.n_global,
            "peak_bytes": peak / s.n_global, "shares": kernel_shares(s),
-           "images": s.state.n_img / max(s.state.n_own, 1)}
+           "eager_psps": s.n_global * steps / eager,
+           "rows": s.cells.grid.wy * (2 * cfg.numerics.cell_reach + 1)}
     del s
     gc.collect()
     return out
@@ -202,6 +224,7 @@ def main():
     ap.add_argument("--device", default="cuda:0" if wp.get_cuda_device_count() else "cpu")
     ap.add_argument("--sizes", default="0.25,1,2.5,5")
     ap.add_argument("--block-sizes", default="1")
+    ap.add_argument("--sizes-2d", default="", help="true 2D channel sizes [millions]")
     ap.add_argument("--steps", type=int, default=20)
     ap.add_argument("--precision", default="float32")
     ap.add_argument("--set", action="append", default=[])
@@ -209,7 +232,8 @@ def main():
     ap.add_argument("--out")
     args = ap.parse_args()
     rows = []
-    for kind, maker, sizes in (("channel", channel_case, args.sizes), ("block", block_case, args.block_sizes)):
+    for kind, maker, sizes in (("channel", channel_case, args.sizes), ("block", block_case, args.block_sizes),
+                               ("channel 2D", channel2d_case, args.sizes_2d)):
         for size in [float(x) for x in sizes.split(",") if x]:
             cfg = maker(size * 1e6, args.precision, args.set)
             r = measure(cfg, args.device, args.steps)
@@ -232,11 +256,12 @@ def table(rows, ref, args) -> str:
     lines = [f"# distsph throughput: {card(args.device)}", "",
              f"Warp {wp.__version__}, commit {commit}, {args.precision}, {args.steps} timed steps after 3 warm-up "
              f"steps; options {args.set or 'defaults'}.", "",
-             "| case | particles | images/particle | steps | wall s | particle-steps/s | neighbours | pairs/s | "
-             "device B/particle (steady) | peak B/particle |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+             "| case | particles | stencil rows | steps | wall s | particle-steps/s | eager particle-steps/s | "
+             "neighbours | pairs/s | device B/particle (steady) | peak B/particle |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for kind, r in rows:
-        lines.append(f"| {kind} | {r['n']:,d} | {r['images']:.2f} | {r['steps']} | {r['wall']:.3f} | {r['psps']:.3g} | "
+        lines.append(f"| {kind} | {r['n']:,d} | {r['rows']} | {r['steps']} | {r['wall']:.3f} | {r['psps']:.3g} | "
+                     f"{r['eager_psps']:.3g} | "
                      f"{r['nbrs']:.1f} | {r['pairs']:.3g} | {r['bytes']:.0f} | {r['peak_bytes']:.0f} |")
     if ref:
         lines += ["", f"Warp example_sph reference: {ref['n']:,d} particles, {ref['steps']} steps in "

@@ -121,11 +121,10 @@ def info_lines(cfg) -> list[str]:
     n = count_particles(cfg)
     dt = cfg.time.cfl * cfg.h / cfg.sound_speed  # SCHEME.md cost model: dt ~ 0.2 h / c_s
     steps = math.ceil(cfg.time.end / dt)
-    slots = 1.0 + (2.0 * cfg.resolution.delta / cfg.width if cfg.width > 0 else 0.0)  # owned + periodic images
-    # shared fields (x 24, v 12, drho 4, mass 4, gid 4, G 12, src 4) and cell-list keys/values (16) per slot,
-    # owned-only fields (v0, drho0, acc, ddrho: 32) and image counts (8) per owned particle; arrays grow
-    # with 25 % headroom and the step's temporaries come on top (361 B measured on an H100 at n_y = 5)
-    per = (64 + 16) * slots + 32 + 8
+    # shared fields (x 24, v 12, drho 4, mass 4, gid 4, G 12) and cell-list keys/values (16) per slot
+    # (one slot per particle on one rank: periodic y needs no images), owned-only fields (v0, drho0, acc,
+    # ddrho: 32); the cell bounds (4 B per cell) and the step's temporaries come on top
+    per = 60 + 16 + 32
     return [
         f"case            {cfg.case.name}",
         f"delta           {cfg.resolution.delta * 1e3:.4g} mm   dx = {cfg.dx * 1e3:.4g} mm   h = {cfg.h * 1e3:.4g} mm",
@@ -134,8 +133,8 @@ def info_lines(cfg) -> list[str]:
         + ", ".join(f"{lv:.4f}" for lv in filled_levels(cfg)) + " m",
         f"sound speed     c_s = {cfg.sound_speed:.4g} m/s",
         f"particles       {n:,d}",
-        f"memory          ~{per * n / 2**20:.1f} MiB on the device (~{per:.0f} B/particle incl. images, "
-        f"up to 1.25x with growth headroom)",
+        f"memory          ~{per * n / 2**20:.1f} MiB on the device (~{per:.0f} B/particle, "
+        f"plus halo slots on several ranks and 25 % growth headroom)",
         f"time step       ~{dt:.3e} s (CFL {cfg.time.cfl} h / c_s)",
         f"steps           ~{steps:,d} to t = {cfg.time.end:g} s",
         f"particle-steps  ~{n * steps:.3g}",

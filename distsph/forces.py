@@ -27,12 +27,13 @@ from .timestep import make_dt_candidate
 from .walls import make_wall_accel
 
 
-def make_derivative_kernel(scalar, *, walls: tuple[str, ...], diffusion: str, reach: int = 1):
+def make_derivative_kernel(scalar, *, walls: tuple[str, ...], diffusion: str, reach: int = 1,
+                           periodic_y: bool = False):
     S = scalar
     V = wp.types.vector(3, S)
     P = params_struct(scalar)
     _, kernel_f = make_kernel_funcs(scalar)
-    rows, row_range = make_row_range(reach)
+    width, row_range, row_origin = make_row_range(reach, periodic_y)
     continuity_pair = make_continuity(scalar)
     diffusion_pair = make_diffusion(scalar, diffusion)
     pressure_pair = make_momentum(scalar)
@@ -58,22 +59,24 @@ def make_derivative_kernel(scalar, *, walls: tuple[str, ...], diffusion: str, re
         diff = S(0.0)
         force = V()
         vmax = S(0.0)
-        for t in range(rows):
-            rng = row_range(grid, c, t)
-            for k in range(rng[0], rng[1]):
-                j = grid.idx[k]
-                r_ij = V(xi - x[j])
-                r2 = wp.dot(r_ij, r_ij)
-                if r2 < p.delta2 and r2 > S(0.0):
-                    gw = kernel_f(r2, p.inv_h2, p.inv_c1) * r_ij
-                    drho_j = drho[j]
-                    vol_j = mass[j] / (p.rho0 + drho_j)
-                    v_ij = vi - v[j]
-                    conv = conv + continuity_pair(rho_i, v_ij, gw, vol_j)
-                    if wp.static(with_diffusion):
-                        diff = diff + diffusion_pair(drho_i - drho_j, r_ij, r2, g_i, grad[j], gw, vol_j)
-                    force = force + pressure_pair(p_i, pressure(drho_j, p.cs2), gw, vol_j)
-                    vmax = wp.max(vmax, wp.abs(wp.dot(v_ij, r_ij)) / r2)
+        for dz in range(width):
+            for dy in range(grid.wy):
+                rng = row_range(grid, c, dz, dy)
+                xr = row_origin(xi, grid, rng)
+                for k in range(rng[0], rng[1]):
+                    j = grid.idx[k]
+                    r_ij = V(xr - x[j])
+                    r2 = wp.dot(r_ij, r_ij)
+                    if r2 < p.delta2 and r2 > S(0.0):
+                        gw = kernel_f(r2, p.inv_h2, p.inv_c1) * r_ij
+                        drho_j = drho[j]
+                        vol_j = mass[j] / (p.rho0 + drho_j)
+                        v_ij = vi - v[j]
+                        conv = conv + continuity_pair(rho_i, v_ij, gw, vol_j)
+                        if wp.static(with_diffusion):
+                            diff = diff + diffusion_pair(drho_i - drho_j, r_ij, r2, g_i, grad[j], gw, vol_j)
+                        force = force + pressure_pair(p_i, pressure(drho_j, p.cs2), gw, vol_j)
+                        vmax = wp.max(vmax, wp.abs(wp.dot(v_ij, r_ij)) / r2)
         a = force / rho_i + p.gravity
         if wp.static(with_walls):
             a = a + wall_accel(xi, vi, p)

@@ -23,7 +23,7 @@ from .neighbors import Grid, cell_of, make_row_range
 from .params import params_struct
 
 
-def make_gradient_kernel(scalar, *, reach: int = 1, dim: int = 3):
+def make_gradient_kernel(scalar, *, reach: int = 1, dim: int = 3, periodic_y: bool = False):
     S = scalar
     V = wp.types.vector(3, S)
     M33 = wp.types.matrix((3, 3), S)
@@ -31,7 +31,7 @@ def make_gradient_kernel(scalar, *, reach: int = 1, dim: int = 3):
     y_fill = M33(S(0.0), S(0.0), S(0.0), S(0.0), S(1.0 if dim == 2 else 0.0), S(0.0), S(0.0), S(0.0), S(0.0))
     P = params_struct(scalar)
     _, kernel_f = make_kernel_funcs(scalar)
-    rows, row_range = make_row_range(reach)
+    width, row_range, row_origin = make_row_range(reach, periodic_y)
 
     @wp.kernel(module="unique")
     def renormalized_gradient(p: P, grid: Grid, x: wp.array(dtype=wp.vec3d), drho: wp.array(dtype=S),
@@ -43,17 +43,19 @@ def make_gradient_kernel(scalar, *, reach: int = 1, dim: int = 3):
         c = cell_of(grid, xi)
         m = y_fill
         g = V()
-        for t in range(rows):
-            rng = row_range(grid, c, t)
-            for k in range(rng[0], rng[1]):
-                j = grid.idx[k]
-                r_ij = V(xi - x[j])
-                r2 = wp.dot(r_ij, r_ij)
-                if r2 < p.delta2:
-                    gw = kernel_f(r2, p.inv_h2, p.inv_c1) * r_ij
-                    vol_j = mass[j] / (p.rho0 + drho[j])
-                    m = m - wp.outer(r_ij, gw) * vol_j
-                    g = g + ((drho[j] - drho_i) * vol_j) * gw
+        for dz in range(width):
+            for dy in range(grid.wy):
+                rng = row_range(grid, c, dz, dy)
+                xr = row_origin(xi, grid, rng)
+                for k in range(rng[0], rng[1]):
+                    j = grid.idx[k]
+                    r_ij = V(xr - x[j])
+                    r2 = wp.dot(r_ij, r_ij)
+                    if r2 < p.delta2:
+                        gw = kernel_f(r2, p.inv_h2, p.inv_c1) * r_ij
+                        vol_j = mass[j] / (p.rho0 + drho[j])
+                        m = m - wp.outer(r_ij, gw) * vol_j
+                        g = g + ((drho[j] - drho_i) * vol_j) * gw
         if wp.determinant(m) > p.det_min:
             grad[i] = wp.inverse(m) * g
         else:

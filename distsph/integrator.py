@@ -10,6 +10,13 @@ r^n is not kept: the corrector writes r^{n+1} = r' + dt (v' - v^n / 2), which
 equals r^n + dt v' and saves 24 bytes per particle. The increment is formed in
 the arithmetic precision and added to the float64 position.
 
+The step size lives on the device, ``dt = [CFL dt_min, dt used]`` [s] in
+float64 (``make_dt_kernel``; ``dt used`` is 0 when the candidate is not finite
+or not positive, so the predictor still names the bad particles but moves
+nothing): a one-rank step then needs no host value and is replayed as one
+captured graph (``solver.py``); with several ranks the host takes the global
+minimum and writes the same two numbers.
+
 The predictor checks the state the step starts from and the corrector the
 state it ends with: a non-finite value or a position beyond a wall plane is
 counted and the largest offending global id recorded (``health`` = [count and
@@ -19,9 +26,22 @@ names the particle that went bad before its neighbours caught it.
 """
 
 
+from typing import Any
+
 import warp as wp
 
 from .params import params_struct
+
+
+@wp.kernel
+def step_size(dt_min: wp.array(dtype=Any), cfl: wp.float64, dt: wp.array(dtype=wp.float64)):
+    """dt = [cfl * dt_min [s], the same where finite and positive, else 0]."""
+    raw = cfl * wp.float64(dt_min[0])
+    dt[0] = raw
+    if wp.isfinite(raw) and raw > wp.float64(0.0):
+        dt[1] = raw
+    else:
+        dt[1] = wp.float64(0.0)
 
 
 def make_integrator(scalar, walls: tuple[str, ...]):
@@ -52,11 +72,11 @@ def make_integrator(scalar, walls: tuple[str, ...]):
 
     @wp.kernel(module="unique")
     def predict(p: P, x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=V), drho: wp.array(dtype=S),
-                acc: wp.array(dtype=V), ddrho: wp.array(dtype=S), dt: S,
+                acc: wp.array(dtype=V), ddrho: wp.array(dtype=S), dt_s: wp.array(dtype=wp.float64),
                 v0: wp.array(dtype=V), drho0: wp.array(dtype=S),
                 gid: wp.array(dtype=wp.int32), health: wp.array(dtype=wp.int32)):
         i = wp.tid()
-        half = S(0.5) * dt
+        half = S(0.5) * S(dt_s[1])
         xn = x[i]
         vn = v[i]
         flag(xn, vn, drho[i], p, gid[i], health, 2)  # the state the step starts from
@@ -68,10 +88,11 @@ def make_integrator(scalar, walls: tuple[str, ...]):
 
     @wp.kernel(module="unique")
     def correct(p: P, x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=V), drho: wp.array(dtype=S),
-                acc: wp.array(dtype=V), ddrho: wp.array(dtype=S), dt: S,
+                acc: wp.array(dtype=V), ddrho: wp.array(dtype=S), dt_s: wp.array(dtype=wp.float64),
                 v0: wp.array(dtype=V), drho0: wp.array(dtype=S),
                 gid: wp.array(dtype=wp.int32), health: wp.array(dtype=wp.int32)):
         i = wp.tid()
+        dt = S(dt_s[1])
         vh = v[i]
         vold = v0[i]
         xn = x[i] + wp.vec3d(dt * (vh - S(0.5) * vold))

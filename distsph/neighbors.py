@@ -9,12 +9,23 @@ contiguous range: a neighbour loop visits 9 ranges instead of 27 cells
 (``reach`` = 1), or 25 ranges of five delta/2 cells (``reach`` = 2, fewer
 candidates per neighbour).
 
+Periodic y is wrapped inside the loop, not by copying images: the grid spans
+exactly one period [0, W_y) in y, a stencil row is a y offset in an unwrapped
+cell index v = c_y + dy (|dy| <= ry = ceil(delta / cell_y)), read from cell
+v mod n_y with the neighbour shifted by k W_y, k = floor(v / n_y). A slab
+narrower than 2 delta (the paper's n_y = 5 is 1.96 delta, n_y = 1 is 0.39
+delta) then sees one neighbour at several shifts, each counted, as the image
+copies did, without their memory (1.2 extra slots per particle at n_y = 5) or
+the host read of their count.
+
 Particles outside the grid are clamped into its border cells. Clamping is
 1-Lipschitz in the cell index, so two particles within delta still land in
 adjacent cells: results stay exact, only slower if many particles pile up
 outside (a splash above ``domain.height``).
 """
 
+
+import math
 
 import numpy as np
 import warp as wp
@@ -27,6 +38,9 @@ class Grid:
     origin: wp.vec3d
     inv_cell: wp.vec3d
     dims: wp.vec3i
+    ry: int  # stencil half-width in y cells
+    wy: int  # stencil rows in y: 2 ry + 1
+    period_y: wp.float64  # W_y [m] when y is periodic, else 0
     lb: wp.array(dtype=wp.int32)
     idx: wp.array(dtype=wp.int32)
 
@@ -41,29 +55,67 @@ def cell_of(grid: Grid, p: wp.vec3d):
     return wp.vec3i(ix, iy, iz)
 
 
-def make_row_range(reach: int):
-    """A Warp function giving the sorted-slot range of row t of the stencil.
+def make_row_range(reach: int, periodic_y: bool = False):
+    """Warp functions for the stencil rows: ``(width, row_range, row_origin)``.
 
-    With cells of edge >= delta / reach, the stencil is (2 reach + 1)^2 rows
-    (y, z) of 2 reach + 1 x-adjacent cells; ``rows = (2 reach + 1)^2``.
-    ``row_range(grid, c, t)`` returns (start, end), (0, 0) for a row outside
-    the grid. reach = 2 (cells of delta/2) visits 15.6 delta^3 of candidates
-    instead of 27 delta^3 with reach = 1.
+    With cells of edge >= delta / reach, the stencil is ``width`` = 2 reach + 1
+    z rows times ``grid.wy`` = 2 ry + 1 y rows, each a run of 2 reach + 1
+    x-adjacent cells. ``row_range(grid, c, dz, dy)`` (0 <= dz < width,
+    0 <= dy < grid.wy) returns (start, end, k): the sorted-slot range and the
+    periodic shift index (the neighbours sit at y_j + k W_y); (0, 0, 0) for a
+    row outside the grid. ``row_origin(xi, grid, rng)`` is x_i shifted by
+    -k W_y [m], once per row, so that the pair offset x_i - x_j' is
+    ``row_origin - x_j`` in float64 with no per-neighbour work. Without
+    ``periodic_y`` both compile to the plain grid.
+    reach = 2 (cells of delta/2) visits 15.6 delta^3 of candidates instead of
+    27 delta^3 with reach = 1.
     """
     width = 2 * reach + 1
 
     @wp.func
-    def row_range(grid: Grid, c: wp.vec3i, t: int):
-        iy = c[1] + t % width - reach
-        iz = c[2] + t / width - reach
-        if iy < 0 or iy >= grid.dims[1] or iz < 0 or iz >= grid.dims[2]:
-            return wp.vec2i(0, 0)
-        row = (iz * grid.dims[1] + iy) * grid.dims[0]
+    def row_range(grid: Grid, c: wp.vec3i, dz: int, dy: int):
+        iz = c[2] + dz - reach
+        iy = c[1] + dy - grid.ry
+        ny = grid.dims[1]
+        k = int(0)
+        if wp.static(periodic_y):
+            k = (iy + ny * (grid.ry + 1)) / ny - (grid.ry + 1)  # floor(iy / ny): iy >= -ry
+            iy = iy - k * ny
+        if iy < 0 or iy >= ny or iz < 0 or iz >= grid.dims[2]:
+            return wp.vec3i(0, 0, 0)
+        row = (iz * ny + iy) * grid.dims[0]
         x0 = wp.max(c[0] - reach, 0)
         x1 = wp.min(c[0] + reach, grid.dims[0] - 1)
-        return wp.vec2i(grid.lb[row + x0], grid.lb[row + x1 + 1])
+        return wp.vec3i(grid.lb[row + x0], grid.lb[row + x1 + 1], k)
 
-    return width * width, row_range
+    @wp.func
+    def row_origin(xi: wp.vec3d, grid: Grid, rng: wp.vec3i):
+        if wp.static(periodic_y):
+            return wp.vec3d(xi[0], xi[1] - wp.float64(rng[2]) * grid.period_y, xi[2])
+        return xi
+
+    return width, row_range, row_origin
+
+
+def periodic_y_cells(period: float, delta: float, reach: int) -> tuple[int, int]:
+    """(y cells, ry) for one period W_y [m]: the split whose stencil spans the least y.
+
+    Rows of (2 ry + 1) cells of edge W_y / n must reach delta: ry = ceil(delta n / W_y).
+    The y extent (2 ry + 1) W_y / n is minimised over ry <= reach + 1 (more rows
+    cost more range look-ups than the candidates they save).
+    """
+    best = None
+    for n in range(1, max(1, int(period / (delta / (reach + 1)))) + 1):
+        ry = max(1, math.ceil(delta * n / period))
+        if ry > reach + 1:
+            break
+        extent = (2 * ry + 1) * period / n
+        if best is None or extent < best[0] - 1e-12:
+            best = (extent, n, ry)
+    if best is None:  # a slab wider than the stencil: cells of delta / reach
+        n = max(1, int(period / (delta / reach)))
+        return n, max(1, math.ceil(delta * n / period))
+    return best[1], best[2]
 
 
 @wp.kernel
@@ -103,12 +155,22 @@ class CellList:
         self.keys = wp.zeros(2 * capacity, dtype=wp.int32, device=self.device)
         self.vals = wp.zeros(2 * capacity, dtype=wp.int32, device=self.device)
 
-    def set_box(self, lo: np.ndarray, hi: np.ndarray, cell: float) -> None:
-        """Cover the box [lo, hi] [m] with cells whose every edge is >= ``cell`` [m]."""
+    def set_box(self, lo: np.ndarray, hi: np.ndarray, cell: float, reach: int = 1,
+                period_y: float = 0.0) -> None:
+        """Cover the box [lo, hi] [m] with cells whose every edge is >= ``cell`` [m].
+
+        ``cell`` = delta / reach. With ``period_y`` > 0 the y axis is periodic and
+        [lo_y, hi_y) must be exactly one period [0, W_y).
+        """
         lo = np.asarray(lo, dtype=np.float64)
         extent = np.maximum(np.asarray(hi, dtype=np.float64) - lo, cell)
         dims = np.maximum(np.floor(extent / cell).astype(np.int64), 1)
-        edge = extent / dims  # >= cell on every axis
+        if period_y > 0.0:
+            extent[1] = period_y
+            dims[1], ry = periodic_y_cells(period_y, reach * cell, reach)
+        else:
+            ry = min(reach, int(dims[1]) - 1)
+        edge = extent / dims  # >= cell on every axis (y: the period, for a slab narrower than a cell)
         ncells = int(np.prod(dims))
         if ncells >= 2**31 - 1:
             raise ValueError(f"cell grid of {dims.tolist()} cells is too large")
@@ -119,13 +181,20 @@ class CellList:
         g.origin = wp.vec3d(*lo)
         g.inv_cell = wp.vec3d(*(1.0 / edge))
         g.dims = wp.vec3i(*[int(d) for d in dims])
+        g.ry = int(ry)
+        g.wy = int(2 * ry + 1)
+        g.period_y = float(period_y)
         g.lb = self.lb
         self.edge = edge
 
-    def sort_keys(self, x: wp.array, n: int):
-        """Cell keys of the first n positions, sorted, with the permutation (device arrays)."""
+    def reserve(self, n: int) -> None:
+        """Make room to sort n positions (grows by 25 % or to n)."""
         if n > self.capacity:
             self._alloc(max(n, int(1.25 * self.capacity)))
+
+    def sort_keys(self, x: wp.array, n: int):
+        """Cell keys of the first n positions, sorted, with the permutation (device arrays)."""
+        self.reserve(n)
         if n > 0:
             wp.launch(cell_keys, dim=n, inputs=[self.grid, x, self.keys, self.vals], device=self.device)
             wp.utils.radix_sort_pairs(self.keys, self.vals, n)

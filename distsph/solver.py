@@ -5,11 +5,13 @@ The step never asks how many ranks there are: it calls the halo exchange
 trivial on one rank), so a serial run is the degenerate case of the
 distributed code path. One derivative evaluation is::
 
-    wrap y -> migrate -> x-halo -> periodic images -> cell list
-           -> gradient pass -> refresh G on halo and images -> derivative pass
+    wrap y -> migrate -> x-halo -> cell list
+           -> gradient pass -> refresh G on the halo -> derivative pass
 
-and a step is two evaluations around the predictor and the corrector
-(``integrator.py``), with one global CFL minimum taken from the first.
+(periodic y is wrapped inside the neighbour loops, ``neighbors.py``, so there
+are no image copies), and a step is two evaluations around the predictor and
+the corrector (``integrator.py``), with one global CFL minimum taken from the
+first.
 """
 
 from __future__ import annotations
@@ -26,8 +28,8 @@ from .forces import make_derivative_kernel
 from .geometry import build_particles, column_counts
 from .gradient import make_gradient_kernel
 from .halo.exchange import HaloExchange
-from .halo.periodic import PeriodicImages
-from .integrator import make_integrator
+from .halo.periodic import PeriodicY
+from .integrator import make_integrator, step_size
 from .neighbors import CellList
 from .params import make_params
 from .precision import Precision
@@ -53,11 +55,16 @@ class Solver:
         self.state = ParticleState(device, self.prec)
         self.cells = CellList(device, 1024)
         delta = cfg.resolution.delta
-        self.images = PeriodicImages(cfg.width, delta) if "y" in cfg.physics.periodic else None
+        self.periodic_y = PeriodicY(cfg.width) if "y" in cfg.physics.periodic else None
         self.layout = layout or self.initial_layout()
         self.halo = HaloExchange(dist, self.layout, delta)
         self._set_grid_box()
         self.dt_min = wp.zeros(1, dtype=self.prec.scalar, device=device)
+        self.dt = wp.zeros(2, dtype=wp.float64, device=device)  # [CFL candidate, dt used] [s]
+        # one rank: the whole step is captured once and replayed (no MPI inside, no host reads)
+        self.use_graph = cfg.numerics.graph and dist.size == 1
+        self._graph, self._captured_key, self._layout_version = None, None, 0
+        self.captures = 0  # how many times the step was (re)captured
         self.health = wp.zeros(4, dtype=wp.int32, device=device)
         self.n_fallback = wp.zeros(1, dtype=wp.int32, device=device)
         self.time = 0.0
@@ -71,8 +78,10 @@ class Solver:
         walls = tuple(cfg.physics.walls)
         mode = cfg.physics.density_diffusion
         reach = cfg.numerics.cell_reach
-        self.k_deriv = make_derivative_kernel(S, walls=walls, diffusion=mode, reach=reach)
-        self.k_grad = make_gradient_kernel(S, reach=reach, dim=self.cfg.dim) if mode == "renormalized" else None
+        periodic_y = "y" in cfg.physics.periodic
+        self.k_deriv = make_derivative_kernel(S, walls=walls, diffusion=mode, reach=reach, periodic_y=periodic_y)
+        self.k_grad = (make_gradient_kernel(S, reach=reach, dim=cfg.dim, periodic_y=periodic_y)
+                       if mode == "renormalized" else None)
         self.k_predict, self.k_correct = make_integrator(S, walls)
         self.k_wall = make_wall_force_kernel(S, walls)
         self.k_diag = make_diagnostics_kernel(S)
@@ -97,36 +106,41 @@ class Solver:
     def _set_grid_box(self) -> None:
         cfg, delta = self.cfg, self.cfg.resolution.delta
         lo, hi = self.layout.extent(self.dist.rank)
-        box_lo = np.array([lo - 2 * delta, -delta, -delta])
-        box_hi = np.array([max(hi, lo) + 2 * delta, cfg.width + delta, cfg.domain.height + delta])
-        self.cells.set_box(box_lo, box_hi, delta / cfg.numerics.cell_reach)
+        reach = cfg.numerics.cell_reach
+        if self.periodic_y:  # exactly one period: the loops wrap y
+            y_lo, y_hi = 0.0, cfg.width
+        elif cfg.dim == 2:  # one y cell: the stencil has no y rows
+            y_lo, y_hi = 0.0, 0.0
+        else:
+            y_lo, y_hi = -delta, cfg.width + delta
+        box_lo = np.array([lo - 2 * delta, y_lo, -delta])
+        box_hi = np.array([max(hi, lo) + 2 * delta, y_hi, cfg.domain.height + delta])
+        self.cells.set_box(box_lo, box_hi, delta / reach, reach,
+                           period_y=cfg.width if self.periodic_y else 0.0)
 
     def set_layout(self, layout: SlabLayout) -> None:
         """Adopt new slab cuts; particles move to their owners at the next evaluation."""
         self.layout = layout
+        self._layout_version = getattr(self, "_layout_version", 0) + 1
         self.halo.set_layout(layout)
         self._set_grid_box()
 
     # One evaluation and one step --------------------------------------------
     def prepare(self):
-        """Migrate, fill the x-halo and the periodic images, build the cell list."""
+        """Wrap y, migrate, fill the x-halo, build the cell list."""
         st = self.state
-        if self.images:
-            self.images.wrap(st)
+        if self.periodic_y:
+            self.periodic_y.wrap(st)
         self.halo.migrate(st)
         self.halo.exchange(st)
-        if self.images:
-            self.images.build(st)
         return self.cells.build(st["x"], st.n_total)
 
     def gradient_pass(self, grid) -> None:
-        """Renormalised density gradient G on owned particles, then on halo and images."""
+        """Renormalised density gradient G on owned particles, then on the halo."""
         st = self.state
         wp.launch(self.k_grad, dim=st.n_own, device=self.device,
                   inputs=[self.params, grid, st["x"], st["drho"], st["mass"], st["grad"], self.n_fallback])
         self.halo.refresh(st, "grad")
-        if self.images:
-            self.images.refresh(st, "grad")
 
     def evaluate(self) -> None:
         """Derivatives (acc, ddrho) and the CFL minimum at the current state."""
@@ -144,39 +158,79 @@ class Solver:
 
         Threads of a warp then read nearby particles and the neighbour ranges are
         contiguous. Deterministic, so restarts and rank counts are unaffected.
+        In place (gather to scratch, copy back): the arrays keep their
+        addresses, so a captured step stays valid.
         """
         st, n = self.state, self.state.n_own
         if n == 0:
             return
         _, order = self.cells.sort_keys(st["x"], n)
         for name in MIGRATE:
-            old = st[name]
-            new = wp.empty_like(old)
-            wp.launch(gather, dim=n, inputs=[old, order, new], device=self.device)
-            st.arrays[name] = new
+            arr = st[name]
+            tmp = wp.empty(n, dtype=arr.dtype, device=self.device)
+            wp.launch(gather, dim=n, inputs=[arr, order, tmp], device=self.device)
+            wp.copy(arr, tmp, count=n)
+
+    def _advance(self, host_dt: bool) -> None:
+        """Launch one step's work: evaluation, dt, predictor, evaluation, corrector.
+
+        ``host_dt``: the global CFL minimum goes through the host (several
+        ranks); otherwise it stays on the device and nothing here reads back,
+        so the sequence can be captured. On a bad dt the host path stops after
+        the predictor (which names the bad particles); the device path runs on
+        with dt = 0, which moves nothing.
+        """
+        st, dev = self.state, self.device
+        self.n_fallback.zero_()
+        self.evaluate()
+        if host_dt:
+            raw = self.cfg.time.cfl * self.dist.min(float(self.dt_min.numpy()[0]) if st.n_own else np.inf)
+            good = np.isfinite(raw) and raw > 0.0
+            self.dt.assign(np.array([raw, raw if good else 0.0]))
+        else:
+            wp.launch(step_size, dim=1, inputs=[self.dt_min, wp.float64(self.cfg.time.cfl), self.dt], device=dev)
+        self.health.zero_()
+        wp.launch(self.k_predict, dim=st.n_own, device=dev,
+                  inputs=[self.params, st["x"], st["v"], st["drho"], st["acc"], st["ddrho"], self.dt,
+                          st["v0"], st["drho0"], st["gid"], self.health])
+        if host_dt and not good:
+            return
+        self.evaluate()
+        wp.launch(self.k_correct, dim=st.n_own, device=dev,
+                  inputs=[self.params, st["x"], st["v"], st["drho"], st["acc"], st["ddrho"], self.dt,
+                          st["v0"], st["drho0"], st["gid"], self.health])
+
+    def _graph_key(self) -> tuple:
+        """What a captured step depends on: array addresses, counts, the grid."""
+        st, c = self.state, self.cells
+        return (tuple(a.ptr for a in st.arrays.values()), st.n_own, st.n_total,
+                c.keys.ptr, c.vals.ptr, c.lb.ptr, self._layout_version)
+
+    def _replay(self) -> None:
+        """Run the step as a captured graph, capturing it when what it depends on changed."""
+        self.cells.reserve(self.state.n_total)  # no allocation inside the capture
+        key = self._graph_key()
+        if key != self._captured_key:
+            with wp.ScopedCapture(device=self.device) as capture:
+                self._advance(host_dt=False)
+            self._graph, self._captured_key = capture.graph, key
+            self.captures += 1
+        wp.capture_launch(self._graph)
 
     def step(self) -> float:
         """Advance one predictor-corrector step; returns dt [s]."""
-        st, dev = self.state, self.device
         every = self.cfg.numerics.reorder_every
         if every and self.step_count % every == 0:
             self.reorder()
-        self.n_fallback.zero_()
-        self.evaluate()
-        dt = self.cfg.time.cfl * self.dist.min(float(self.dt_min.numpy()[0]) if st.n_own else np.inf)
-        self.health.zero_()
-        bad_dt = not np.isfinite(dt) or dt <= 0.0
-        # with a bad dt the predictor moves nothing (dt = 0) but still names the bad particles
-        wp.launch(self.k_predict, dim=st.n_own, device=dev,
-                  inputs=[self.params, st["x"], st["v"], st["drho"], st["acc"], st["ddrho"], 0.0 if bad_dt else dt,
-                          st["v0"], st["drho0"], st["gid"], self.health])
-        if bad_dt:
+        if self.use_graph and self.state.n_own:
+            self._replay()
+        else:
+            self._advance(host_dt=True)
+        raw, dt = (float(v) for v in self.dt.numpy())
+        if dt == 0.0:
             self._check_health()
-            raise ParticleLost(f"time step is not finite at t = {self.time:.6g} s: the state is no longer finite")
-        self.evaluate()
-        wp.launch(self.k_correct, dim=st.n_own, device=dev,
-                  inputs=[self.params, st["x"], st["v"], st["drho"], st["acc"], st["ddrho"], dt,
-                          st["v0"], st["drho0"], st["gid"], self.health])
+            raise ParticleLost(f"time step is not finite at t = {self.time:.6g} s (CFL candidate {raw:.3g} s): "
+                               "the state is no longer finite")
         self._check_health()
         self.time += dt
         self.step_count += 1

@@ -4,7 +4,8 @@ Slots are laid out as::
 
     [0, n_own)                      owned particles (this rank integrates them)
     [n_own, n_own + n_halo)         x-halo: copies of other ranks' particles
-    [.., n_own + n_halo + n_img)    periodic images of the two groups above
+
+(periodic y needs no image slots: the neighbour loops shift, ``neighbors.py``).
 
 ``SHARED`` fields exist for every slot (neighbour kernels read them);
 ``OWNED`` fields only for owned particles. ``MIGRATE`` lists what travels with
@@ -36,15 +37,13 @@ class ParticleState:
         self.cap_all = max(cap_all, self.cap_own)
         self.n_own = n_own
         self.n_halo = 0
-        self.n_img = 0
         self.arrays: dict[str, wp.array] = {}
         for name in SHARED + OWNED:
             self.arrays[name] = wp.zeros(self._cap(name), dtype=self.dtype(name), device=device)
-        self.arrays["src"] = wp.zeros(self.cap_all, dtype=wp.int32, device=device)
 
     def dtype(self, name: str):
         p = self.prec
-        return {"x": wp.vec3d, "gid": wp.int32, "src": wp.int32,
+        return {"x": wp.vec3d, "gid": wp.int32,
                 "v": p.vec3, "v0": p.vec3, "acc": p.vec3, "grad": p.vec3,
                 "drho": p.scalar, "drho0": p.scalar, "ddrho": p.scalar, "mass": p.scalar}[name]
 
@@ -56,7 +55,7 @@ class ParticleState:
 
     @property
     def n_total(self) -> int:
-        return self.n_own + self.n_halo + self.n_img
+        return self.n_own + self.n_halo
 
     def reserve(self, n_own: int, n_all: int) -> None:
         """Grow so that n_own owned and n_all slots in all fit; contents are kept."""
@@ -78,9 +77,9 @@ class ParticleState:
     def load_owned(self, fields: dict[str, np.ndarray]) -> None:
         """Replace the owned particles by host data (keys of MIGRATE or a subset)."""
         n = len(fields["x"])
-        self.n_halo = self.n_img = 0
+        self.n_halo = 0
         self.n_own = 0
-        self.reserve(n, 2 * n)
+        self.reserve(n, n)
         self.n_own = n
         for name, data in fields.items():
             if n:

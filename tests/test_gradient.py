@@ -35,10 +35,6 @@ def test_linear_density_gradient_exact_inside_and_at_free_surface(wp, precision,
     assert err[top].max() < tol, f"free surface: {err[top].max():.2e}"
     assert err[inner].max() < tol, f"interior: {err[inner].max():.2e}"
     assert err.max() < 10 * tol
-    # images carry their source's G
-    img = slice(st.n_own + st.n_halo, st.n_total)
-    src = st["src"].numpy()[img]
-    np.testing.assert_array_equal(st["grad"].numpy()[img], st["grad"].numpy()[src])
 
 
 @pytest.mark.parametrize("precision,tol", [("float32", 1e-5), ("float64", 1e-10)])
@@ -60,7 +56,7 @@ def test_linear_density_gradient_exact_in_2d(wp, precision, tol):
     s.n_fallback.zero_()
     s.gradient_pass(grid)
     grad = st["grad"].numpy()[:n]
-    assert st.n_total == n and int(s.n_fallback.numpy()[0]) == 0  # no images in 2D, no fallback
+    assert st.n_total == n and int(s.n_fallback.numpy()[0]) == 0  # no extra slots, no fallback
     err = np.linalg.norm(grad - slope, axis=1) / np.linalg.norm(slope)
     assert err.max() < 10 * tol, f"{err.max():.2e}"
     assert np.all(grad[:, 1] == 0.0)

@@ -1,4 +1,4 @@
-"""The cell list and the periodic images against brute force."""
+"""The cell list, with periodic y wrapped in the loop, against brute force."""
 
 import numpy as np
 import warp as wp
@@ -10,33 +10,31 @@ from distsph.solver import Solver
 from helpers import tank
 
 
-ROWS1, ROW_RANGE1 = make_row_range(1)
-ROWS2, ROW_RANGE2 = make_row_range(2)
-
-
-def _make_count(reach):
-    rows, row_range = (ROWS1, ROW_RANGE1) if reach == 1 else (ROWS2, ROW_RANGE2)
+def _make_count(reach, periodic_y):
+    width, row_range, row_origin = make_row_range(reach, periodic_y)
 
     @wp.kernel(module="unique")
     def count_kernel(grid: Grid, x: wp.array(dtype=wp.vec3d), gid: wp.array(dtype=wp.int32), delta2: wp.float64,
                count: wp.array(dtype=wp.int32), gsum: wp.array(dtype=wp.float64)):
         i = wp.tid()
         c = cell_of(grid, x[i])
-        for t in range(rows):
-            rng = row_range(grid, c, t)
-            for k in range(rng[0], rng[1]):
-                j = grid.idx[k]
-                d = x[i] - x[j]
-                r2 = wp.dot(d, d)
-                if r2 < delta2 and r2 > wp.float64(0.0):
-                    count[i] += 1
-                    gsum[i] += wp.float64(gid[j])
+        for dz in range(width):
+            for dy in range(grid.wy):
+                rng = row_range(grid, c, dz, dy)
+                xr = row_origin(x[i], grid, rng)
+                for k in range(rng[0], rng[1]):
+                    j = grid.idx[k]
+                    d = xr - x[j]
+                    r2 = wp.dot(d, d)
+                    if r2 < delta2 and r2 > wp.float64(0.0):
+                        count[i] += 1
+                        gsum[i] += wp.float64(gid[j])
 
     return count_kernel
 
 
 def _brute(x, gid, width, delta):
-    kmax = int(np.ceil(delta / width))
+    kmax = int(np.ceil(delta / width)) if width > 0 else 0
     count = np.zeros(len(x), dtype=int)
     gsum = np.zeros(len(x))
     for k in range(-kmax, kmax + 1):
@@ -53,7 +51,7 @@ def _check(cfg, wp_module, reach=2):
     s.populate()
     rng = np.random.default_rng(7)
     x = s.state["x"].numpy()[: s.state.n_own]
-    x += rng.uniform(-0.3, 0.3, size=x.shape) * cfg.dx  # break the lattice symmetry
+    x += rng.uniform(-0.3, 0.3, size=x.shape) * cfg.dx * (np.array([1.0, 0.0, 1.0]) if cfg.dim == 2 else 1.0)
     s.state["x"].assign(np.concatenate([x, s.state["x"].numpy()[s.state.n_own:]]))
     grid = s.prepare()
     st = s.state
@@ -61,10 +59,11 @@ def _check(cfg, wp_module, reach=2):
     count = wp.zeros(n, dtype=wp.int32)
     gsum = wp.zeros(n, dtype=wp.float64)
     assert cfg.numerics.cell_reach == reach
-    wp.launch(_make_count(reach), n, inputs=[grid, st["x"], st["gid"], cfg.resolution.delta ** 2, count, gsum])
+    wp.launch(_make_count(reach, "y" in cfg.physics.periodic), n, inputs=[grid, st["x"], st["gid"], cfg.resolution.delta ** 2, count, gsum])
     xo = st["x"].numpy()[:n]
-    ref_count, ref_gsum = _brute(xo, st["gid"].numpy()[:n].astype(float), cfg.width, cfg.resolution.delta)
-    assert st.n_img > 0
+    width = cfg.width if "y" in cfg.physics.periodic else 0.0
+    ref_count, ref_gsum = _brute(xo, st["gid"].numpy()[:n].astype(float), width, cfg.resolution.delta)
+    assert st.n_total == n  # no image slots
     np.testing.assert_array_equal(count.numpy(), ref_count)
     np.testing.assert_allclose(gsum.numpy(), ref_gsum)
     return ref_count
@@ -73,6 +72,20 @@ def _check(cfg, wp_module, reach=2):
 def test_cell_list_equals_brute_force_with_images_narrow_slab(wp):
     counts = _check(tank(domain={"length": 0.2, "n_y": 1}, fluid=[{"x": [0.0, 0.2], "z": [0.0, 0.1]}]), wp)
     assert counts.max() > 40  # a narrow slab sees a full support through several images
+
+
+def test_cell_list_equals_brute_force_wide_slab(wp):
+    """W_y above 2 delta: several y cells, each neighbour seen at most once per shift."""
+    cfg = tank(domain={"length": 0.1, "n_y": 14}, fluid=[{"x": [0.0, 0.1], "z": [0.0, 0.06]}])
+    assert cfg.width > 2 * cfg.resolution.delta
+    _check(cfg, wp)
+
+
+def test_cell_list_equals_brute_force_2d(wp):
+    cfg = tank(domain={"length": 0.2, "dimension": 2}, physics={"walls": [], "periodic": []},
+               resolution={"neighbours": 20}, fluid=[{"x": [0.04, 0.16], "z": [0.02, 0.12]}])
+    s = _check(cfg, wp)
+    assert s.max() > 15
 
 
 def test_cell_list_equals_brute_force_paper_slab(wp):

@@ -71,7 +71,7 @@ class HaloExchange:
 
     def _append_owned(self, state: ParticleState, parts: list[dict]) -> int:
         n_new = sum(len(p["x"]) for p in parts)
-        state.n_halo = state.n_img = 0
+        state.n_halo = 0
         state.reserve(state.n_own + n_new, state.n_own + n_new)
         for part in parts:
             for name in MIGRATE:
@@ -81,7 +81,7 @@ class HaloExchange:
 
     def exchange(self, state: ParticleState) -> None:
         """Fill the x-halo slots with the neighbours' particles within delta of this slab."""
-        state.n_halo = state.n_img = 0
+        state.n_halo = 0
         if self.dist.size == 1:
             return
         payloads = {}

@@ -1,5 +1,5 @@
 """Halo check: fill drho with rank + 1, exchange, and compare every ghost with
-what the other ranks own within delta of this slab (periodic images included).
+what the other ranks own within delta of this slab (wrapped into one y period).
 Exits non-zero (assertion) on any mismatch."""
 
 import sys
@@ -37,16 +37,10 @@ def main():
     got = set(zip(st["gid"].numpy()[halo].tolist(), st["drho"].numpy()[halo].astype(int).tolist()))
     assert got == expect, f"rank {dist.rank}: halo differs ({len(got)} vs {len(expect)})"
     assert st.n_halo == len(expect)
-    # images: of owned and halo particles, shifted by whole widths, carrying the source's data
-    img = slice(n + st.n_halo, st.n_total)
-    src = st["src"].numpy()[img]
-    x, xs = st["x"].numpy()[img], st["x"].numpy()[src]
-    shift = (x[:, 1] - xs[:, 1]) / width
-    assert np.allclose(shift, np.round(shift)) and np.all(np.round(shift) != 0)
-    assert np.all((x[:, 1] > -delta) & (x[:, 1] < width + delta))
-    np.testing.assert_array_equal(st["drho"].numpy()[img], st["drho"].numpy()[src])
-    assert (src >= n).any() == (st.n_halo > 0), "halo particles must have images too"
-    print(f"rank {dist.rank}: {n} owned, {st.n_halo} halo, {st.n_img} images: ok")
+    # every slot (owned and halo) lies in one y period: the neighbour loops shift by whole widths
+    y = st["x"].numpy()[: st.n_total, 1]
+    assert st.n_total == n + st.n_halo and np.all((y >= 0.0) & (y < width))
+    print(f"rank {dist.rank}: {n} owned, {st.n_halo} halo: ok")
 
 
 if __name__ == "__main__":
