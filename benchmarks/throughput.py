@@ -92,7 +92,7 @@ def mean_neighbours(solver) -> float:
         for dz in range(width):
             for dy in range(grid.wy):
                 rng = row_range(grid, c, dz, dy)
-                xr = row_origin(x[i], grid, rng)
+                xr = row_origin(x[i], grid, c, dy)
                 for k in range(rng[0], rng[1]):
                     d = xr - x[grid.idx[k]]
                     r2 = wp.dot(d, d)

@@ -62,7 +62,7 @@ def make_derivative_kernel(scalar, *, walls: tuple[str, ...], diffusion: str, re
         for dz in range(width):
             for dy in range(grid.wy):
                 rng = row_range(grid, c, dz, dy)
-                xr = row_origin(xi, grid, rng)
+                xr = row_origin(xi, grid, c, dy)
                 for k in range(rng[0], rng[1]):
                     j = grid.idx[k]
                     r_ij = V(xr - x[j])

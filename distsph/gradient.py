@@ -46,7 +46,7 @@ def make_gradient_kernel(scalar, *, reach: int = 1, dim: int = 3, periodic_y: bo
         for dz in range(width):
             for dy in range(grid.wy):
                 rng = row_range(grid, c, dz, dy)
-                xr = row_origin(xi, grid, rng)
+                xr = row_origin(xi, grid, c, dy)
                 for k in range(rng[0], rng[1]):
                     j = grid.idx[k]
                     r_ij = V(xr - x[j])

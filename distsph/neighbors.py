@@ -61,37 +61,45 @@ def make_row_range(reach: int, periodic_y: bool = False):
     With cells of edge >= delta / reach, the stencil is ``width`` = 2 reach + 1
     z rows times ``grid.wy`` = 2 ry + 1 y rows, each a run of 2 reach + 1
     x-adjacent cells. ``row_range(grid, c, dz, dy)`` (0 <= dz < width,
-    0 <= dy < grid.wy) returns (start, end, k): the sorted-slot range and the
-    periodic shift index (the neighbours sit at y_j + k W_y); (0, 0, 0) for a
-    row outside the grid. ``row_origin(xi, grid, rng)`` is x_i shifted by
-    -k W_y [m], once per row, so that the pair offset x_i - x_j' is
+    0 <= dy < grid.wy) returns the sorted-slot range (start, end), (0, 0) for
+    a row outside the grid. ``row_origin(xi, grid, c, dy)`` is x_i shifted by
+    -k W_y [m] for the row's period index k (its neighbours sit at
+    y_j + k W_y), once per row, so that the pair offset x_i - x_j' is
     ``row_origin - x_j`` in float64 with no per-neighbour work. Without
-    ``periodic_y`` both compile to the plain grid.
+    ``periodic_y`` both compile to the plain grid. (The range is a vec2i:
+    returning a vec3i with k made the CPU kernels 10 % slower.)
     reach = 2 (cells of delta/2) visits 15.6 delta^3 of candidates instead of
     27 delta^3 with reach = 1.
     """
     width = 2 * reach + 1
 
     @wp.func
-    def row_range(grid: Grid, c: wp.vec3i, dz: int, dy: int):
-        iz = c[2] + dz - reach
+    def wrap_row(grid: Grid, c: wp.vec3i, dy: int):
+        """(y cell, k) of stencil row dy: the unwrapped index c_y + dy - ry taken modulo n_y."""
         iy = c[1] + dy - grid.ry
-        ny = grid.dims[1]
         k = int(0)
         if wp.static(periodic_y):
-            k = (iy + ny * (grid.ry + 1)) / ny - (grid.ry + 1)  # floor(iy / ny): iy >= -ry
+            ny = grid.dims[1]
+            k = (iy + ny * (grid.ry + 1)) / ny - (grid.ry + 1)  # floor(iy / ny), iy >= -ry
             iy = iy - k * ny
-        if iy < 0 or iy >= ny or iz < 0 or iz >= grid.dims[2]:
-            return wp.vec3i(0, 0, 0)
-        row = (iz * ny + iy) * grid.dims[0]
-        x0 = wp.max(c[0] - reach, 0)
-        x1 = wp.min(c[0] + reach, grid.dims[0] - 1)
-        return wp.vec3i(grid.lb[row + x0], grid.lb[row + x1 + 1], k)
+        return wp.vec2i(iy, k)
 
     @wp.func
-    def row_origin(xi: wp.vec3d, grid: Grid, rng: wp.vec3i):
+    def row_range(grid: Grid, c: wp.vec3i, dz: int, dy: int):
+        iy = wrap_row(grid, c, dy)[0]
+        iz = c[2] + dz - reach
+        if iy < 0 or iy >= grid.dims[1] or iz < 0 or iz >= grid.dims[2]:
+            return wp.vec2i(0, 0)
+        row = (iz * grid.dims[1] + iy) * grid.dims[0]
+        x0 = wp.max(c[0] - reach, 0)
+        x1 = wp.min(c[0] + reach, grid.dims[0] - 1)
+        return wp.vec2i(grid.lb[row + x0], grid.lb[row + x1 + 1])
+
+    @wp.func
+    def row_origin(xi: wp.vec3d, grid: Grid, c: wp.vec3i, dy: int):
         if wp.static(periodic_y):
-            return wp.vec3d(xi[0], xi[1] - wp.float64(rng[2]) * grid.period_y, xi[2])
+            k = wrap_row(grid, c, dy)[1]
+            return wp.vec3d(xi[0], xi[1] - wp.float64(k) * grid.period_y, xi[2])
         return xi
 
     return width, row_range, row_origin

@@ -21,7 +21,7 @@ def _make_count(reach, periodic_y):
         for dz in range(width):
             for dy in range(grid.wy):
                 rng = row_range(grid, c, dz, dy)
-                xr = row_origin(x[i], grid, rng)
+                xr = row_origin(x[i], grid, c, dy)
                 for k in range(rng[0], rng[1]):
                     j = grid.idx[k]
                     d = xr - x[j]
