@@ -65,7 +65,10 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "depth": Key(0.103, float, "ambient depth H for c_s = sqrt(gH)/M [m]", 0.0, 1e3, True),
         "mach": Key(0.1, float, "Mach number M", 0.0, 1.0, True),
         "sound_speed": Key(0.0, float, "c_s [m/s] if > 0, else sqrt(g H)/M", 0.0, 1e5),
-        "walls": Key(["x_min", "x_max", "z_min"], list, "penalty walls of the box", subset_of=WALL_NAMES),
+        "walls": Key(["x_min", "x_max", "z_min"], list, "walls of the box", subset_of=WALL_NAMES),
+        "wall_model": Key("penalty", str, "penalty: the paper's penalty force; mirror: mirrored ghost walls "
+                          "(full kernel support at the wall, free slip by reflection, hydrostatic ghost density)",
+                          choices=("penalty", "mirror")),
         "periodic": Key(["y"], list, "periodic axes", subset_of=("y",)),
         "density_diffusion": Key("renormalized", str, "delta-SPH term",
                                  choices=("off", "molteni", "renormalized")),

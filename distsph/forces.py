@@ -4,13 +4,14 @@ For each owned particle i it evaluates, from SCHEME.md,
 
 - continuity (``continuity.py``) plus density diffusion (``diffusion.py``),
 - the pressure force (``momentum.py``) with the linear EOS (``eos.py``),
-- gravity and the penalty walls (``walls.py``),
+- gravity and the penalty walls (``walls.py``), or the mirrored ghost walls
+  (``mirror.py``: the pairs with the neighbours' mirror images),
 - the particle's CFL bracket (``timestep.py``), reduced with ``atomic_min``.
 
 The terms live in their own modules as Warp functions; this module only
 fuses them into one pass so each pair is read once. What the scene does not
 need is not compiled in: ``diffusion="off"`` drops the diffusion sum, an empty
-wall set drops the wall code.
+wall set drops the wall code, the penalty model drops the ghost transforms.
 """
 
 
@@ -21,6 +22,7 @@ from .diffusion import make_diffusion
 from .eos import make_eos
 from .kernel import make_kernel_funcs
 from .momentum import make_momentum
+from .mirror import Mirrors, applies, ghost_drho, reflect
 from .neighbors import Grid, cell_of, make_row_range
 from .params import params_struct
 from .timestep import make_dt_candidate
@@ -28,7 +30,8 @@ from .walls import make_wall_accel
 
 
 def make_derivative_kernel(scalar, *, walls: tuple[str, ...], diffusion: str, reach: int = 1,
-                           periodic_y: bool = False):
+                           periodic_y: bool = False, mirror: bool = False):
+    """The derivative kernel; ``walls`` are the penalty walls, ``mirror`` adds the ghost-wall pairs."""
     S = scalar
     V = wp.types.vector(3, S)
     P = params_struct(scalar)
@@ -42,11 +45,12 @@ def make_derivative_kernel(scalar, *, walls: tuple[str, ...], diffusion: str, re
     dt_candidate = make_dt_candidate(scalar)
     with_diffusion = diffusion != "off"
     with_walls = len(walls) > 0
+    with_mirror = mirror
 
     @wp.kernel(module="unique")
     def derivatives(p: P, grid: Grid, x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=V),
                     drho: wp.array(dtype=S), mass: wp.array(dtype=S), grad: wp.array(dtype=V),
-                    acc: wp.array(dtype=V), ddrho: wp.array(dtype=S), dt_min: wp.array(dtype=S)):
+                    acc: wp.array(dtype=V), ddrho: wp.array(dtype=S), dt_min: wp.array(dtype=S), mir: Mirrors):
         i = wp.tid()
         xi = x[i]
         vi = v[i]
@@ -54,29 +58,44 @@ def make_derivative_kernel(scalar, *, walls: tuple[str, ...], diffusion: str, re
         rho_i = p.rho0 + drho_i
         p_i = pressure(drho_i, p.cs2)
         g_i = grad[i]
-        c = cell_of(grid, xi)
         conv = S(0.0)
         diff = S(0.0)
         force = V()
         vmax = S(0.0)
-        for dz in range(width):
-            for dy in range(grid.wy):
-                rng = row_range(grid, c, dz, dy)
-                xr = row_origin(xi, grid, c, dy)
-                for k in range(rng[0], rng[1]):
-                    j = grid.idx[k]
-                    r_ij = V(xr - x[j])
-                    r2 = wp.dot(r_ij, r_ij)
-                    if r2 < p.delta2 and r2 > S(0.0):
-                        gw = kernel_f(r2, p.inv_h2, p.inv_c1) * r_ij
-                        drho_j = drho[j]
-                        vol_j = mass[j] / (p.rho0 + drho_j)
-                        v_ij = vi - v[j]
-                        conv = conv + continuity_pair(rho_i, v_ij, gw, vol_j)
-                        if wp.static(with_diffusion):
-                            diff = diff + diffusion_pair(drho_i - drho_j, r_ij, r2, g_i, grad[j], gw, vol_j)
-                        force = force + pressure_pair(p_i, pressure(drho_j, p.cs2), gw, vol_j)
-                        vmax = wp.max(vmax, wp.abs(wp.dot(v_ij, r_ij)) / r2)
+        for r in range(mir.n):  # the particles themselves, then their mirror images (mirror.py)
+            if applies(mir, r, xi):
+                xc = xi
+                sg = V(S(1.0), S(1.0), S(1.0))
+                if wp.static(with_mirror):
+                    xc = reflect(mir, r, xi)
+                    sg = V(mir.sign[r])
+                c = cell_of(grid, xc)
+                for dz in range(width):
+                    for dy in range(grid.wy):
+                        rng = row_range(grid, c, dz, dy)
+                        xr = row_origin(xc, grid, c, dy)
+                        for k in range(rng[0], rng[1]):
+                            j = grid.idx[k]
+                            r_ij = V(xr - x[j])
+                            if wp.static(with_mirror):
+                                r_ij = wp.cw_mul(sg, r_ij)
+                            r2 = wp.dot(r_ij, r_ij)
+                            if r2 < p.delta2 and r2 > S(0.0):
+                                gw = kernel_f(r2, p.inv_h2, p.inv_c1) * r_ij
+                                drho_j = drho[j]
+                                v_j = v[j]
+                                g_j = grad[j]
+                                if wp.static(with_mirror):
+                                    drho_j = drho_j + S(ghost_drho(mir, r, x[j]))
+                                    v_j = wp.cw_mul(sg, v_j)
+                                    g_j = wp.cw_mul(sg, g_j) + V(mir.grad_0[r])
+                                vol_j = mass[j] / (p.rho0 + drho_j)
+                                v_ij = vi - v_j
+                                conv = conv + continuity_pair(rho_i, v_ij, gw, vol_j)
+                                if wp.static(with_diffusion):
+                                    diff = diff + diffusion_pair(drho_i - drho_j, r_ij, r2, g_i, g_j, gw, vol_j)
+                                force = force + pressure_pair(p_i, pressure(drho_j, p.cs2), gw, vol_j)
+                                vmax = wp.max(vmax, wp.abs(wp.dot(v_ij, r_ij)) / r2)
         a = force / rho_i + p.gravity
         if wp.static(with_walls):
             a = a + wall_accel(xi, vi, p)

@@ -4,7 +4,8 @@
     G_i = inverse(M_i) sum_j (rho_j - rho_i) gradW_ij V_j      [kg/m^4]
 
 With this sign convention G_i is exact for any linear density field, at a free
-surface too (tested). M_i and the raw gradient are accumulated in one
+surface too (tested). With mirrored walls (``mirror.py``) the sums include
+the neighbours' mirror images, whose density is the hydrostatic extension. M_i and the raw gradient are accumulated in one
 neighbour pass and combined per particle afterwards.
 
 Fallback: a full support gives det(M_i) ~ 1 (0.84 measured on a jittered
@@ -19,11 +20,15 @@ diagnostics).
 import warp as wp
 
 from .kernel import make_kernel_funcs
+from .mirror import Mirrors, applies, ghost_drho, reflect
 from .neighbors import Grid, cell_of, make_row_range
 from .params import params_struct
 
 
-def make_gradient_kernel(scalar, *, reach: int = 1, dim: int = 3, periodic_y: bool = False):
+def make_gradient_kernel(scalar, *, reach: int = 1, dim: int = 3, periodic_y: bool = False,
+                         mirror: bool = False):
+    """The gradient kernel; ``mirror`` adds the pairs with mirror images across the walls."""
+    with_mirror = mirror
     S = scalar
     V = wp.types.vector(3, S)
     M33 = wp.types.matrix((3, 3), S)
@@ -36,26 +41,38 @@ def make_gradient_kernel(scalar, *, reach: int = 1, dim: int = 3, periodic_y: bo
     @wp.kernel(module="unique")
     def renormalized_gradient(p: P, grid: Grid, x: wp.array(dtype=wp.vec3d), drho: wp.array(dtype=S),
                               mass: wp.array(dtype=S), grad: wp.array(dtype=V),
-                              n_fallback: wp.array(dtype=wp.int32)):
+                              n_fallback: wp.array(dtype=wp.int32), mir: Mirrors):
         i = wp.tid()
         xi = x[i]
         drho_i = drho[i]
-        c = cell_of(grid, xi)
         m = y_fill
         g = V()
-        for dz in range(width):
-            for dy in range(grid.wy):
-                rng = row_range(grid, c, dz, dy)
-                xr = row_origin(xi, grid, c, dy)
-                for k in range(rng[0], rng[1]):
-                    j = grid.idx[k]
-                    r_ij = V(xr - x[j])
-                    r2 = wp.dot(r_ij, r_ij)
-                    if r2 < p.delta2:
-                        gw = kernel_f(r2, p.inv_h2, p.inv_c1) * r_ij
-                        vol_j = mass[j] / (p.rho0 + drho[j])
-                        m = m - wp.outer(r_ij, gw) * vol_j
-                        g = g + ((drho[j] - drho_i) * vol_j) * gw
+        for r in range(mir.n):  # the particles themselves, then their mirror images (mirror.py)
+            if applies(mir, r, xi):
+                xc = xi
+                sg = V(S(1.0), S(1.0), S(1.0))
+                if wp.static(with_mirror):
+                    xc = reflect(mir, r, xi)
+                    sg = V(mir.sign[r])
+                c = cell_of(grid, xc)
+                for dz in range(width):
+                    for dy in range(grid.wy):
+                        rng = row_range(grid, c, dz, dy)
+                        xr = row_origin(xc, grid, c, dy)
+                        for k in range(rng[0], rng[1]):
+                            j = grid.idx[k]
+                            r_ij = V(xr - x[j])
+                            if wp.static(with_mirror):
+                                r_ij = wp.cw_mul(sg, r_ij)
+                            r2 = wp.dot(r_ij, r_ij)
+                            if r2 < p.delta2:
+                                drho_j = drho[j]
+                                if wp.static(with_mirror):
+                                    drho_j = drho_j + S(ghost_drho(mir, r, x[j]))
+                                gw = kernel_f(r2, p.inv_h2, p.inv_c1) * r_ij
+                                vol_j = mass[j] / (p.rho0 + drho_j)
+                                m = m - wp.outer(r_ij, gw) * vol_j
+                                g = g + ((drho_j - drho_i) * vol_j) * gw
         if wp.determinant(m) > p.det_min:
             grad[i] = wp.inverse(m) * g
         else:

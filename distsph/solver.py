@@ -30,6 +30,7 @@ from .gradient import make_gradient_kernel
 from .halo.exchange import HaloExchange
 from .halo.periodic import PeriodicY
 from .integrator import make_integrator, step_size
+from .mirror import build_mirrors
 from .neighbors import CellList
 from .params import make_params
 from .precision import Precision
@@ -79,11 +80,16 @@ class Solver:
         mode = cfg.physics.density_diffusion
         reach = cfg.numerics.cell_reach
         periodic_y = "y" in cfg.physics.periodic
-        self.k_deriv = make_derivative_kernel(S, walls=walls, diffusion=mode, reach=reach, periodic_y=periodic_y)
-        self.k_grad = (make_gradient_kernel(S, reach=reach, dim=cfg.dim, periodic_y=periodic_y)
+        mirror = cfg.physics.wall_model == "mirror" and bool(walls)
+        penalty = () if mirror else walls
+        self.k_deriv = make_derivative_kernel(S, walls=penalty, diffusion=mode, reach=reach, periodic_y=periodic_y,
+                                              mirror=mirror)
+        self.k_grad = (make_gradient_kernel(S, reach=reach, dim=cfg.dim, periodic_y=periodic_y, mirror=mirror)
                        if mode == "renormalized" else None)
         self.k_predict, self.k_correct = make_integrator(S, walls)
-        self.k_wall = make_wall_force_kernel(S, walls)
+        self.k_wall = make_wall_force_kernel(S, penalty)
+        self.mirrored = mirror
+        self.mirrors = build_mirrors(cfg, self.device)
         self.k_diag = make_diagnostics_kernel(S)
 
     # Set-up -----------------------------------------------------------------
@@ -139,7 +145,8 @@ class Solver:
         """Renormalised density gradient G on owned particles, then on the halo."""
         st = self.state
         wp.launch(self.k_grad, dim=st.n_own, device=self.device,
-                  inputs=[self.params, grid, st["x"], st["drho"], st["mass"], st["grad"], self.n_fallback])
+                  inputs=[self.params, grid, st["x"], st["drho"], st["mass"], st["grad"], self.n_fallback,
+                          self.mirrors])
         self.halo.refresh(st, "grad")
 
     def evaluate(self) -> None:
@@ -151,7 +158,7 @@ class Solver:
         self.dt_min.fill_(self.prec.big)
         wp.launch(self.k_deriv, dim=st.n_own, device=dev,
                   inputs=[self.params, grid, st["x"], st["v"], st["drho"], st["mass"], st["grad"],
-                          st["acc"], st["ddrho"], self.dt_min])
+                          st["acc"], st["ddrho"], self.dt_min, self.mirrors])
 
     def reorder(self) -> None:
         """Sort the owned particles by cell so neighbours sit close in memory.
@@ -271,7 +278,11 @@ class Solver:
 
     # Diagnostics ------------------------------------------------------------
     def diagnostics(self) -> dict[str, float]:
-        """Global count, mass, momentum, energies, largest speed, mean density, wall forces [N]."""
+        """Global count, mass, momentum, energies, largest speed, mean density, wall forces [N].
+
+        Wall forces are the penalty forces; with mirrored walls they are NaN
+        (not measured: the ghost pairs act through the pressure sum).
+        """
         cfg = self.cfg
         out = global_diagnostics(self.k_diag, self.state, self.dist, cfg.physics.gravity, cfg.physics.rho0)
         lower = wp.zeros(3, dtype=wp.float64, device=self.device)
@@ -281,6 +292,8 @@ class Solver:
             wp.launch(self.k_wall, dim=st.n_own, inputs=[self.params, st["x"], st["v"], st["mass"], lower, upper],
                       device=self.device)
         forces = self.dist.sum(np.concatenate([lower.numpy(), upper.numpy()]))
+        if self.mirrored:  # the ghost pairs carry the wall load inside the pressure sum: not a separate force
+            forces[:] = np.nan
         out.update(bottom_force=forces[2], left_force=forces[0], right_force=forces[3])
         out["fallback"] = self.dist.sum(self.n_fallback.numpy().astype(float))[0]
         return out

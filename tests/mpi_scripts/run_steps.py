@@ -2,7 +2,7 @@
 
     python run_steps.py CASE STEPS PRECISION OUT.npz [uniform|balanced] [rebalance_every]
 
-CASE is "still" or "dam" (tests/helpers.py). The npz holds gid, x, v, drho of
+CASE is "still" or "dam" (tests/helpers.py), "dam_mirror" the dam break with mirrored walls. The npz holds gid, x, v, drho of
 every particle (gathered), the dt of every step as seen by each rank, and the
 owned counts per rank. The device is $DISTSPH_DEVICE (default cpu; benchmarks/gpu_check.py
 runs this script on cuda and compares with a CPU result).
@@ -29,6 +29,8 @@ def main():
     layout_kind = sys.argv[5] if len(sys.argv) > 5 else "balanced"
     rebalance = int(sys.argv[6]) if len(sys.argv) > 6 else 0
     over = {"numerics": {"precision": precision}, "decomp": {"rebalance_every": rebalance, "rebalance_threshold": 0.0}}
+    if case.endswith("_mirror"):
+        case, over["physics"] = case[: -len("_mirror")], {"wall_model": "mirror"}
     cfg = (tank if case == "still" else dam_break)(**over)
     dist = Distributor()
     layout = SlabLayout.uniform(dist.size, cfg.domain.length) if layout_kind == "uniform" else None
