@@ -228,9 +228,16 @@ def main():
     ap.add_argument("--steps", type=int, default=20)
     ap.add_argument("--precision", default="float32")
     ap.add_argument("--set", action="append", default=[])
+    ap.add_argument("--y-cells", type=int, default=0,
+                    help="force this many cells across a periodic y period (default: the cost model)")
     ap.add_argument("--no-reference", action="store_true")
     ap.add_argument("--out")
     args = ap.parse_args()
+    if args.y_cells:
+        import distsph.neighbors as nb
+
+        nb.periodic_y_cells = lambda period, delta, reach, neighbours=70.0: (
+            args.y_cells, max(1, math.ceil(delta * args.y_cells / period)))
     rows = []
     for kind, maker, sizes in (("channel", channel_case, args.sizes), ("block", block_case, args.block_sizes),
                                ("channel 2D", channel2d_case, args.sizes_2d)):
@@ -255,7 +262,8 @@ def table(rows, ref, args) -> str:
     commit = commit or os.environ.get("DISTSPH_COMMIT", "?")
     lines = [f"# distsph throughput: {card(args.device)}", "",
              f"Warp {wp.__version__}, commit {commit}, {args.precision}, {args.steps} timed steps after 3 warm-up "
-             f"steps; options {args.set or 'defaults'}.", "",
+             f"steps; options {args.set or 'defaults'}"
+             f"{f'; {args.y_cells} y cells per period' if args.y_cells else ''}.", "",
              "| case | particles | stencil rows | steps | wall s | particle-steps/s | eager particle-steps/s | "
              "neighbours | pairs/s | device B/particle (steady) | peak B/particle |",
              "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]

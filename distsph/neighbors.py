@@ -105,24 +105,29 @@ def make_row_range(reach: int, periodic_y: bool = False):
     return width, row_range, row_origin
 
 
-def periodic_y_cells(period: float, delta: float, reach: int) -> tuple[int, int]:
-    """(y cells, ry) for one period W_y [m]: the split whose stencil spans the least y.
+# A stencil row's fixed cost (two bound look-ups, the loop's set-up, the divergence of its
+# ragged end) in units of one candidate visited, from the H200 side by side of the image
+# layout (25 rows, 274 candidates) and the wrapped one (35 rows, 246 candidates): 1.25x
+# slower at 5.5 M particles (benchmarks/results/gpu_notes.md).
+ROW_COST = 26.0
 
-    Rows of (2 ry + 1) cells of edge W_y / n must reach delta: ry = ceil(delta n / W_y).
-    The y extent (2 ry + 1) W_y / n is minimised over ry <= reach + 1 (more rows
-    cost more range look-ups than the candidates they save).
+
+def periodic_y_cells(period: float, delta: float, reach: int, neighbours: float = 70.0) -> tuple[int, int]:
+    """(y cells n, ry) for one period W_y [m]: the split with the cheapest stencil.
+
+    Rows of (2 ry + 1) cells of edge e = W_y / n must reach delta: ry = ceil(delta / e).
+    Each of the (2 reach + 1) (2 ry + 1) rows costs ROW_COST plus its candidates,
+    (2 reach + 1) / reach^2 * 3 N / (4 pi) * e / delta of them (cells of delta / reach
+    in x and z, N neighbours in a support sphere).
     """
+    per_row = (2 * reach + 1) / reach**2 * 3.0 * neighbours / (4.0 * math.pi)
     best = None
-    for n in range(1, max(1, int(period / (delta / (reach + 1)))) + 1):
-        ry = max(1, math.ceil(delta * n / period))
-        if ry > reach + 1:
-            break
-        extent = (2 * ry + 1) * period / n
-        if best is None or extent < best[0] - 1e-12:
-            best = (extent, n, ry)
-    if best is None:  # a slab wider than the stencil: cells of delta / reach
-        n = max(1, int(period / (delta / reach)))
-        return n, max(1, math.ceil(delta * n / period))
+    for n in range(1, max(1, int(period / (delta / (reach + 2)))) + 1):
+        edge = period / n
+        ry = max(1, math.ceil(delta / edge))
+        cost = (2 * ry + 1) * (ROW_COST + per_row * edge / delta)
+        if best is None or cost < best[0] - 1e-9:
+            best = (cost, n, ry)
     return best[1], best[2]
 
 
@@ -164,7 +169,7 @@ class CellList:
         self.vals = wp.zeros(2 * capacity, dtype=wp.int32, device=self.device)
 
     def set_box(self, lo: np.ndarray, hi: np.ndarray, cell: float, reach: int = 1,
-                period_y: float = 0.0) -> None:
+                period_y: float = 0.0, neighbours: float = 70.0) -> None:
         """Cover the box [lo, hi] [m] with cells whose every edge is >= ``cell`` [m].
 
         ``cell`` = delta / reach. With ``period_y`` > 0 the y axis is periodic and
@@ -175,7 +180,7 @@ class CellList:
         dims = np.maximum(np.floor(extent / cell).astype(np.int64), 1)
         if period_y > 0.0:
             extent[1] = period_y
-            dims[1], ry = periodic_y_cells(period_y, reach * cell, reach)
+            dims[1], ry = periodic_y_cells(period_y, reach * cell, reach, neighbours)
         else:
             ry = min(reach, int(dims[1]) - 1)
         edge = extent / dims  # >= cell on every axis (y: the period, for a slab narrower than a cell)

@@ -122,7 +122,7 @@ class Solver:
         box_lo = np.array([lo - 2 * delta, y_lo, -delta])
         box_hi = np.array([max(hi, lo) + 2 * delta, y_hi, cfg.domain.height + delta])
         self.cells.set_box(box_lo, box_hi, delta / reach, reach,
-                           period_y=cfg.width if self.periodic_y else 0.0)
+                           period_y=cfg.width if self.periodic_y else 0.0, neighbours=cfg.resolution.neighbours)
 
     def set_layout(self, layout: SlabLayout) -> None:
         """Adopt new slab cuts; particles move to their owners at the next evaluation."""
