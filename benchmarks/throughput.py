@@ -254,12 +254,13 @@ def main():
 
 
 def table(rows, ref, args) -> str:
+    commit = os.environ.get("DISTSPH_COMMIT", "")  # the GPU machine's copy of the tree has no usable git
     try:
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                                cwd=ROOT).stdout.strip()
-    except OSError:  # no git on the GPU machine: pass DISTSPH_COMMIT
+        commit = commit or subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                                          cwd=ROOT).stdout.strip()
+    except OSError:
         commit = ""
-    commit = commit or os.environ.get("DISTSPH_COMMIT", "?")
+    commit = commit or "?"
     lines = [f"# distsph throughput: {card(args.device)}", "",
              f"Warp {wp.__version__}, commit {commit}, {args.precision}, {args.steps} timed steps after 3 warm-up "
              f"steps; options {args.set or 'defaults'}"
