@@ -123,7 +123,8 @@ def info_lines(cfg) -> list[str]:
     steps = math.ceil(cfg.time.end / dt)
     # shared fields (x 24, v 12, drho 4, mass 4, gid 4, G 12) and cell-list keys/values (16) per slot
     # (one slot per particle on one rank: periodic y needs no images), owned-only fields (v0, drho0, acc,
-    # ddrho: 32); the cell bounds (4 B per cell) and the step's temporaries come on top
+    # ddrho: 32); the cell bounds (4 B per cell) and the step's temporaries come on top (measured on an
+    # H200 at n_y = 5: 120 B steady, 156 B peak; benchmarks/results/gpu_notes.md)
     per = 60 + 16 + 32
     return [
         f"case            {cfg.case.name}",

@@ -127,7 +127,7 @@ class Solver:
     def set_layout(self, layout: SlabLayout) -> None:
         """Adopt new slab cuts; particles move to their owners at the next evaluation."""
         self.layout = layout
-        self._layout_version = getattr(self, "_layout_version", 0) + 1
+        self._layout_version += 1  # a captured step holds the old grid
         self.halo.set_layout(layout)
         self._set_grid_box()
 
