@@ -11,7 +11,7 @@ equals r^n + dt v' and saves 24 bytes per particle. The increment is formed in
 the arithmetic precision and added to the float64 position.
 
 The step size lives on the device, ``dt = [CFL dt_min, dt used]`` [s] in
-float64 (``make_dt_kernel``; ``dt used`` is 0 when the candidate is not finite
+float64 (``step_size``; ``dt used`` is 0 when the candidate is not finite
 or not positive, so the predictor still names the bad particles but moves
 nothing): a one-rank step then needs no host value and is replayed as one
 captured graph (``solver.py``); with several ranks the host takes the global

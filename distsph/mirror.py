@@ -14,13 +14,13 @@ the wall. For a reflection R(x) = S x + o (S diagonal, entries +-1):
                                         the gradient of that extended field
     m_j' = m_j
 
-(Colagrossi & Landrini 2003 use the same mirroring with the hydrostatic
-correction.) Pairs with ghosts enter every sum of the pair (the renormalised
+(the mirrored ghost particles of Colagrossi & Landrini 2003, with the density
+continued hydrostatically, the usual correction under gravity). Pairs with ghosts enter every sum of the pair (the renormalised
 gradient, continuity, diffusion, pressure, the CFL bracket); no wall force
 is added. The candidates of the ghost pairs are the neighbours of R(x_i),
 since |x_i - R(x_j)| = |R(x_i) - x_j|: the neighbour loop walks the stencil
 once more around R(x_i) and forms r_ij' = S (R(x_i) - x_j). The grid is
-padded by delta beyond every wall, so R(x_i) is always inside it.
+padded by at least delta beyond every wall, so R(x_i) is always inside it.
 
 Reflections are the non-empty sets of mirrored walls without two opposite
 walls (x_min and x_max are never both within delta of a particle): for the
