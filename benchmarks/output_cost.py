@@ -183,7 +183,7 @@ def report(args, run: dict, synth: list[dict]) -> str:
         f"| {run['write_first']:.3f} | {step_s:.4f} | {run['write_med'] / step_s:.2f} "
         f"| {100 * run['io'] / run['wall']:.1f} % ({run['io']:.2f} of {run['wall']:.1f} s) |",
         "",
-        f"Snapshot dtypes: " + ", ".join(f"{k} {v}" for k, v in run["dtypes"].items())
+        "Snapshot dtypes: " + ", ".join(f"{k} {v}" for k, v in run["dtypes"].items())
         + f". Raw field bytes: {sum(np.dtype(v).itemsize * (3 if k in ('position', 'velocity') else 1) for k, v in run['dtypes'].items())} B/particle."
         f" Checkpoints on disk at the end: {run['ckpt_bytes'] / n:.1f} B/particle (one final checkpoint)."
         f" Wall time of the whole `mpiexec` process (start-up, kernel loading): {run['process_wall']:.1f} s.",

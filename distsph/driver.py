@@ -169,7 +169,6 @@ class Run:
         state is checkpointed and ``self.signalled`` names the signal (the CLI
         then exits with status 4; continue with ``--restart``).
         """
-        s, cfg = self.solver, self.cfg
         self.signalled = None
         previous = {sig: signal.signal(sig, self._on_signal) for sig in (signal.SIGTERM, signal.SIGINT)}
         try:
