@@ -89,7 +89,7 @@ def mean_neighbours(solver) -> float:
         c = cell_of(grid, x[i])
         k_n = int(0)
         for dz in range(width):
-            for dy in range(grid.wy):
+            for dy in range(2 * grid.ry + 1):
                 rng = row_range(grid, c, dz, dy)
                 xr = row_origin(x[i], grid, c, dy)
                 for k in range(rng[0], rng[1]):
@@ -177,7 +177,7 @@ def measure(cfg, device: str, steps: int) -> dict:
            "pairs": psps * nbrs * (4 if s.k_grad is not None else 2), "bytes": steady / s.n_global,
            "peak_bytes": peak / s.n_global, "shares": kernel_shares(s),
            "eager_psps": s.n_global * steps / eager,
-           "rows": s.cells.grid.wy * (2 * cfg.numerics.cell_reach + 1)}
+           "rows": (2 * s.cells.grid.ry + 1) * (2 * cfg.numerics.cell_reach + 1)}
     del s
     gc.collect()
     return out

@@ -71,7 +71,7 @@ def make_derivative_kernel(scalar, *, walls: tuple[str, ...], diffusion: str, re
                     sg = V(mir.sign[r])
                 c = cell_of(grid, xc)
                 for dz in range(width):
-                    for dy in range(grid.wy):
+                    for dy in range(2 * grid.ry + 1):
                         rng = row_range(grid, c, dz, dy)
                         xr = row_origin(xc, grid, c, dy)
                         for k in range(rng[0], rng[1]):

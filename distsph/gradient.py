@@ -56,7 +56,7 @@ def make_gradient_kernel(scalar, *, reach: int = 1, dim: int = 3, periodic_y: bo
                     sg = V(mir.sign[r])
                 c = cell_of(grid, xc)
                 for dz in range(width):
-                    for dy in range(grid.wy):
+                    for dy in range(2 * grid.ry + 1):
                         rng = row_range(grid, c, dz, dy)
                         xr = row_origin(xc, grid, c, dy)
                         for k in range(rng[0], rng[1]):

@@ -38,8 +38,7 @@ class Grid:
     origin: wp.vec3d
     inv_cell: wp.vec3d
     dims: wp.vec3i
-    ry: int  # stencil half-width in y cells
-    wy: int  # stencil rows in y: 2 ry + 1
+    ry: int  # stencil half-width in y cells: 2 ry + 1 rows in y
     period_y: wp.float64  # W_y [m] when y is periodic, else 0
     lb: wp.array(dtype=wp.int32)
     idx: wp.array(dtype=wp.int32)
@@ -59,9 +58,9 @@ def make_row_range(reach: int, periodic_y: bool = False):
     """Warp functions for the stencil rows: ``(width, row_range, row_origin)``.
 
     With cells of edge >= delta / reach, the stencil is ``width`` = 2 reach + 1
-    z rows times ``grid.wy`` = 2 ry + 1 y rows, each a run of 2 reach + 1
+    z rows times 2 ``grid.ry`` + 1 y rows, each a run of 2 reach + 1
     x-adjacent cells. ``row_range(grid, c, dz, dy)`` (0 <= dz < width,
-    0 <= dy < grid.wy) returns the sorted-slot range (start, end), (0, 0) for
+    0 <= dy <= 2 grid.ry) returns the sorted-slot range (start, end), (0, 0) for
     a row outside the grid. ``row_origin(xi, grid, c, dy)`` is x_i shifted by
     -k W_y [m] for the row's period index k (its neighbours sit at
     y_j + k W_y), once per row, so that the pair offset x_i - x_j' is
@@ -183,7 +182,7 @@ class CellList:
             dims[1], ry = periodic_y_cells(period_y, reach * cell, reach, neighbours)
         else:
             ry = min(reach, int(dims[1]) - 1)
-        edge = extent / dims  # >= cell on every axis (y: the period, for a slab narrower than a cell)
+        edge = extent / dims  # >= cell along x and z; along a periodic y what periodic_y_cells chose
         ncells = int(np.prod(dims))
         if ncells >= 2**31 - 1:
             raise ValueError(f"cell grid of {dims.tolist()} cells is too large")
@@ -195,7 +194,6 @@ class CellList:
         g.inv_cell = wp.vec3d(*(1.0 / edge))
         g.dims = wp.vec3i(*[int(d) for d in dims])
         g.ry = int(ry)
-        g.wy = int(2 * ry + 1)
         g.period_y = float(period_y)
         g.lb = self.lb
         self.edge = edge

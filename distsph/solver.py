@@ -67,6 +67,10 @@ class Solver:
         self._graph, self._captured_key, self._layout_version = None, None, 0
         self.captures = 0  # how many times the step was (re)captured
         self.health = wp.zeros(4, dtype=wp.int32, device=device)
+        pinned = wp.get_device(device).is_cuda
+        self._host_health = wp.zeros(4, dtype=wp.int32, device="cpu", pinned=pinned)
+        self._host_dt = wp.zeros(2, dtype=wp.float64, device="cpu", pinned=pinned)
+        self._scratch_bufs: dict = {}
         self.n_fallback = wp.zeros(1, dtype=wp.int32, device=device)
         self.time = 0.0
         self.step_count = 0
@@ -174,36 +178,51 @@ class Solver:
         _, order = self.cells.sort_keys(st["x"], n)
         for name in MIGRATE:
             arr = st[name]
-            tmp = wp.empty(n, dtype=arr.dtype, device=self.device)
+            tmp = self._scratch(arr.dtype, n)
             wp.launch(gather, dim=n, inputs=[arr, order, tmp], device=self.device)
             wp.copy(arr, tmp, count=n)
 
-    def _advance(self, host_dt: bool) -> None:
+    def _scratch(self, dtype, n: int) -> wp.array:
+        """A reused device buffer of at least n elements of dtype (grown by 25 %)."""
+        buf = self._scratch_bufs.get(dtype)
+        if buf is None or buf.shape[0] < n:
+            buf = wp.empty(max(n, int(1.25 * (buf.shape[0] if buf is not None else 0))), dtype=dtype,
+                           device=self.device)
+            self._scratch_bufs[dtype] = buf
+        return buf[:n]
+
+    def _advance(self, host_dt: bool):
         """Launch one step's work: evaluation, dt, predictor, evaluation, corrector.
 
         ``host_dt``: the global CFL minimum goes through the host (several
-        ranks); otherwise it stays on the device and nothing here reads back,
-        so the sequence can be captured. On a bad dt the host path stops after
-        the predictor (which names the bad particles); the device path runs on
+        ranks) and (candidate, dt used) [s] are returned; otherwise dt stays
+        on the device, nothing here reads back and None is returned, so the
+        sequence can be captured. On a bad dt the host path stops after the
+        predictor (which names the bad particles); the device path runs on
         with dt = 0, which moves nothing.
         """
-        st, dev = self.state, self.device
+        st = self.state
         self.n_fallback.zero_()
         self.evaluate()
         if host_dt:
             raw = self.cfg.time.cfl * self.dist.min(float(self.dt_min.numpy()[0]) if st.n_own else np.inf)
-            good = np.isfinite(raw) and raw > 0.0
-            self.dt.assign(np.array([raw, raw if good else 0.0]))
+            dts = (raw, raw if np.isfinite(raw) and raw > 0.0 else 0.0)
+            self.dt.assign(np.array(dts))
         else:
-            wp.launch(step_size, dim=1, inputs=[self.dt_min, wp.float64(self.cfg.time.cfl), self.dt], device=dev)
+            wp.launch(step_size, dim=1, inputs=[self.dt_min, wp.float64(self.cfg.time.cfl), self.dt],
+                      device=self.device)
         self.health.zero_()
-        wp.launch(self.k_predict, dim=st.n_own, device=dev,
-                  inputs=[self.params, st["x"], st["v"], st["drho"], st["acc"], st["ddrho"], self.dt,
-                          st["v0"], st["drho0"], st["gid"], self.health])
-        if host_dt and not good:
-            return
+        self._integrate(self.k_predict)
+        if host_dt and dts[1] == 0.0:
+            return dts
         self.evaluate()
-        wp.launch(self.k_correct, dim=st.n_own, device=dev,
+        self._integrate(self.k_correct)
+        return dts if host_dt else None
+
+    def _integrate(self, kernel) -> None:
+        """Launch the predictor or the corrector (same arguments) on the owned particles."""
+        st = self.state
+        wp.launch(kernel, dim=st.n_own, device=self.device,
                   inputs=[self.params, st["x"], st["v"], st["drho"], st["acc"], st["ddrho"], self.dt,
                           st["v0"], st["drho0"], st["gid"], self.health])
 
@@ -229,11 +248,17 @@ class Solver:
         every = self.cfg.numerics.reorder_every
         if every and self.step_count % every == 0:
             self.reorder()
-        if self.use_graph and self.state.n_own:
+        graph = self.use_graph and self.state.n_own
+        if graph:
             self._replay()
         else:
-            self._advance(host_dt=True)
-        raw, dt = (float(v) for v in self.dt.numpy())
+            dts = self._advance(host_dt=True)
+        # one synchronisation per step: the health counters (and a captured step's dt) come back together
+        wp.copy(self._host_health, self.health)
+        if graph:
+            wp.copy(self._host_dt, self.dt)
+        wp.synchronize_device(self.device)
+        raw, dt = (float(v) for v in self._host_dt.numpy()) if graph else dts
         if dt == 0.0:
             self._check_health()
             raise ParticleLost(f"time step is not finite at t = {self.time:.6g} s (CFL candidate {raw:.3g} s): "
@@ -246,8 +271,11 @@ class Solver:
         return dt
 
     def _check_health(self) -> None:
-        """Raise ParticleLost naming the particles the step found bad (all ranks agree)."""
-        count, gid, count_in, gid_in = self.health.numpy()
+        """Raise ParticleLost naming the particles the step found bad (all ranks agree).
+
+        Reads the host copy of the health counters that ``step`` fetched.
+        """
+        count, gid, count_in, gid_in = self._host_health.numpy()
         bad = self.dist.sum(np.array([count, count_in], dtype=np.float64))
         if bad.sum() == 0:
             return

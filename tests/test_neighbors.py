@@ -19,7 +19,7 @@ def _make_count(reach, periodic_y):
         i = wp.tid()
         c = cell_of(grid, x[i])
         for dz in range(width):
-            for dy in range(grid.wy):
+            for dy in range(2 * grid.ry + 1):
                 rng = row_range(grid, c, dz, dy)
                 xr = row_origin(x[i], grid, c, dy)
                 for k in range(rng[0], rng[1]):
