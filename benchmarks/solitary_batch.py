@@ -2,7 +2,7 @@
 
     python benchmarks/solitary_batch.py start ROOT NAME=CASE[@KEY=VALUE@...] ... [--device cuda]
     python benchmarks/solitary_batch.py start ROOT --runs FILE        (one NAME=CASE@... per line)
-    python benchmarks/solitary_batch.py start ROOT --runs FILE --serial --deadline SECONDS [--resume]
+    python benchmarks/solitary_batch.py start ROOT --runs FILE --serial --deadline SECONDS [--resume] [--only A,B]
     python benchmarks/solitary_batch.py wait ROOT [--for SECONDS] [--ckpt] --out DIR
 
 ``start`` launches one ``distsph run`` per NAME in its own process session (so that
@@ -150,10 +150,17 @@ def main() -> int:
     ap.add_argument("--serial", action="store_true", help="one run after another (one GPU)")
     ap.add_argument("--deadline", type=float, default=540.0, help="serial: all runs stop by then [s]")
     ap.add_argument("--resume", action="store_true", help="serial: skip finished runs, restart the others")
+    ap.add_argument("--only", help="comma-separated run names: just these, in this order")
     args = ap.parse_args()
     specs = list(args.specs)
     if args.runs:
         specs += [ln.strip() for ln in args.runs.read_text().splitlines() if ln.strip() and ln[0] != "#"]
+    if args.only:
+        by_name = {spec.partition("=")[0]: spec for spec in specs}
+        unknown = [n for n in args.only.split(",") if n not in by_name]
+        if unknown:
+            ap.error(f"--only: no run named {', '.join(unknown)} (known: {', '.join(by_name)})")
+        specs = [by_name[n] for n in args.only.split(",")]
     if args.mode == "start":
         start(args.root, specs, args.device, args.serial, args.deadline, args.resume)
     elif args.mode == "chain":

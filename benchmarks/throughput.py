@@ -83,7 +83,7 @@ def mean_neighbours(solver) -> float:
 
     width, row_range, row_origin = make_row_range(solver.cfg.numerics.cell_reach, "y" in solver.cfg.physics.periodic)
 
-    @wp.kernel(module="unique")
+    @wp.kernel(module="unique", enable_backward=False)
     def count(grid: Grid, x: wp.array(dtype=wp.vec3d), delta2: wp.float64, out: wp.array(dtype=wp.int64)):
         i = wp.tid()
         c = cell_of(grid, x[i])

@@ -23,18 +23,19 @@ from .eos import make_eos
 from .kernel import make_kernel_funcs
 from .momentum import make_momentum
 from .mirror import Mirrors, applies, ghost_drho, reflect
-from .neighbors import Grid, cell_of, make_row_range
+from .neighbors import Grid, cell_of, make_row_range, sorted_struct
 from .params import params_struct
 from .timestep import make_dt_candidate
 from .walls import make_wall_accel
 
 
 def make_derivative_kernel(scalar, *, walls: tuple[str, ...], diffusion: str, reach: int = 1,
-                           periodic_y: bool = False, mirror: bool = False):
+                           periodic_y: bool = False, mirror: bool = False, max_registers: int = 0):
     """The derivative kernel; ``walls`` are the penalty walls, ``mirror`` adds the ghost-wall pairs."""
     S = scalar
     V = wp.types.vector(3, S)
     P = params_struct(scalar)
+    Nb = sorted_struct(scalar)
     _, kernel_f = make_kernel_funcs(scalar)
     width, row_range, row_origin = make_row_range(reach, periodic_y)
     continuity_pair = make_continuity(scalar)
@@ -44,12 +45,13 @@ def make_derivative_kernel(scalar, *, walls: tuple[str, ...], diffusion: str, re
     wall_accel = make_wall_accel(scalar, walls)
     dt_candidate = make_dt_candidate(scalar)
     with_diffusion = diffusion != "off"
+    with_gradient = diffusion == "renormalized"  # G is read only by the renormalised diffusion
     with_walls = len(walls) > 0
     with_mirror = mirror
 
-    @wp.kernel(module="unique")
-    def derivatives(p: P, grid: Grid, x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=V),
-                    drho: wp.array(dtype=S), mass: wp.array(dtype=S), grad: wp.array(dtype=V),
+    @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=max_registers or None)
+    def derivatives(p: P, grid: Grid, nb: Nb, x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=V),
+                    drho: wp.array(dtype=S), grad: wp.array(dtype=V),
                     acc: wp.array(dtype=V), ddrho: wp.array(dtype=S), dt_min: wp.array(dtype=S), mir: Mirrors):
         i = wp.tid()
         xi = x[i]
@@ -74,22 +76,24 @@ def make_derivative_kernel(scalar, *, walls: tuple[str, ...], diffusion: str, re
                     for dy in range(2 * grid.ry + 1):
                         rng = row_range(grid, c, dz, dy)
                         xr = row_origin(xc, grid, c, dy)
-                        for k in range(rng[0], rng[1]):
-                            j = grid.idx[k]
-                            r_ij = V(xr - x[j])
+                        for k in range(rng[0], rng[1]):  # sorted slots: nb.*[k] (neighbors.py)
+                            x_j = nb.x[k]
+                            r_ij = V(xr - x_j)
                             if wp.static(with_mirror):
                                 r_ij = wp.cw_mul(sg, r_ij)
                             r2 = wp.dot(r_ij, r_ij)
                             if r2 < p.delta2 and r2 > S(0.0):
                                 gw = kernel_f(r2, p.inv_h2, p.inv_c1) * r_ij
-                                drho_j = drho[j]
-                                v_j = v[j]
-                                g_j = grad[j]
+                                drho_j = nb.drho[k]
+                                v_j = nb.v[k]
+                                g_j = V()
+                                if wp.static(with_gradient):
+                                    g_j = nb.grad[k]
                                 if wp.static(with_mirror):
-                                    drho_j = drho_j + S(ghost_drho(mir, r, x[j]))
+                                    drho_j = drho_j + S(ghost_drho(mir, r, x_j))
                                     v_j = wp.cw_mul(sg, v_j)
                                     g_j = wp.cw_mul(sg, g_j) + V(mir.grad_0[r])
-                                vol_j = mass[j] / (p.rho0 + drho_j)
+                                vol_j = nb.mass[k] / (p.rho0 + drho_j)
                                 v_ij = vi - v_j
                                 conv = conv + continuity_pair(rho_i, v_ij, gw, vol_j)
                                 if wp.static(with_diffusion):

@@ -21,12 +21,12 @@ import warp as wp
 
 from .kernel import make_kernel_funcs
 from .mirror import Mirrors, applies, ghost_drho, reflect
-from .neighbors import Grid, cell_of, make_row_range
+from .neighbors import Grid, cell_of, make_row_range, sorted_struct
 from .params import params_struct
 
 
 def make_gradient_kernel(scalar, *, reach: int = 1, dim: int = 3, periodic_y: bool = False,
-                         mirror: bool = False):
+                         mirror: bool = False, max_registers: int = 0):
     """The gradient kernel; ``mirror`` adds the pairs with mirror images across the walls."""
     with_mirror = mirror
     S = scalar
@@ -35,12 +35,13 @@ def make_gradient_kernel(scalar, *, reach: int = 1, dim: int = 3, periodic_y: bo
     # In 2D (x-z) the sum leaves M's y row and column zero: M + e_y e_y^T is the 2x2 block's inverse problem.
     y_fill = M33(S(0.0), S(0.0), S(0.0), S(0.0), S(1.0 if dim == 2 else 0.0), S(0.0), S(0.0), S(0.0), S(0.0))
     P = params_struct(scalar)
+    Nb = sorted_struct(scalar)
     _, kernel_f = make_kernel_funcs(scalar)
     width, row_range, row_origin = make_row_range(reach, periodic_y)
 
-    @wp.kernel(module="unique")
-    def renormalized_gradient(p: P, grid: Grid, x: wp.array(dtype=wp.vec3d), drho: wp.array(dtype=S),
-                              mass: wp.array(dtype=S), grad: wp.array(dtype=V),
+    @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=max_registers or None)
+    def renormalized_gradient(p: P, grid: Grid, nb: Nb, x: wp.array(dtype=wp.vec3d), drho: wp.array(dtype=S),
+                              grad: wp.array(dtype=V),
                               n_fallback: wp.array(dtype=wp.int32), mir: Mirrors):
         i = wp.tid()
         xi = x[i]
@@ -59,18 +60,18 @@ def make_gradient_kernel(scalar, *, reach: int = 1, dim: int = 3, periodic_y: bo
                     for dy in range(2 * grid.ry + 1):
                         rng = row_range(grid, c, dz, dy)
                         xr = row_origin(xc, grid, c, dy)
-                        for k in range(rng[0], rng[1]):
-                            j = grid.idx[k]
-                            r_ij = V(xr - x[j])
+                        for k in range(rng[0], rng[1]):  # sorted slots: nb.*[k] (neighbors.py)
+                            x_j = nb.x[k]
+                            r_ij = V(xr - x_j)
                             if wp.static(with_mirror):
                                 r_ij = wp.cw_mul(sg, r_ij)
                             r2 = wp.dot(r_ij, r_ij)
                             if r2 < p.delta2:
-                                drho_j = drho[j]
+                                drho_j = nb.drho[k]
                                 if wp.static(with_mirror):
-                                    drho_j = drho_j + S(ghost_drho(mir, r, x[j]))
+                                    drho_j = drho_j + S(ghost_drho(mir, r, x_j))
                                 gw = kernel_f(r2, p.inv_h2, p.inv_c1) * r_ij
-                                vol_j = mass[j] / (p.rho0 + drho_j)
+                                vol_j = nb.mass[k] / (p.rho0 + drho_j)
                                 m = m - wp.outer(r_ij, gw) * vol_j
                                 g = g + ((drho_j - drho_i) * vol_j) * gw
         if wp.determinant(m) > p.det_min:

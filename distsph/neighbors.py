@@ -18,6 +18,13 @@ delta) then sees one neighbour at several shifts, each counted, as the image
 copies did, without their memory (1.2 extra slots per particle at n_y = 5) or
 the host read of their count.
 
+The neighbour side of every pair is read from copies sorted by cell
+(``Sorted``: x, v, drho, mass, grad gathered once per build, grad once more
+after its pass), so the candidate loop walks contiguous slots k with no
+``idx[k]`` indirection: one dependent load less per candidate in kernels
+that Nsight Compute found latency-bound (benchmarks/results/gpu_notes.md).
+The copies double as the reorder's scratch, so they add no peak memory.
+
 Particles outside the grid are clamped into its border cells. Clamping is
 1-Lipschitz in the cell index, so two particles within delta still land in
 adjacent cells: results stay exact, only slower if many particles pile up
@@ -25,6 +32,7 @@ outside (a splash above ``domain.height``).
 """
 
 
+import functools
 import math
 
 import numpy as np
@@ -42,6 +50,25 @@ class Grid:
     period_y: wp.float64  # W_y [m] when y is periodic, else 0
     lb: wp.array(dtype=wp.int32)
     idx: wp.array(dtype=wp.int32)
+
+
+@functools.cache
+def sorted_struct(scalar):
+    """The struct of cell-sorted neighbour fields for one scalar type (slot k = sorted slot)."""
+    V = wp.types.vector(3, scalar)
+
+    @wp.struct
+    class Sorted:
+        x: wp.array(dtype=wp.vec3d)   # positions [m]
+        v: wp.array(dtype=V)          # velocities [m/s]
+        drho: wp.array(dtype=scalar)  # rho - rho0 [kg/m^3]
+        mass: wp.array(dtype=scalar)  # [kg]
+        grad: wp.array(dtype=V)       # renormalised density gradient [kg/m^4]
+
+    return Sorted
+
+
+SORTED = ("x", "v", "drho", "mass", "grad")
 
 
 @wp.func
@@ -130,7 +157,7 @@ def periodic_y_cells(period: float, delta: float, reach: int, neighbours: float 
     return best[1], best[2]
 
 
-@wp.kernel
+@wp.kernel(enable_backward=False)
 def cell_keys(grid: Grid, x: wp.array(dtype=wp.vec3d), keys: wp.array(dtype=wp.int32),
                vals: wp.array(dtype=wp.int32)):
     i = wp.tid()
@@ -139,7 +166,7 @@ def cell_keys(grid: Grid, x: wp.array(dtype=wp.vec3d), keys: wp.array(dtype=wp.i
     vals[i] = i
 
 
-@wp.kernel
+@wp.kernel(enable_backward=False)
 def _lower_bounds(keys: wp.array(dtype=wp.int32), n: int, lb: wp.array(dtype=wp.int32)):
     c = wp.tid()
     lo = int(0)
@@ -153,19 +180,45 @@ def _lower_bounds(keys: wp.array(dtype=wp.int32), n: int, lb: wp.array(dtype=wp.
     lb[c] = lo
 
 
-class CellList:
-    """Owns the sort buffers and the cell bounds of one rank."""
+@functools.cache
+def typed_gather(dtype):
+    """dst[k] = src[idx[k]] for one dtype.
 
-    def __init__(self, device, capacity: int):
+    One kernel per dtype, not one generic kernel: Warp 1.19's CPU graph
+    capture replays a generic kernel's overloads wrongly when they alternate
+    (vec3d, float64, vec3d writes past the float64 array), which the build's
+    gathers do.
+    """
+    @wp.kernel(module="unique", enable_backward=False)
+    def gather_typed(src: wp.array(dtype=dtype), idx: wp.array(dtype=wp.int32), dst: wp.array(dtype=dtype)):
+        k = wp.tid()
+        dst[k] = src[idx[k]]
+
+    return gather_typed
+
+
+class CellList:
+    """Owns the sort buffers, the cell bounds and the sorted neighbour copies of one rank."""
+
+    def __init__(self, device, capacity: int, scalar=wp.float64):
         self.device = device
-        self._alloc(capacity)
+        self.scalar = scalar
         self.grid = Grid()
+        self.sorted = sorted_struct(scalar)()
+        self._alloc(capacity)
         self._ncells = 0
 
     def _alloc(self, capacity: int) -> None:
         self.capacity = capacity
         self.keys = wp.zeros(2 * capacity, dtype=wp.int32, device=self.device)
         self.vals = wp.zeros(2 * capacity, dtype=wp.int32, device=self.device)
+        V = wp.types.vector(3, self.scalar)
+        for name, dtype in zip(SORTED, (wp.vec3d, V, self.scalar, self.scalar, V)):
+            setattr(self.sorted, name, wp.zeros(capacity, dtype=dtype, device=self.device))
+
+    def sorted_arrays(self) -> list[wp.array]:
+        """The sorted copies (also lent out as scratch between builds)."""
+        return [getattr(self.sorted, name) for name in SORTED]
 
     def set_box(self, lo: np.ndarray, hi: np.ndarray, cell: float, reach: int = 1,
                 period_y: float = 0.0, neighbours: float = 70.0) -> None:
@@ -211,9 +264,21 @@ class CellList:
             wp.utils.radix_sort_pairs(self.keys, self.vals, n)
         return self.keys, self.vals
 
-    def build(self, x: wp.array, n: int) -> Grid:
-        """Sort the first n positions of x by cell; return the grid view."""
-        self.sort_keys(x, n)
+    def build(self, fields: dict, n: int) -> Grid:
+        """Sort the first n slots by cell and gather their x, v, drho, mass; return the grid view.
+
+        ``fields`` maps names of SORTED to the state's arrays; x is required.
+        """
+        self.sort_keys(fields["x"], n)
         wp.launch(_lower_bounds, dim=self._ncells + 1, inputs=[self.keys, n, self.lb], device=self.device)
         self.grid.idx = self.vals
+        for name in SORTED[:4]:  # grad is gathered after its pass
+            if name in fields:
+                self.gather(name, fields[name], n)
         return self.grid
+
+    def gather(self, name: str, src: wp.array, n: int) -> None:
+        """sorted.name[k] = src[idx[k]] for the first n sorted slots (after ``build``)."""
+        if n:
+            wp.launch(typed_gather(src.dtype), dim=n, inputs=[src, self.vals, getattr(self.sorted, name)],
+                      device=self.device)

@@ -17,7 +17,7 @@ import warp as wp
 _EMPTY = -1.0e30
 
 
-@wp.kernel
+@wp.kernel(enable_backward=False)
 def _highest(x: wp.array(dtype=wp.vec3d), inv_cell: wp.float64, nc: int, zmax: wp.array(dtype=wp.float64)):
     i = wp.tid()
     p = x[i]

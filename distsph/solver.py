@@ -54,7 +54,7 @@ class Solver:
         self.params = make_params(cfg, self.prec)
         self._build_kernels()
         self.state = ParticleState(device, self.prec)
-        self.cells = CellList(device, 1024)
+        self.cells = CellList(device, 1024, self.prec.scalar)
         delta = cfg.resolution.delta
         self.periodic_y = PeriodicY(cfg.width) if "y" in cfg.physics.periodic else None
         self.layout = layout or self.initial_layout()
@@ -86,9 +86,11 @@ class Solver:
         periodic_y = "y" in cfg.physics.periodic
         mirror = cfg.physics.wall_model == "mirror" and bool(walls)
         penalty = () if mirror else walls
+        regs = cfg.numerics.cuda_max_registers
         self.k_deriv = make_derivative_kernel(S, walls=penalty, diffusion=mode, reach=reach, periodic_y=periodic_y,
-                                              mirror=mirror)
-        self.k_grad = (make_gradient_kernel(S, reach=reach, dim=cfg.dim, periodic_y=periodic_y, mirror=mirror)
+                                              mirror=mirror, max_registers=regs)
+        self.k_grad = (make_gradient_kernel(S, reach=reach, dim=cfg.dim, periodic_y=periodic_y, mirror=mirror,
+                                            max_registers=regs)
                        if mode == "renormalized" else None)
         self.k_predict, self.k_correct = make_integrator(S, walls)
         self.k_wall = make_wall_force_kernel(S, penalty)
@@ -143,15 +145,16 @@ class Solver:
             self.periodic_y.wrap(st)
         self.halo.migrate(st)
         self.halo.exchange(st)
-        return self.cells.build(st["x"], st.n_total)
+        return self.cells.build({name: st[name] for name in ("x", "v", "drho", "mass")}, st.n_total)
 
     def gradient_pass(self, grid) -> None:
-        """Renormalised density gradient G on owned particles, then on the halo."""
+        """Renormalised density gradient G on owned particles, then on the halo, then sorted."""
         st = self.state
         wp.launch(self.k_grad, dim=st.n_own, device=self.device,
-                  inputs=[self.params, grid, st["x"], st["drho"], st["mass"], st["grad"], self.n_fallback,
+                  inputs=[self.params, grid, self.cells.sorted, st["x"], st["drho"], st["grad"], self.n_fallback,
                           self.mirrors])
         self.halo.refresh(st, "grad")
+        self.cells.gather("grad", st["grad"], st.n_total)
 
     def evaluate(self) -> None:
         """Derivatives (acc, ddrho) and the CFL minimum at the current state."""
@@ -161,7 +164,7 @@ class Solver:
             self.gradient_pass(grid)
         self.dt_min.fill_(self.prec.big)
         wp.launch(self.k_deriv, dim=st.n_own, device=dev,
-                  inputs=[self.params, grid, st["x"], st["v"], st["drho"], st["mass"], st["grad"],
+                  inputs=[self.params, grid, self.cells.sorted, st["x"], st["v"], st["drho"], st["grad"],
                           st["acc"], st["ddrho"], self.dt_min, self.mirrors])
 
     def reorder(self) -> None:
@@ -170,11 +173,14 @@ class Solver:
         Threads of a warp then read nearby particles and the neighbour ranges are
         contiguous. Deterministic, so restarts and rank counts are unaffected.
         In place (gather to scratch, copy back): the arrays keep their
-        addresses, so a captured step stays valid.
+        addresses, so a captured step stays valid. The scratch is the cell
+        list's sorted copies where the type matches (rebuilt before they are
+        read again), so the reorder adds no peak memory.
         """
         st, n = self.state, self.state.n_own
         if n == 0:
             return
+        self.cells.reserve(st.n_total)
         _, order = self.cells.sort_keys(st["x"], n)
         for name in MIGRATE:
             arr = st[name]
@@ -183,7 +189,10 @@ class Solver:
             wp.copy(arr, tmp, count=n)
 
     def _scratch(self, dtype, n: int) -> wp.array:
-        """A reused device buffer of at least n elements of dtype (grown by 25 %)."""
+        """A device buffer of at least n elements of dtype: a sorted copy, else one kept here (grown by 25 %)."""
+        for arr in self.cells.sorted_arrays():
+            if arr.dtype == dtype and arr.shape[0] >= n:
+                return arr[:n]
         buf = self._scratch_bufs.get(dtype)
         if buf is None or buf.shape[0] < n:
             buf = wp.empty(max(n, int(1.25 * (buf.shape[0] if buf is not None else 0))), dtype=dtype,

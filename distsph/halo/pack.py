@@ -13,7 +13,7 @@ import numpy as np
 import warp as wp
 
 
-@wp.kernel
+@wp.kernel(enable_backward=False)
 def _flag_range(x: wp.array(dtype=wp.vec3d), lo: wp.float64, hi: wp.float64, inside: int,
                 flag: wp.array(dtype=wp.int32)):
     i = wp.tid()
@@ -26,7 +26,7 @@ def _flag_range(x: wp.array(dtype=wp.vec3d), lo: wp.float64, hi: wp.float64, ins
     flag[i] = f
 
 
-@wp.kernel
+@wp.kernel(enable_backward=False)
 def _scatter_selected(flag: wp.array(dtype=wp.int32), offset: wp.array(dtype=wp.int32),
                       out: wp.array(dtype=wp.int32)):
     i = wp.tid()
@@ -34,7 +34,7 @@ def _scatter_selected(flag: wp.array(dtype=wp.int32), offset: wp.array(dtype=wp.
         out[offset[i]] = i
 
 
-@wp.kernel
+@wp.kernel(enable_backward=False)
 def gather(src: wp.array(dtype=Any), idx: wp.array(dtype=wp.int32), dst: wp.array(dtype=Any)):
     i = wp.tid()
     dst[i] = src[idx[i]]
