@@ -107,7 +107,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "cell_reach": Key(2, int, "neighbour stencil: cells of edge delta/reach, (2 reach + 1)^3 of them", 1, 3),
         "graph": Key(True, bool, "one rank: capture the step once and replay it (a CUDA graph on a GPU, "
                       "Warp's recorded replay on CPU); several ranks always launch eagerly"),
-        "cuda_max_registers": Key(0, int, "register cap per thread of the two neighbour kernels on a GPU "
+        "cuda_max_registers": Key(64, int, "register cap per thread of the two neighbour kernels on a GPU "
                                   "(0: the compiler's choice; fewer registers, more resident warps)", 0, 255),
         "reorder_every": Key(20, int, "sort owned particles by cell every this many steps (0: never)", 0, 10**9),
         "det_threshold": Key(0.01, float, "renormalisation fallback: det(M_i) below this uses L_i = I "

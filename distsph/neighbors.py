@@ -132,10 +132,11 @@ def make_row_range(reach: int, periodic_y: bool = False):
 
 
 # A stencil row's fixed cost (two bound look-ups, the loop's set-up, the divergence of its
-# ragged end) in units of one candidate visited, from the H200 side by side of the image
-# layout (25 rows, 274 candidates) and the wrapped one (35 rows, 246 candidates): 1.25x
-# slower at 5.5 M particles (benchmarks/results/gpu_notes.md).
-ROW_COST = 26.0
+# ragged end) in units of one candidate visited, fitted to one side-by-side pair on an H200
+# with the sorted neighbour copies (case e, 1.38 M particles, n_y = 5): 5 y cells (35 rows,
+# 8.2 candidates a row) ran 1.30e8 particle-steps/s, 3 cells (25 rows, 13.6 a row) 1.24e8
+# (benchmarks/results/gpu_notes.md). On CPU the 5-cell split was also the faster one (by 3 %).
+ROW_COST = 3.4
 
 
 def periodic_y_cells(period: float, delta: float, reach: int, neighbours: float = 70.0) -> tuple[int, int]:
