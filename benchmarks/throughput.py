@@ -151,7 +151,7 @@ def measure(cfg, device: str, steps: int) -> dict:
     Memory: the mempool's bytes in use after the steps minus before the solver
     existed (the steady footprint), and its high-water mark over the same
     baseline when this case set a new one (Warp cannot reset the mark, so a
-    smaller case after a larger one reports no peak). CPU: the state's arrays.
+    smaller case after a larger one reports no peak). CPU: the state's arrays and the cell list's.
     """
     gpu = device != "cpu"
     gc.collect()
@@ -171,7 +171,7 @@ def measure(cfg, device: str, steps: int) -> dict:
         high = wp.get_mempool_used_mem_high(device)
         peak = high - base if high > high0 else float("nan")
     else:
-        steady = peak = s.state.nbytes()
+        steady = peak = s.state.nbytes() + s.cells.nbytes()
     psps = s.n_global * steps / wall
     out = {"n": s.n_global, "steps": steps, "wall": wall, "psps": psps, "nbrs": nbrs,
            "pairs": psps * nbrs * (4 if s.k_grad is not None else 2), "bytes": steady / s.n_global,

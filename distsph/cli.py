@@ -62,6 +62,8 @@ def _parser() -> argparse.ArgumentParser:
     stu.add_argument("spec", type=Path, help="study spec TOML (distsph/study.py describes it)")
     stu.add_argument("--out", type=Path, help="study folder (default: the spec's out)")
     stu.add_argument("--retry-failed", action="store_true", help="run points that failed before again")
+    stu.add_argument("--report-only", action="store_true",
+                     help="run nothing: tabulate the points already run, the others as not run")
     stu.set_defaults(func=cmd_study)
     return p
 
@@ -168,7 +170,7 @@ def cmd_study(args) -> int:
 
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     spec = load_spec(args.spec, out=args.out)  # every point checked before anything runs
-    result = run_study(spec, retry_failed=args.retry_failed)
+    result = run_study(spec, retry_failed=args.retry_failed, report_only=args.report_only)
     print(result["table"])
     return 0
 

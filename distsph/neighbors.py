@@ -217,6 +217,11 @@ class CellList:
         for name, dtype in zip(SORTED, (wp.vec3d, V, self.scalar, self.scalar, V)):
             setattr(self.sorted, name, wp.zeros(capacity, dtype=dtype, device=self.device))
 
+    def nbytes(self) -> int:
+        """Device bytes held by the sort buffers, the cell bounds and the sorted copies."""
+        arrays = [self.keys, self.vals, *self.sorted_arrays()] + ([self.lb] if self._ncells else [])
+        return sum(a.capacity for a in arrays)
+
     def sorted_arrays(self) -> list[wp.array]:
         """The sorted copies (also lent out as scratch between builds)."""
         return [getattr(self.sorted, name) for name in SORTED]

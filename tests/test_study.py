@@ -244,6 +244,11 @@ def test_resumed_study_does_not_rerun_finished_points(quick):
             shutil.rmtree(path)
         else:
             path.unlink()
+    proc = _study_cli(QUICK, "--out", out, "--report-only")  # a study cut short: tabulate, run nothing
+    assert proc.returncode == 0, proc.stderr
+    assert "running" not in proc.stderr and not (out / "point_5").exists()
+    rows = _rows(out)
+    assert [r["status"] for r in rows] == ["ok"] * 5 + ["not run"] and "| not run |" in proc.stdout
     proc = _study_cli(QUICK, "--out", out)
     assert proc.returncode == 0, proc.stderr
     assert re.findall(r"(point_\d+): running", proc.stderr) == ["point_5"]

@@ -169,9 +169,11 @@ def _failure_message(done: Launch, log_path: Path) -> str:
     return f"{what}: {last}"[:300]
 
 
-def run_study(spec: StudySpec, retry_failed: bool = False) -> dict:
+def run_study(spec: StudySpec, retry_failed: bool = False, report_only: bool = False) -> dict:
     """Run (or resume) every point, measure it, write the CSV, Markdown and Pareto plot.
 
+    ``report_only``: run nothing, tabulate the points that have a record and
+    list the others as "not run" (a study cut short by a machine's time limit).
     Returns {"rows": [...], "table": Markdown table, "front": [point indices]}.
     """
     records = [previous_record(spec, p) for p in spec.points]  # all checked before anything runs
@@ -179,8 +181,11 @@ def run_study(spec: StudySpec, retry_failed: bool = False) -> dict:
     shutil.copyfile(spec.path, spec.out / "spec.toml")
     rows = []
     for point, record in zip(spec.points, records):
-        if record is not None and (record["status"] == "ok" or not retry_failed):
+        if record is not None and (record["status"] == "ok" or not retry_failed or report_only):
             log.info("%s: %s earlier, not run again", point.name, "finished" if record["status"] == "ok" else "failed")
+        elif report_only:
+            record = {"status": "not run", "exit_code": -1, "message": "not run", "wall_s": math.nan,
+                      "peak_rss_mib": math.nan}
         else:
             record = run_point(spec, point)
         rows.append(point_row(spec, point, record))
