@@ -31,7 +31,11 @@ from .walls import make_wall_accel
 
 def make_derivative_kernel(scalar, *, walls: tuple[str, ...], diffusion: str, reach: int = 1,
                            periodic_y: bool = False, mirror: bool = False, max_registers: int = 0):
-    """The derivative kernel; ``walls`` are the penalty walls, ``mirror`` adds the ghost-wall pairs."""
+    """The derivative kernel; ``walls`` are the penalty walls, ``mirror`` adds the ghost-wall pairs.
+
+    ``max_registers`` > 0 caps the registers per thread on CUDA (``__maxnreg__``;
+    ``numerics.cuda_max_registers``); the CPU build ignores it.
+    """
     S = scalar
     V = wp.types.vector(3, S)
     P = params_struct(scalar)

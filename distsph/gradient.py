@@ -27,7 +27,11 @@ from .params import params_struct
 
 def make_gradient_kernel(scalar, *, reach: int = 1, dim: int = 3, periodic_y: bool = False,
                          mirror: bool = False, max_registers: int = 0):
-    """The gradient kernel; ``mirror`` adds the pairs with mirror images across the walls."""
+    """The gradient kernel; ``mirror`` adds the pairs with mirror images across the walls.
+
+    ``max_registers`` > 0 caps the registers per thread on CUDA (``__maxnreg__``;
+    ``numerics.cuda_max_registers``); the CPU build ignores it.
+    """
     with_mirror = mirror
     S = scalar
     V = wp.types.vector(3, S)

@@ -23,7 +23,8 @@ The neighbour side of every pair is read from copies sorted by cell
 after its pass), so the candidate loop walks contiguous slots k with no
 ``idx[k]`` indirection: one dependent load less per candidate in kernels
 that Nsight Compute found latency-bound (benchmarks/results/gpu_notes.md).
-The copies double as the reorder's scratch, so they add no peak memory.
+The copies double as the reorder's scratch: 16 B per particle more in all
+(175 against 159 B measured in float32 on an H200).
 
 Particles outside the grid are clamped into its border cells. Clamping is
 1-Lipschitz in the cell index, so two particles within delta still land in
