@@ -36,8 +36,9 @@ def make_gradient_kernel(scalar, *, reach: int = 1, dim: int = 3, periodic_y: bo
     S = scalar
     V = wp.types.vector(3, S)
     M33 = wp.types.matrix((3, 3), S)
+    V6 = wp.types.vector(6, S)  # M's upper triangle (xx, xy, xz, yy, yz, zz): gradW_ij = F r_ij makes M symmetric
     # In 2D (x-z) the sum leaves M's y row and column zero: M + e_y e_y^T is the 2x2 block's inverse problem.
-    y_fill = M33(S(0.0), S(0.0), S(0.0), S(0.0), S(1.0 if dim == 2 else 0.0), S(0.0), S(0.0), S(0.0), S(0.0))
+    y_fill = V6(S(0.0), S(0.0), S(0.0), S(1.0 if dim == 2 else 0.0), S(0.0), S(0.0))
     P = params_struct(scalar)
     Nb = sorted_struct(scalar)
     _, kernel_f = make_kernel_funcs(scalar)
@@ -74,12 +75,15 @@ def make_gradient_kernel(scalar, *, reach: int = 1, dim: int = 3, periodic_y: bo
                                 drho_j = nb.drho[k]
                                 if wp.static(with_mirror):
                                     drho_j = drho_j + S(ghost_drho(mir, r, x_j))
-                                gw = kernel_f(r2, p.inv_h2, p.inv_c1) * r_ij
+                                f = kernel_f(r2, p.inv_h2, p.inv_c1)
                                 vol_j = nb.mass[k] / (p.rho0 + drho_j)
-                                m = m - wp.outer(r_ij, gw) * vol_j
-                                g = g + ((drho_j - drho_i) * vol_j) * gw
-        if wp.determinant(m) > p.det_min:
-            grad[i] = wp.inverse(m) * g
+                                rf = (f * vol_j) * r_ij  # r_ij (x) gradW_ij V_j = r_ij (x) rf
+                                m = m - V6(r_ij[0] * rf[0], r_ij[0] * rf[1], r_ij[0] * rf[2],
+                                           r_ij[1] * rf[1], r_ij[1] * rf[2], r_ij[2] * rf[2])
+                                g = g + (drho_j - drho_i) * rf
+        mm = M33(m[0], m[1], m[2], m[1], m[3], m[4], m[2], m[4], m[5])
+        if wp.determinant(mm) > p.det_min:
+            grad[i] = wp.inverse(mm) * g
         else:
             grad[i] = g
             wp.atomic_add(n_fallback, 0, 1)
