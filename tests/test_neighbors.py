@@ -95,3 +95,38 @@ def test_cell_list_equals_brute_force_paper_slab(wp):
 def test_cell_list_equals_brute_force_delta_cells(wp):
     cfg = tank(domain={"length": 0.12, "n_y": 5}, numerics={"cell_reach": 1}, fluid=[{"x": [0.0, 0.12], "z": [0.0, 0.08]}])
     _check(cfg, wp, reach=1)
+
+
+def test_sorted_copies_follow_the_sort_in_a_captured_build(wp):
+    """The neighbour side's sorted copies equal the fields permuted by idx, also when the build
+    is replayed from a CPU capture (the gathers alternate dtypes: vec3d, vec3f, float32, vec3f)."""
+    s = Solver(tank(domain={"length": 0.12, "n_y": 5}, fluid=[{"x": [0.0, 0.12], "z": [0.0, 0.08]}]),
+               Distributor(), "cpu")
+    s.populate()
+    st, n = s.state, s.state.n_own
+    rng = np.random.default_rng(3)
+    names = ("x", "v", "drho", "mass", "grad")
+
+    def scramble():
+        for name in names[1:]:
+            arr = st[name].numpy()
+            arr[:n] = rng.normal(size=arr[:n].shape)
+            st[name].assign(arr)
+        x = st["x"].numpy()
+        x[:n] += rng.uniform(-0.4, 0.4, size=x[:n].shape) * s.cfg.dx
+        st["x"].assign(x)
+
+    scramble()
+    s.cells.reserve(4 * n)  # room past n: a gather of the wrong element size would write there
+    with wp.ScopedCapture(device="cpu") as capture:
+        s.cells.build({name: st[name] for name in names[:4]}, n)
+        s.cells.gather("grad", st["grad"], n)
+    for _ in range(2):  # new values each time: the replay must gather them, not what was captured
+        scramble()
+        wp.capture_launch(capture.graph)
+        idx = s.cells.vals.numpy()[:n]
+        assert sorted(idx) == list(range(n))
+        for name in names:
+            copy = getattr(s.cells.sorted, name).numpy()
+            np.testing.assert_array_equal(copy[:n], st[name].numpy()[:n][idx], err_msg=name)
+            assert not copy[n:].any(), f"{name}: written past the {n} sorted slots"
