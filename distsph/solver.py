@@ -175,7 +175,7 @@ class Solver:
         In place (gather to scratch, copy back): the arrays keep their
         addresses, so a captured step stays valid. The scratch is the cell
         list's sorted copies where the type matches (rebuilt before they are
-        read again), so the reorder adds no peak memory.
+        read again): the reorder keeps a buffer of its own only for gid.
         """
         st, n = self.state, self.state.n_own
         if n == 0:
