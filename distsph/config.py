@@ -109,6 +109,10 @@ SCHEMA: dict[str, dict[str, Key]] = {
                       "Warp's recorded replay on CPU); several ranks always launch eagerly"),
         "cuda_max_registers": Key(64, int, "register cap per thread of the two neighbour kernels on a GPU "
                                   "(0: the compiler's choice; fewer registers, more resident warps)", 0, 255),
+        "pair_positions": Key("float64", str, "neighbour side of the pair loops: float64 positions, or positions "
+                              "relative to the rank's grid origin packed with drho in the arithmetic precision "
+                              "(one load per candidate; in float32 differences good to ~6e-8 of the slab's extent)",
+                              choices=("float64", "relative")),
         "reorder_every": Key(20, int, "sort owned particles by cell every this many steps (0: never)", 0, 10**9),
         "det_threshold": Key(0.01, float, "renormalisation fallback: det(M_i) below this uses L_i = I "
                              "(a full support has det(M) ~ 1, a free surface ~ 0.5, a fluid corner 0.03-0.1)", 0.0, 1.0),

@@ -23,18 +23,20 @@ from .eos import make_eos
 from .kernel import make_kernel_funcs
 from .momentum import make_momentum
 from .mirror import Mirrors, applies, ghost_drho, reflect
-from .neighbors import Grid, cell_of, make_row_range, sorted_struct
+from .neighbors import Grid, cell_of, make_pair_access, make_row_range, sorted_struct
 from .params import params_struct
 from .timestep import make_dt_candidate
 from .walls import make_wall_accel
 
 
 def make_derivative_kernel(scalar, *, walls: tuple[str, ...], diffusion: str, reach: int = 1,
-                           periodic_y: bool = False, mirror: bool = False, max_registers: int = 0):
+                           periodic_y: bool = False, mirror: bool = False, max_registers: int = 0,
+                           packed: bool = False):
     """The derivative kernel; ``walls`` are the penalty walls, ``mirror`` adds the ghost-wall pairs.
 
     ``max_registers`` > 0 caps the registers per thread on CUDA (``__maxnreg__``;
-    ``numerics.cuda_max_registers``); the CPU build ignores it.
+    ``numerics.cuda_max_registers``); the CPU build ignores it. ``packed`` reads the
+    neighbours' positions relative to the grid origin (``numerics.pair_positions``).
     """
     S = scalar
     V = wp.types.vector(3, S)
@@ -42,6 +44,7 @@ def make_derivative_kernel(scalar, *, walls: tuple[str, ...], diffusion: str, re
     Nb = sorted_struct(scalar)
     _, kernel_f = make_kernel_funcs(scalar)
     width, row_range, row_origin = make_row_range(reach, periodic_y)
+    row_point, pair, pair_drho, pair_x = make_pair_access(scalar, packed)
     continuity_pair = make_continuity(scalar)
     diffusion_pair = make_diffusion(scalar, diffusion)
     pressure_pair = make_momentum(scalar)
@@ -79,22 +82,21 @@ def make_derivative_kernel(scalar, *, walls: tuple[str, ...], diffusion: str, re
                 for dz in range(width):
                     for dy in range(2 * grid.ry + 1):
                         rng = row_range(grid, c, dz, dy)
-                        xr = row_origin(xc, grid, c, dy)
+                        xp = row_point(row_origin(xc, grid, c, dy), grid)
                         for k in range(rng[0], rng[1]):  # sorted slots: nb.*[k] (neighbors.py)
-                            x_j = nb.x[k]
-                            r_ij = V(xr - x_j)
+                            r_ij, q = pair(nb, k, xp)
                             if wp.static(with_mirror):
                                 r_ij = wp.cw_mul(sg, r_ij)
                             r2 = wp.dot(r_ij, r_ij)
                             if r2 < p.delta2 and r2 > S(0.0):
                                 gw = kernel_f(r2, p.inv_h2, p.inv_c1) * r_ij
-                                drho_j = nb.drho[k]
+                                drho_j = pair_drho(nb, k, q)
                                 v_j = nb.v[k]
                                 g_j = V()
                                 if wp.static(with_gradient):
                                     g_j = nb.grad[k]
                                 if wp.static(with_mirror):
-                                    drho_j = drho_j + S(ghost_drho(mir, r, x_j))
+                                    drho_j = drho_j + S(ghost_drho(mir, r, pair_x(nb, grid, k)))
                                     v_j = wp.cw_mul(sg, v_j)
                                     g_j = wp.cw_mul(sg, g_j) + V(mir.grad_0[r])
                                 vol_j = nb.mass[k] / (p.rho0 + drho_j)

@@ -21,16 +21,18 @@ import warp as wp
 
 from .kernel import make_kernel_funcs
 from .mirror import Mirrors, applies, ghost_drho, reflect
-from .neighbors import Grid, cell_of, make_row_range, sorted_struct
+from .neighbors import Grid, cell_of, make_pair_access, make_row_range, sorted_struct
 from .params import params_struct
 
 
 def make_gradient_kernel(scalar, *, reach: int = 1, dim: int = 3, periodic_y: bool = False,
-                         mirror: bool = False, max_registers: int = 0):
+                         mirror: bool = False, max_registers: int = 0,
+                         packed: bool = False):
     """The gradient kernel; ``mirror`` adds the pairs with mirror images across the walls.
 
     ``max_registers`` > 0 caps the registers per thread on CUDA (``__maxnreg__``;
-    ``numerics.cuda_max_registers``); the CPU build ignores it.
+    ``numerics.cuda_max_registers``); the CPU build ignores it. ``packed`` reads the
+    neighbours' positions relative to the grid origin (``numerics.pair_positions``).
     """
     with_mirror = mirror
     S = scalar
@@ -43,6 +45,7 @@ def make_gradient_kernel(scalar, *, reach: int = 1, dim: int = 3, periodic_y: bo
     Nb = sorted_struct(scalar)
     _, kernel_f = make_kernel_funcs(scalar)
     width, row_range, row_origin = make_row_range(reach, periodic_y)
+    row_point, pair, pair_drho, pair_x = make_pair_access(scalar, packed)
 
     @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=max_registers or None)
     def renormalized_gradient(p: P, grid: Grid, nb: Nb, x: wp.array(dtype=wp.vec3d), drho: wp.array(dtype=S),
@@ -64,17 +67,16 @@ def make_gradient_kernel(scalar, *, reach: int = 1, dim: int = 3, periodic_y: bo
                 for dz in range(width):
                     for dy in range(2 * grid.ry + 1):
                         rng = row_range(grid, c, dz, dy)
-                        xr = row_origin(xc, grid, c, dy)
+                        xp = row_point(row_origin(xc, grid, c, dy), grid)
                         for k in range(rng[0], rng[1]):  # sorted slots: nb.*[k] (neighbors.py)
-                            x_j = nb.x[k]
-                            r_ij = V(xr - x_j)
+                            r_ij, q = pair(nb, k, xp)
                             if wp.static(with_mirror):
                                 r_ij = wp.cw_mul(sg, r_ij)
                             r2 = wp.dot(r_ij, r_ij)
                             if r2 < p.delta2:
-                                drho_j = nb.drho[k]
+                                drho_j = pair_drho(nb, k, q)
                                 if wp.static(with_mirror):
-                                    drho_j = drho_j + S(ghost_drho(mir, r, x_j))
+                                    drho_j = drho_j + S(ghost_drho(mir, r, pair_x(nb, grid, k)))
                                 f = kernel_f(r2, p.inv_h2, p.inv_c1)
                                 vol_j = nb.mass[k] / (p.rho0 + drho_j)
                                 rf = (f * vol_j) * r_ij  # r_ij (x) gradW_ij V_j = r_ij (x) rf

@@ -65,11 +65,64 @@ def sorted_struct(scalar):
         drho: wp.array(dtype=scalar)  # rho - rho0 [kg/m^3]
         mass: wp.array(dtype=scalar)  # [kg]
         grad: wp.array(dtype=V)       # renormalised density gradient [kg/m^4]
+        xq: wp.array(dtype=wp.types.vector(4, scalar))  # packed: x - grid origin [m] and drho (else empty)
 
     return Sorted
 
 
 SORTED = ("x", "v", "drho", "mass", "grad")
+
+
+def make_pair_access(scalar, packed: bool = False):
+    """Warp functions reading the neighbour side: ``(row_point, pair, pair_drho, pair_x)``.
+
+    ``row_point(xr, grid)`` is what a row's candidates are differenced against,
+    ``pair(nb, k, xp)`` gives (r_ij, q) for sorted slot k, ``pair_drho(nb, k, q)``
+    drho_j and ``pair_x(nb, grid, k)`` x_j [m] in float64 (mirror images only).
+    Plain (``numerics.pair_positions = "float64"``): r_ij is the float64
+    difference rounded once, drho is read only for neighbours inside delta.
+    Packed (``"relative"``): positions relative to the grid origin and drho in
+    one 4-vector of the arithmetic precision, one load per candidate; in
+    float32 a difference is exact to about 6e-8 of the slab's extent (0.6 um
+    on a 10 m rank) instead of 6e-8 of itself.
+    """
+    S = scalar
+    V = wp.types.vector(3, S)
+    Nb = sorted_struct(scalar)
+
+    @wp.func
+    def row_point(xr: wp.vec3d, grid: Grid):
+        return V(xr - grid.origin)
+
+    @wp.func
+    def row_point_d(xr: wp.vec3d, grid: Grid):
+        return xr
+
+    @wp.func
+    def pair(nb: Nb, k: int, xp: V):
+        q = nb.xq[k]
+        return xp - V(q[0], q[1], q[2]), q[3]
+
+    @wp.func
+    def pair_d(nb: Nb, k: int, xp: wp.vec3d):
+        return V(xp - nb.x[k]), S(0.0)
+
+    @wp.func
+    def pair_drho(nb: Nb, k: int, q: S):
+        if wp.static(packed):
+            return q
+        return nb.drho[k]
+
+    @wp.func
+    def pair_x(nb: Nb, grid: Grid, k: int):
+        if wp.static(packed):
+            q = nb.xq[k]
+            return grid.origin + wp.vec3d(wp.float64(q[0]), wp.float64(q[1]), wp.float64(q[2]))
+        return nb.x[k]
+
+    if packed:
+        return row_point, pair, pair_drho, pair_x
+    return row_point_d, pair_d, pair_drho, pair_x
 
 
 @wp.func
@@ -199,12 +252,29 @@ def typed_gather(dtype):
     return gather_typed
 
 
+@functools.cache
+def pack_relative(scalar):
+    """xq[k] = (x[idx[k]] - origin, drho[idx[k]]) in the arithmetic precision (``make_pair_access``)."""
+    V4 = wp.types.vector(4, scalar)
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def pack(x: wp.array(dtype=wp.vec3d), drho: wp.array(dtype=scalar), idx: wp.array(dtype=wp.int32),
+             origin: wp.vec3d, xq: wp.array(dtype=V4)):
+        k = wp.tid()
+        j = idx[k]
+        d = x[j] - origin
+        xq[k] = V4(scalar(d[0]), scalar(d[1]), scalar(d[2]), drho[j])
+
+    return pack
+
+
 class CellList:
     """Owns the sort buffers, the cell bounds and the sorted neighbour copies of one rank."""
 
-    def __init__(self, device, capacity: int, scalar=wp.float64):
+    def __init__(self, device, capacity: int, scalar=wp.float64, packed: bool = False):
         self.device = device
         self.scalar = scalar
+        self.packed = packed  # numerics.pair_positions = "relative": keep the packed (x - origin, drho) copy
         self.grid = Grid()
         self.sorted = sorted_struct(scalar)()
         self._alloc(capacity)
@@ -217,10 +287,12 @@ class CellList:
         V = wp.types.vector(3, self.scalar)
         for name, dtype in zip(SORTED, (wp.vec3d, V, self.scalar, self.scalar, V)):
             setattr(self.sorted, name, wp.zeros(capacity, dtype=dtype, device=self.device))
+        self.sorted.xq = wp.zeros(capacity if self.packed else 0, dtype=wp.types.vector(4, self.scalar),
+                                  device=self.device)
 
     def nbytes(self) -> int:
         """Device bytes held by the sort buffers, the cell bounds and the sorted copies."""
-        arrays = [self.keys, self.vals, *self.sorted_arrays()] + ([self.lb] if self._ncells else [])
+        arrays = [self.keys, self.vals, *self.sorted_arrays(), self.sorted.xq] + ([self.lb] if self._ncells else [])
         return sum(a.capacity for a in arrays)
 
     def sorted_arrays(self) -> list[wp.array]:
@@ -282,6 +354,10 @@ class CellList:
         for name in SORTED[:4]:  # grad is gathered after its pass
             if name in fields:
                 self.gather(name, fields[name], n)
+        if self.packed and n:
+            wp.launch(pack_relative(self.scalar), dim=n, inputs=[fields["x"], fields["drho"], self.vals,
+                                                                 self.grid.origin, self.sorted.xq],
+                      device=self.device)
         return self.grid
 
     def gather(self, name: str, src: wp.array, n: int) -> None:

@@ -54,7 +54,7 @@ class Solver:
         self.params = make_params(cfg, self.prec)
         self._build_kernels()
         self.state = ParticleState(device, self.prec)
-        self.cells = CellList(device, 1024, self.prec.scalar)
+        self.cells = CellList(device, 1024, self.prec.scalar, packed=cfg.numerics.pair_positions == "relative")
         delta = cfg.resolution.delta
         self.periodic_y = PeriodicY(cfg.width) if "y" in cfg.physics.periodic else None
         self.layout = layout or self.initial_layout()
@@ -87,10 +87,11 @@ class Solver:
         mirror = cfg.physics.wall_model == "mirror" and bool(walls)
         penalty = () if mirror else walls
         regs = cfg.numerics.cuda_max_registers
+        packed = cfg.numerics.pair_positions == "relative"
         self.k_deriv = make_derivative_kernel(S, walls=penalty, diffusion=mode, reach=reach, periodic_y=periodic_y,
-                                              mirror=mirror, max_registers=regs)
+                                              mirror=mirror, max_registers=regs, packed=packed)
         self.k_grad = (make_gradient_kernel(S, reach=reach, dim=cfg.dim, periodic_y=periodic_y, mirror=mirror,
-                                            max_registers=regs)
+                                            max_registers=regs, packed=packed)
                        if mode == "renormalized" else None)
         self.k_predict, self.k_correct = make_integrator(S, walls)
         self.k_wall = make_wall_force_kernel(S, penalty)

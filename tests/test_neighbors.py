@@ -7,7 +7,7 @@ from distsph.decomp.distributor import Distributor
 from distsph.neighbors import Grid, cell_of, make_row_range
 from distsph.solver import Solver
 
-from helpers import tank
+from helpers import dam_break, tank
 
 
 def _make_count(reach, periodic_y):
@@ -130,3 +130,26 @@ def test_sorted_copies_follow_the_sort_in_a_captured_build(wp):
             copy = getattr(s.cells.sorted, name).numpy()
             np.testing.assert_array_equal(copy[:n], st[name].numpy()[:n][idx], err_msg=name)
             assert not copy[n:].any(), f"{name}: written past the {n} sorted slots"
+
+
+def test_relative_pair_positions_match_float64_ones(wp):
+    """numerics.pair_positions = "relative" (positions relative to the grid origin packed with drho):
+    the same dam break to round-off in float64, to a few float32 ulps of the tank's extent in float32."""
+    def run(prec, mode, mirror):
+        cfg = dam_break(numerics={"precision": prec, "pair_positions": mode},
+                        **({"physics": {"wall_model": "mirror"}} if mirror else {}))
+        s = Solver(cfg, Distributor(), "cpu")
+        s.populate()
+        for _ in range(30):
+            s.step()
+        st = s.state
+        order = np.argsort(st["gid"].numpy()[: st.n_own])
+        return st["x"].numpy()[: st.n_own][order] / cfg.dx, st.n_own
+
+    for mirror in (False, True):
+        ref, n = run("float64", "float64", mirror)
+        rel64, n64 = run("float64", "relative", mirror)
+        rel32, n32 = run("float32", "relative", mirror)
+        assert n == n64 == n32
+        assert np.abs(rel64 - ref).max() < 1e-12
+        assert 0.0 < np.abs(rel32 - ref).max() < 1e-5
