@@ -115,10 +115,7 @@ def make_pair_access(scalar, packed: bool = False):
 
     @wp.func
     def pair_x(nb: Nb, grid: Grid, k: int):
-        if wp.static(packed):
-            q = nb.xq[k]
-            return grid.origin + wp.vec3d(wp.float64(q[0]), wp.float64(q[1]), wp.float64(q[2]))
-        return nb.x[k]
+        return nb.x[k]  # the float64 copy, kept in both layouts
 
     if packed:
         return row_point, pair, pair_drho, pair_x
