@@ -123,11 +123,12 @@ def info_lines(cfg) -> list[str]:
     n = count_particles(cfg)
     dt = cfg.time.cfl * cfg.h / cfg.sound_speed  # SCHEME.md cost model: dt ~ 0.2 h / c_s
     steps = math.ceil(cfg.time.end / dt)
-    # shared fields (x 24, v 12, drho 4, mass 4, gid 4, G 12) and cell-list keys/values (16) per slot
-    # (one slot per particle on one rank: periodic y needs no images), owned-only fields (v0, drho0, acc,
-    # ddrho: 32); the cell bounds (4 B per cell) and the step's temporaries come on top (measured on an
-    # H200 at n_y = 5: 120 B steady, 156 B peak; benchmarks/results/gpu_notes.md)
-    per = 60 + 16 + 32
+    # float32: shared fields (x 24, v 12, drho 4, mass 4, gid 4, G 12), cell-list keys/values (16) and
+    # the cell-sorted neighbour copies (x, v, drho, mass, G: 56) per slot (one slot per particle on one
+    # rank: periodic y needs no images), owned-only fields (v0, drho0, acc, ddrho: 32); the cell bounds
+    # (4 B per cell) come on top (measured on an H200 at n_y = 5: 175 B steady and peak;
+    # benchmarks/results/gpu_notes.md)
+    per = 60 + 16 + 56 + 32
     return [
         f"case            {cfg.case.name}",
         f"delta           {cfg.resolution.delta * 1e3:.4g} mm   dx = {cfg.dx * 1e3:.4g} mm   h = {cfg.h * 1e3:.4g} mm",

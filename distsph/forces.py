@@ -96,7 +96,7 @@ def make_derivative_kernel(scalar, *, walls: tuple[str, ...], diffusion: str, re
                                 if wp.static(with_gradient):
                                     g_j = nb.grad[k]
                                 if wp.static(with_mirror):
-                                    drho_j = drho_j + S(ghost_drho(mir, r, pair_x(nb, grid, k)))
+                                    drho_j = drho_j + S(ghost_drho(mir, r, pair_x(nb, k)))
                                     v_j = wp.cw_mul(sg, v_j)
                                     g_j = wp.cw_mul(sg, g_j) + V(mir.grad_0[r])
                                 vol_j = nb.mass[k] / (p.rho0 + drho_j)

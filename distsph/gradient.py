@@ -76,7 +76,7 @@ def make_gradient_kernel(scalar, *, reach: int = 1, dim: int = 3, periodic_y: bo
                             if r2 < p.delta2:
                                 drho_j = pair_drho(nb, k, q)
                                 if wp.static(with_mirror):
-                                    drho_j = drho_j + S(ghost_drho(mir, r, pair_x(nb, grid, k)))
+                                    drho_j = drho_j + S(ghost_drho(mir, r, pair_x(nb, k)))
                                 f = kernel_f(r2, p.inv_h2, p.inv_c1)
                                 vol_j = nb.mass[k] / (p.rho0 + drho_j)
                                 rf = (f * vol_j) * r_ij  # r_ij (x) gradW_ij V_j = r_ij (x) rf

@@ -39,6 +39,8 @@ import math
 import numpy as np
 import warp as wp
 
+from .halo.pack import gather
+
 
 @wp.struct
 class Grid:
@@ -78,7 +80,7 @@ def make_pair_access(scalar, packed: bool = False):
 
     ``row_point(xr, grid)`` is what a row's candidates are differenced against,
     ``pair(nb, k, xp)`` gives (r_ij, q) for sorted slot k, ``pair_drho(nb, k, q)``
-    drho_j and ``pair_x(nb, grid, k)`` x_j [m] in float64 (mirror images only).
+    drho_j and ``pair_x(nb, k)`` x_j [m] in float64 (mirror images only).
     Plain (``numerics.pair_positions = "float64"``): r_ij is the float64
     difference rounded once, drho is read only for neighbours inside delta.
     Packed (``"relative"``): positions relative to the grid origin and drho in
@@ -114,7 +116,7 @@ def make_pair_access(scalar, packed: bool = False):
         return nb.drho[k]
 
     @wp.func
-    def pair_x(nb: Nb, grid: Grid, k: int):
+    def pair_x(nb: Nb, k: int):
         return nb.x[k]  # the float64 copy, kept in both layouts
 
     if packed:
@@ -233,23 +235,6 @@ def _lower_bounds(keys: wp.array(dtype=wp.int32), n: int, lb: wp.array(dtype=wp.
 
 
 @functools.cache
-def typed_gather(dtype):
-    """dst[k] = src[idx[k]] for one dtype.
-
-    One kernel per dtype, not one generic kernel: Warp 1.19's CPU graph
-    capture replays a generic kernel's overloads wrongly when they alternate
-    (vec3d, float64, vec3d writes past the float64 array), which the build's
-    gathers do.
-    """
-    @wp.kernel(module="unique", enable_backward=False)
-    def gather_typed(src: wp.array(dtype=dtype), idx: wp.array(dtype=wp.int32), dst: wp.array(dtype=dtype)):
-        k = wp.tid()
-        dst[k] = src[idx[k]]
-
-    return gather_typed
-
-
-@functools.cache
 def pack_relative(scalar):
     """xq[k] = (x[idx[k]] - origin, drho[idx[k]]) in the arithmetic precision (``make_pair_access``)."""
     V4 = wp.types.vector(4, scalar)
@@ -343,14 +328,14 @@ class CellList:
     def build(self, fields: dict, n: int) -> Grid:
         """Sort the first n slots by cell and gather their x, v, drho, mass; return the grid view.
 
-        ``fields`` maps names of SORTED to the state's arrays; x is required.
+        ``fields`` maps "x", "v", "drho", "mass" to the state's arrays (grad is
+        gathered after its pass). The packed layout reads drho from ``xq``.
         """
         self.sort_keys(fields["x"], n)
         wp.launch(_lower_bounds, dim=self._ncells + 1, inputs=[self.keys, n, self.lb], device=self.device)
         self.grid.idx = self.vals
-        for name in SORTED[:4]:  # grad is gathered after its pass
-            if name in fields:
-                self.gather(name, fields[name], n)
+        for name in ("x", "v", "mass") if self.packed else ("x", "v", "drho", "mass"):
+            self.gather(name, fields[name], n)
         if self.packed and n:
             wp.launch(pack_relative(self.scalar), dim=n, inputs=[fields["x"], fields["drho"], self.vals,
                                                                  self.grid.origin, self.sorted.xq],
@@ -359,6 +344,4 @@ class CellList:
 
     def gather(self, name: str, src: wp.array, n: int) -> None:
         """sorted.name[k] = src[idx[k]] for the first n sorted slots (after ``build``)."""
-        if n:
-            wp.launch(typed_gather(src.dtype), dim=n, inputs=[src, self.vals, getattr(self.sorted, name)],
-                      device=self.device)
+        gather(src, self.vals, getattr(self.sorted, name), n)

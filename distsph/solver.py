@@ -54,7 +54,7 @@ class Solver:
         self.params = make_params(cfg, self.prec)
         self._build_kernels()
         self.state = ParticleState(device, self.prec)
-        self.cells = CellList(device, 1024, self.prec.scalar, packed=cfg.numerics.pair_positions == "relative")
+        self.cells = CellList(device, 1024, self.prec.scalar, packed=self.packed_pairs)
         delta = cfg.resolution.delta
         self.periodic_y = PeriodicY(cfg.width) if "y" in cfg.physics.periodic else None
         self.layout = layout or self.initial_layout()
@@ -87,7 +87,7 @@ class Solver:
         mirror = cfg.physics.wall_model == "mirror" and bool(walls)
         penalty = () if mirror else walls
         regs = cfg.numerics.cuda_max_registers
-        packed = cfg.numerics.pair_positions == "relative"
+        packed = self.packed_pairs = cfg.numerics.pair_positions == "relative"
         self.k_deriv = make_derivative_kernel(S, walls=penalty, diffusion=mode, reach=reach, periodic_y=periodic_y,
                                               mirror=mirror, max_registers=regs, packed=packed)
         self.k_grad = (make_gradient_kernel(S, reach=reach, dim=cfg.dim, periodic_y=periodic_y, mirror=mirror,
@@ -186,7 +186,7 @@ class Solver:
         for name in MIGRATE:
             arr = st[name]
             tmp = self._scratch(arr.dtype, n)
-            wp.launch(gather, dim=n, inputs=[arr, order, tmp], device=self.device)
+            gather(arr, order, tmp, n)
             wp.copy(arr, tmp, count=n)
 
     def _scratch(self, dtype, n: int) -> wp.array:
@@ -239,8 +239,9 @@ class Solver:
     def _graph_key(self) -> tuple:
         """What a captured step depends on: array addresses, counts, the grid."""
         st, c = self.state, self.cells
+        # keys.ptr stands for every cell-list buffer: CellList._alloc replaces them together
         return (tuple(a.ptr for a in st.arrays.values()), st.n_own, st.n_total,
-                c.keys.ptr, c.vals.ptr, c.lb.ptr, self._layout_version)
+                c.keys.ptr, c.lb.ptr, self._layout_version)
 
     def _replay(self) -> None:
         """Run the step as a captured graph, capturing it when what it depends on changed."""

@@ -7,7 +7,7 @@ kept ones.
 """
 
 
-from typing import Any
+import functools
 
 import numpy as np
 import warp as wp
@@ -34,10 +34,29 @@ def _scatter_selected(flag: wp.array(dtype=wp.int32), offset: wp.array(dtype=wp.
         out[offset[i]] = i
 
 
-@wp.kernel(enable_backward=False)
-def gather(src: wp.array(dtype=Any), idx: wp.array(dtype=wp.int32), dst: wp.array(dtype=Any)):
-    i = wp.tid()
-    dst[i] = src[idx[i]]
+@functools.cache
+def gather_kernel(dtype):
+    """The kernel dst[i] = src[idx[i]] for one dtype.
+
+    One kernel per dtype, not one generic kernel: Warp 1.19's CPU graph
+    replay runs a generic kernel's overloads wrongly when they alternate in
+    one capture (gather of vec3d, float64, vec3d wrote past the float64
+    array), which the cell list's per-step gathers do
+    (tests/test_neighbors.py checks it).
+    """
+    @wp.kernel(module="unique", enable_backward=False)
+    def gather(src: wp.array(dtype=dtype), idx: wp.array(dtype=wp.int32), dst: wp.array(dtype=dtype)):
+        i = wp.tid()
+        dst[i] = src[idx[i]]
+
+    return gather
+
+
+def gather(src: wp.array, idx: wp.array, dst: wp.array, n: int | None = None) -> None:
+    """dst[i] = src[idx[i]] for the first n indices (default: all of idx), on the arrays' device."""
+    n = idx.shape[0] if n is None else n
+    if n:
+        wp.launch(gather_kernel(src.dtype), dim=n, inputs=[src, idx, dst], device=src.device)
 
 
 def select_range(x: wp.array, n: int, lo: float, hi: float, *, inside: bool = True) -> wp.array:
@@ -59,8 +78,7 @@ def select_range(x: wp.array, n: int, lo: float, hi: float, *, inside: bool = Tr
 def gather_to_host(arr: wp.array, idx: wp.array) -> np.ndarray:
     """arr[idx] as a host NumPy array."""
     out = wp.empty(idx.shape[0], dtype=arr.dtype, device=arr.device)
-    if idx.shape[0]:
-        wp.launch(gather, dim=idx.shape[0], inputs=[arr, idx, out], device=arr.device)
+    gather(arr, idx, out)
     return out.numpy()
 
 
@@ -70,7 +88,7 @@ def compact(arr: wp.array, idx: wp.array) -> None:
     if n == 0:
         return
     tmp = wp.empty(n, dtype=arr.dtype, device=arr.device)
-    wp.launch(gather, dim=n, inputs=[arr, idx, tmp], device=arr.device)
+    gather(arr, idx, tmp)
     wp.copy(arr, tmp, count=n)
 
 
