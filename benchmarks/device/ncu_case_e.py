@@ -1,10 +1,10 @@
 """Steps of case e (1.39 M particles, float32) launched eagerly, for Nsight Compute.
 
-    python ncu_run.py STEPS [KEY=VALUE ...]
+    python benchmarks/device/ncu_case_e.py STEPS [KEY=VALUE ...]
 """
 import sys
 from pathlib import Path
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 from distsph.runtime import init_warp
 wp = init_warp()
