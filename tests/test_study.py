@@ -68,7 +68,7 @@ def _log_energies(log_text):
     pat = re.compile(r"output t = \S+ s step \d+: N = \d+, mass = (\S+) kg.*KE = (\S+) J, PE = (\S+) J")
     found = [tuple(map(float, m.groups())) for m in pat.finditer(log_text)]
     assert len(found) >= 2
-    (m0, k0, p0), (m1, k1, p1) = found[0], found[-1]
+    (m0, k0, p0), (_, k1, p1) = found[0], found[-1]
     return m0, k0 + p0, k1 + p1
 
 
