@@ -86,6 +86,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "max_steps": Key(0, int, "stop after this many steps (0: no limit)", 0, 10**10),
         "wall_limit": Key(0.0, float, "checkpoint and stop after this much wall time [s] (0: no limit); "
                           "continue with --restart", 0.0, 1e8),
+        "dt_min_ratio": Key(1e-3, float, "stop when dt falls below this fraction of the still-water step "
+                            "cfl h / c_s (a collapsed step: the run would crawl); 0: never", 0.0, 1.0),
     },
     "output": {
         "interval": Key(0.1, float, "snapshot interval (VTK, HDF5) [s]; 0: none", 0.0, 1e5),

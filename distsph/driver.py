@@ -6,7 +6,7 @@ physics. Events (snapshot, sample, checkpoint) fire at the end of the first
 step whose time reaches them: dt is never shortened to hit an output time,
 so a restarted run takes exactly the steps of an uninterrupted one.
 
-A run that loses a particle (non-finite, or through a wall) stops with
+A run that loses a particle (non-finite, or through a wall) or whose step collapses stops with
 ``ParticleLost``: nothing more is written, the last checkpoint stays the
 newest, and the CLI exits with status 3.
 """

@@ -42,7 +42,7 @@ log = logging.getLogger(__name__)
 
 
 class ParticleLost(RuntimeError):
-    """A particle went non-finite or crossed a wall; the run must stop."""
+    """A particle went non-finite or crossed a wall, or the step collapsed; the run must stop."""
 
 
 class Solver:
@@ -77,6 +77,8 @@ class Solver:
         self.particle_steps = 0.0
         self.n_global = 0
         self.last_dt = 0.0
+        # [s] below this the step has collapsed (a particle's force or closing speed blew up)
+        self.dt_floor = cfg.time.dt_min_ratio * cfg.time.cfl * cfg.h / cfg.sound_speed
 
     def _build_kernels(self) -> None:
         S, cfg = self.prec.scalar, self.cfg
@@ -275,11 +277,31 @@ class Solver:
             raise ParticleLost(f"time step is not finite at t = {self.time:.6g} s (CFL candidate {raw:.3g} s): "
                                "the state is no longer finite")
         self._check_health()
+        if dt < self.dt_floor:
+            raise ParticleLost(self._collapse_message(dt))
         self.time += dt
         self.step_count += 1
         self.particle_steps += self.n_global
         self.last_dt = dt
         return dt
+
+    def _collapse_message(self, dt: float) -> str:
+        """Why the run stops on a collapsed step, naming the fastest and the most accelerated particle."""
+        (vmax, gv), (amax, ga) = self._largest("v"), self._largest("acc")
+        return (f"time step collapsed at step {self.step_count + 1} (t = {self.time:.6g} s): dt = {dt:.3g} s is "
+                f"below time.dt_min_ratio = {self.cfg.time.dt_min_ratio:g} times the still-water step "
+                f"cfl h / c_s = {self.dt_floor / self.cfg.time.dt_min_ratio:.3g} s; largest speed {vmax:.3g} m/s "
+                f"at global id {gv}, largest acceleration {amax:.3g} m/s^2 at global id {ga}")
+
+    def _largest(self, name: str) -> tuple[float, int]:
+        """(largest |field| over all ranks' owned particles, its global id); copies to the host (failure path only)."""
+        st = self.state
+        norm = np.linalg.norm(st[name].numpy()[: st.n_own], axis=1) if st.n_own else np.zeros(0)
+        i = int(np.argmax(norm)) if norm.size else -1
+        local = float(norm[i]) if norm.size else -1.0
+        top = self.dist.max(local)
+        gid = int(st["gid"].numpy()[i]) if norm.size and local == top else -1
+        return top, int(self.dist.max(float(gid)))
 
     def _check_health(self) -> None:
         """Raise ParticleLost naming the particles the step found bad (all ranks agree).

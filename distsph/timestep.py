@@ -4,7 +4,10 @@
 
 Each particle's bracket is reduced on the device (``atomic_min``) during the
 first derivative evaluation of a step; the host reads one number per step, and
-the distributor takes the minimum over ranks (one allreduce).
+the distributor takes the minimum over ranks (one allreduce). A step below
+``time.dt_min_ratio`` times the still-water step cfl h / c_s has collapsed (a
+force or a closing speed blew up while staying finite): ``Solver.step`` stops
+the run there instead of letting it crawl.
 """
 
 

@@ -57,6 +57,24 @@ def test_non_finite_velocity_is_caught_within_one_step(wp):
         s.step()
 
 
+def test_collapsed_step_stops_and_names_the_fastest_particle(wp):
+    """A finite but absurd speed (1e5 m/s) drives dt far below time.dt_min_ratio cfl h / c_s: stop, not crawl."""
+    s = _solver(tank(), wp)
+    s.step()
+    assert s.last_dt > s.dt_floor  # the default floor leaves a healthy step alone
+    gid = _poke(s, "v", 25, 2, -1e5)
+    with pytest.raises(ParticleLost, match=rf"^time step collapsed at step 2 .*time.dt_min_ratio = 0.001 .*"
+                                           rf"largest speed 1e\+05 m/s at global id {gid}\b"):
+        s.step()
+
+
+def test_the_step_floor_can_be_switched_off(wp):
+    s = _solver(tank(time={"dt_min_ratio": 0.0}), wp)
+    s.step()
+    _poke(s, "v", 25, 2, -1e5)
+    assert 0.0 < s.step() < 1e-3 * s.cfg.time.cfl * s.cfg.h / s.cfg.sound_speed
+
+
 def test_cfl_past_the_stable_limit_stops_with_exit_3_and_keeps_a_checkpoint(tmp_path):
     """CFL 2.0 (the key's upper end) loses a particle near step 270 of the coarse dam break."""
     cfg = dam_break(time={"cfl": 2.0, "end": 0.3}, output={"interval": 0.0, "sample_interval": 0.0,

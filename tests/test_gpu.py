@@ -9,9 +9,14 @@ agree to round-off: the summation order of the atomics differs between the
 two devices, so float64 results differ by about 1e-13 dx after 200 steps and
 float32 ones by about 1e-7 dx (measured, ``benchmarks/results/gpu_check_*.md``).
 The tolerances below are 1e3 times those figures.
+
+Where this Warp has no CPU compiler (the GPU machine's device bundle), the CPU
+results come from ``DISTSPH_GPU_REF=DIR``: the references that ``python
+benchmarks/gpu_check.py DIR --make-ref`` wrote on a CPU machine (200 steps).
 """
 
 import importlib.util
+import os
 import sys
 from pathlib import Path
 
@@ -24,6 +29,7 @@ gpu_check = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(gpu_check)
 
 STEPS = 200
+REF_DIR = os.environ.get("DISTSPH_GPU_REF", "")
 TOL_DX = {"float64": 1e-10, "float32": 1e-4}
 TOL_DT = {"float64": 1e-15, "float32": 1e-8}
 
@@ -52,7 +58,8 @@ def _run(case: str, prec: str, out: Path, device: str, ranks: int) -> dict:
 @pytest.mark.parametrize("ranks", [1, 2])
 @pytest.mark.parametrize("case,prec", gpu_check.CASES)
 def test_cuda_matches_cpu(tmp_path, case, prec, ranks):
-    ref = _run(case, prec, tmp_path / "cpu.npz", "cpu", 1)
+    ref = (dict(np.load(Path(REF_DIR) / f"cpu_{case}_{prec}.npz")) if REF_DIR
+           else _run(case, prec, tmp_path / "cpu.npz", "cpu", 1))
     r = gpu_check.compare(ref, _run(case, prec, tmp_path / "gpu.npz", "cuda:0", ranks))
     assert r["same_set"], f"{case} {prec} on {ranks} rank(s): particles lost or added on the GPU"
     assert r["max_dx"] < TOL_DX[prec], f"{case} {prec}: positions differ by {r['max_dx']:.3e} dx"
