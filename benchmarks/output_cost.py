@@ -210,7 +210,7 @@ def conclusion(args, run: dict, synth: list[dict], rate: float) -> list[str]:
 
     cfg = load_case(ROOT / "cases" / "solitary_e.toml")
     n_e = count_particles(cfg)
-    dt = cfg.time.cfl * cfg.h / cfg.sound_speed  # distsph info's estimate
+    dt = cfg.still_water_dt  # distsph info's estimate
     steps_between = cfg.output.interval / dt
     snap_pp = sum(r["seconds"] for r in synth if r["label"].startswith(("VTK .vtu, zlib", "HDF5"))) / args.synthetic
     snap_e = snap_pp * n_e  # s per snapshot of case e, one process writing everything

@@ -121,7 +121,7 @@ def info_lines(cfg) -> list[str]:
     from .geometry import count_particles, filled_levels
 
     n = count_particles(cfg)
-    dt = cfg.time.cfl * cfg.h / cfg.sound_speed  # SCHEME.md cost model: dt ~ 0.2 h / c_s
+    dt = cfg.still_water_dt  # SCHEME.md cost model: dt ~ 0.2 h / c_s
     steps = math.ceil(cfg.time.end / dt)
     # float32: shared fields (x 24, v 12, drho 4, mass 4, gid 4, G 12), cell-list keys/values (16) and
     # the cell-sorted neighbour copies (x, v, drho, mass, G: 56) per slot (one slot per particle on one

@@ -197,6 +197,11 @@ class Config:
         return math.sqrt(self.physics.gravity * self.physics.depth) / self.physics.mach
 
     @property
+    def still_water_dt(self) -> float:
+        """The step of fluid at rest, cfl h / c_s [s] (SCHEME.md's cost model; ``time.dt_min_ratio``'s unit)."""
+        return self.time.cfl * self.h / self.sound_speed
+
+    @property
     def width(self) -> float:
         """Spanwise (periodic) width W_y = n_y dx [m]; 0 in 2D."""
         return 0.0 if self.dim == 2 else self.domain.n_y * self.dx

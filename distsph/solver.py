@@ -78,7 +78,7 @@ class Solver:
         self.n_global = 0
         self.last_dt = 0.0
         # [s] below this the step has collapsed (a particle's force or closing speed blew up)
-        self.dt_floor = cfg.time.dt_min_ratio * cfg.time.cfl * cfg.h / cfg.sound_speed
+        self.dt_floor = cfg.time.dt_min_ratio * cfg.still_water_dt
 
     def _build_kernels(self) -> None:
         S, cfg = self.prec.scalar, self.cfg
@@ -290,7 +290,7 @@ class Solver:
         (vmax, gv), (amax, ga) = self._largest("v"), self._largest("acc")
         return (f"time step collapsed at step {self.step_count + 1} (t = {self.time:.6g} s): dt = {dt:.3g} s is "
                 f"below time.dt_min_ratio = {self.cfg.time.dt_min_ratio:g} times the still-water step "
-                f"cfl h / c_s = {self.dt_floor / self.cfg.time.dt_min_ratio:.3g} s; largest speed {vmax:.3g} m/s "
+                f"cfl h / c_s = {self.cfg.still_water_dt:.3g} s; largest speed {vmax:.3g} m/s "
                 f"at global id {gv}, largest acceleration {amax:.3g} m/s^2 at global id {ga}")
 
     def _largest(self, name: str) -> tuple[float, int]:

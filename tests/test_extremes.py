@@ -72,7 +72,7 @@ def test_the_step_floor_can_be_switched_off(wp):
     s = _solver(tank(time={"dt_min_ratio": 0.0}), wp)
     s.step()
     _poke(s, "v", 25, 2, -1e5)
-    assert 0.0 < s.step() < 1e-3 * s.cfg.time.cfl * s.cfg.h / s.cfg.sound_speed
+    assert 0.0 < s.step() < 1e-3 * s.cfg.still_water_dt
 
 
 def test_cfl_past_the_stable_limit_stops_with_exit_3_and_keeps_a_checkpoint(tmp_path):
