@@ -201,6 +201,17 @@ class Config:
         """The step of fluid at rest, cfl h / c_s [s] (SCHEME.md's cost model; ``time.dt_min_ratio``'s unit)."""
         return self.time.cfl * self.h / self.sound_speed
 
+    def advisories(self) -> list[str]:
+        """Settings that run but are measured to go wrong, each with what was seen (logged at start-up)."""
+        phys = self.physics
+        notes = []
+        if phys.density_diffusion == "molteni" and phys.walls and phys.wall_model == "penalty":
+            notes.append('physics.density_diffusion = "molteni" with penalty walls drains the density beside '
+                         "the walls (no gradient correction, no images): it pressed two particles together and "
+                         "collapsed the step of the 2D solitary wave at t = 3 to 4 s (docs/tradeoffs.md); "
+                         'prefer physics.wall_model = "mirror" or density_diffusion = "renormalized"')
+        return notes
+
     @property
     def width(self) -> float:
         """Spanwise (periodic) width W_y = n_y dx [m]; 0 in 2D."""

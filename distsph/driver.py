@@ -100,6 +100,8 @@ class Run:
             self.solver.populate()
         if dist.rank == 0:  # on restart too: --set overrides (e.g. time.end) are part of the run now
             (self.out / "config.toml").write_text(cfg.to_toml())
+            for note in cfg.advisories():
+                log.warning("%s", note)
         s = self.solver
         self.snap_clock = Clock(cfg.output.interval)
         self.sample_clock = Clock(cfg.output.sample_interval)

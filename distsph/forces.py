@@ -6,7 +6,9 @@ For each owned particle i it evaluates, from SCHEME.md,
 - the pressure force (``momentum.py``) with the linear EOS (``eos.py``),
 - gravity and the penalty walls (``walls.py``), or the mirrored ghost walls
   (``mirror.py``: the pairs with the neighbours' mirror images),
-- the particle's CFL bracket (``timestep.py``), reduced with ``atomic_min``.
+- the particle's CFL bracket (``timestep.py``), reduced with ``atomic_min``
+  (and stored per particle when ``dt_each`` is not empty: the failure path
+  that names the particle setting a collapsed step, ``Solver._limiter``).
 
 The terms live in their own modules as Warp functions; this module only
 fuses them into one pass so each pair is read once. What the scene does not
@@ -59,7 +61,8 @@ def make_derivative_kernel(scalar, *, walls: tuple[str, ...], diffusion: str, re
     @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=max_registers or None)
     def derivatives(p: P, grid: Grid, nb: Nb, x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=V),
                     drho: wp.array(dtype=S), grad: wp.array(dtype=V),
-                    acc: wp.array(dtype=V), ddrho: wp.array(dtype=S), dt_min: wp.array(dtype=S), mir: Mirrors):
+                    acc: wp.array(dtype=V), ddrho: wp.array(dtype=S), dt_min: wp.array(dtype=S), mir: Mirrors,
+                    dt_each: wp.array(dtype=S)):
         i = wp.tid()
         xi = x[i]
         vi = v[i]
@@ -111,6 +114,9 @@ def make_derivative_kernel(scalar, *, walls: tuple[str, ...], diffusion: str, re
             a = a + wall_accel(xi, vi, p)
         acc[i] = a
         ddrho[i] = conv + p.diff_coef * diff
-        wp.atomic_min(dt_min, 0, dt_candidate(a, vmax, p.h, p.cs))
+        dt_i = dt_candidate(a, vmax, p.h, p.cs)
+        wp.atomic_min(dt_min, 0, dt_i)
+        if dt_each.shape[0] > 0:  # empty but on the failure path: one branch per particle
+            dt_each[i] = dt_i
 
     return derivatives

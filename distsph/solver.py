@@ -30,6 +30,7 @@ from .gradient import make_gradient_kernel
 from .halo.exchange import HaloExchange
 from .halo.periodic import PeriodicY
 from .integrator import make_integrator, step_size
+from .limiter import limiting_particle
 from .mirror import build_mirrors
 from .neighbors import CellList
 from .params import make_params
@@ -62,6 +63,7 @@ class Solver:
         self._set_grid_box()
         self.dt_min = wp.zeros(1, dtype=self.prec.scalar, device=device)
         self.dt = wp.zeros(2, dtype=wp.float64, device=device)  # [CFL candidate, dt used] [s]
+        self._no_dt_each = wp.zeros(0, dtype=self.prec.scalar, device=device)  # per-particle brackets: not kept
         # one rank: the whole step is captured once and replayed (no MPI inside, no host reads)
         self.use_graph = cfg.numerics.graph and dist.size == 1
         self._graph, self._captured_key, self._layout_version = None, None, 0
@@ -159,8 +161,8 @@ class Solver:
         self.halo.refresh(st, "grad")
         self.cells.gather("grad", st["grad"], st.n_total)
 
-    def evaluate(self) -> None:
-        """Derivatives (acc, ddrho) and the CFL minimum at the current state."""
+    def evaluate(self, dt_each: wp.array | None = None) -> None:
+        """Derivatives (acc, ddrho) and the CFL minimum at the current state (each bracket into ``dt_each``)."""
         st, dev = self.state, self.device
         grid = self.prepare()
         if self.k_grad is not None:
@@ -168,7 +170,8 @@ class Solver:
         self.dt_min.fill_(self.prec.big)
         wp.launch(self.k_deriv, dim=st.n_own, device=dev,
                   inputs=[self.params, grid, self.cells.sorted, st["x"], st["v"], st["drho"], st["grad"],
-                          st["acc"], st["ddrho"], self.dt_min, self.mirrors])
+                          st["acc"], st["ddrho"], self.dt_min, self.mirrors,
+                          self._no_dt_each if dt_each is None else dt_each])
 
     def reorder(self) -> None:
         """Sort the owned particles by cell so neighbours sit close in memory.
@@ -286,12 +289,24 @@ class Solver:
         return dt
 
     def _collapse_message(self, dt: float) -> str:
-        """Why the run stops on a collapsed step, naming the fastest and the most accelerated particle."""
+        """Why the run stops on a collapsed step: the particle that sets it, the fastest, the most accelerated."""
         (vmax, gv), (amax, ga) = self._largest("v"), self._largest("acc")
         return (f"time step collapsed at step {self.step_count + 1} (t = {self.time:.6g} s): dt = {dt:.3g} s is "
                 f"below time.dt_min_ratio = {self.cfg.time.dt_min_ratio:g} times the still-water step "
-                f"cfl h / c_s = {self.cfg.still_water_dt:.3g} s; largest speed {vmax:.3g} m/s "
+                f"cfl h / c_s = {self.cfg.still_water_dt:.3g} s; {self._limiter()}; largest speed {vmax:.3g} m/s "
                 f"at global id {gv}, largest acceleration {amax:.3g} m/s^2 at global id {ga}")
+
+    def _limiter(self) -> str:
+        """The sentence naming the particle whose CFL bracket is the smallest (one more evaluation; all ranks)."""
+        st, cfg = self.state, self.cfg
+        each = wp.zeros(st["acc"].shape[0], dtype=self.prec.scalar, device=self.device)
+        self.evaluate(dt_each=each)
+        fields = {k: st[k].numpy()[: st.n_total] for k in ("x", "v", "gid")}
+        fields["acc"] = st["acc"].numpy()
+        local = limiting_particle(each.numpy(), fields, st.n_own, h=cfg.h, cs=cfg.sound_speed,
+                                  delta=cfg.resolution.delta, dx=cfg.dx,
+                                  period_y=cfg.width if self.periodic_y else 0.0)
+        return min(self.dist.allgather(local))[1]
 
     def _largest(self, name: str) -> tuple[float, int]:
         """(largest |field| over all ranks' owned particles, its global id); copies to the host (failure path only)."""

@@ -7,6 +7,7 @@ import pytest
 
 from distsph.config import ConfigError, load_case
 from conftest import ROOT
+from helpers import tank
 
 
 def _write(tmp_path, text, name="case.toml"):
@@ -82,3 +83,14 @@ def test_readme_lists_every_case_key():
     readme = (ROOT / "README.md").read_text()
     for row in describe_schema().splitlines()[2:]:
         assert row in readme, f"README.md case-key table is stale; missing row: {row}"
+
+
+@pytest.mark.parametrize("diffusion,model,walls,warned", [("molteni", "penalty", ["z_min"], True),
+                                                          ("molteni", "mirror", ["z_min"], False),
+                                                          ("molteni", "penalty", [], False),
+                                                          ("renormalized", "penalty", ["z_min"], False)])
+def test_molteni_beside_penalty_walls_is_advised_against(diffusion, model, walls, warned):
+    cfg = tank(physics={"density_diffusion": diffusion, "wall_model": model, "walls": walls})
+    notes = cfg.advisories()
+    assert bool(notes) == warned
+    assert all("physics.density_diffusion" in n and "mirror" in n for n in notes)

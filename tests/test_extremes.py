@@ -68,6 +68,23 @@ def test_collapsed_step_stops_and_names_the_fastest_particle(wp):
         s.step()
 
 
+def test_collapsed_step_names_the_pair_that_sets_it(wp):
+    """Two particles pressed onto one point (1e-10 m apart, 1 cm/s apart): the message names both and the gap."""
+    s = _solver(tank(), wp)
+    s.step()
+    x = s.state["x"].numpy()[: s.state.n_own]
+    i = 25
+    j = int(np.argsort(np.linalg.norm(x - x[i], axis=1))[1])  # its nearest neighbour
+    for c in range(3):
+        _poke(s, "x", j, c, x[i, c] + (1e-10 if c == 0 else 0.0))
+        _poke(s, "v", j, c, float(s.state["v"].numpy()[i, c]) + (1e-2 if c == 0 else 0.0))
+    gi, gj = (int(g) for g in s.state["gid"].numpy()[[i, j]])
+    pair = rf"(global id {gi} at .* global id {gj}|global id {gj} at .* global id {gi}) closes on it"
+    with pytest.raises(ParticleLost, match=rf"^time step collapsed .*the step is set by {pair} at 0.01 m/s "
+                                           rf"from [0-9.]+e-10 m \([0-9.]+e-08 dx\) away"):
+        s.step()
+
+
 def test_the_step_floor_can_be_switched_off(wp):
     s = _solver(tank(time={"dt_min_ratio": 0.0}), wp)
     s.step()

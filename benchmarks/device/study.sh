@@ -1,9 +1,11 @@
-# study.sh SPEC LIMIT: distsph study SPEC into /tmp/study (resumable on the warm machine), stopped after LIMIT [s].
+# study.sh SPEC LIMIT [OUTDIR]: distsph study SPEC into OUTDIR (default /tmp/study; resumable on the warm
+# machine), stopped after LIMIT [s]; the log and the study folder (no checkpoints, no VTK) come back.
 export WARP_CACHE_PATH=/tmp/wcache PYTHONUNBUFFERED=1
+O=${3:-/tmp/study}; N=$(basename $O)
 t0=$(date +%s)
 nvidia-smi --query-gpu=name,driver_version --format=csv > $OUT/card.txt
-timeout ${2:-540} python3 -m distsph.cli study $1 --out /tmp/study >> /tmp/study.log 2>&1
+timeout ${2:-540} python3 -m distsph.cli study $1 --out $O >> /tmp/$N.log 2>&1
 echo "study rc $? $(( $(date +%s) - t0 )) s"
-cp /tmp/study.log $OUT/
-tar czf $OUT/study.tar.gz --exclude=checkpoints --exclude='*.vtk*' -C /tmp study
-tail -3 /tmp/study.log
+cp /tmp/$N.log $OUT/
+tar czf $OUT/$N.tar.gz --exclude=checkpoints --exclude='*.vtk*' -C $(dirname $O) $N
+tail -3 /tmp/$N.log
