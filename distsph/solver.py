@@ -161,17 +161,22 @@ class Solver:
         self.halo.refresh(st, "grad")
         self.cells.gather("grad", st["grad"], st.n_total)
 
-    def evaluate(self, dt_each: wp.array | None = None) -> None:
-        """Derivatives (acc, ddrho) and the CFL minimum at the current state (each bracket into ``dt_each``)."""
+    def evaluate(self, brackets: bool = False) -> wp.array | None:
+        """Derivatives (acc, ddrho) and the CFL minimum at the current state.
+
+        ``brackets``: also return each owned particle's CFL bracket [s] (sized after
+        the migration inside ``prepare``; the failure path of a collapsed step).
+        """
         st, dev = self.state, self.device
         grid = self.prepare()
         if self.k_grad is not None:
             self.gradient_pass(grid)
         self.dt_min.fill_(self.prec.big)
+        each = wp.zeros(st.n_own, dtype=self.prec.scalar, device=dev) if brackets else self._no_dt_each
         wp.launch(self.k_deriv, dim=st.n_own, device=dev,
                   inputs=[self.params, grid, self.cells.sorted, st["x"], st["v"], st["drho"], st["grad"],
-                          st["acc"], st["ddrho"], self.dt_min, self.mirrors,
-                          self._no_dt_each if dt_each is None else dt_each])
+                          st["acc"], st["ddrho"], self.dt_min, self.mirrors, each])
+        return each if brackets else None
 
     def reorder(self) -> None:
         """Sort the owned particles by cell so neighbours sit close in memory.
@@ -299,8 +304,7 @@ class Solver:
     def _limiter(self) -> str:
         """The sentence naming the particle whose CFL bracket is the smallest (one more evaluation; all ranks)."""
         st, cfg = self.state, self.cfg
-        each = wp.zeros(st["acc"].shape[0], dtype=self.prec.scalar, device=self.device)
-        self.evaluate(dt_each=each)
+        each = self.evaluate(brackets=True)
         fields = {k: st[k].numpy()[: st.n_total] for k in ("x", "v", "gid")}
         fields["acc"] = st["acc"].numpy()
         local = limiting_particle(each.numpy(), fields, st.n_own, h=cfg.h, cs=cfg.sound_speed,
