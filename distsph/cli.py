@@ -59,7 +59,7 @@ def _parser() -> argparse.ArgumentParser:
     ren.add_argument("--out", type=Path, help="PNG path")
     ren.set_defaults(func=cmd_render)
     stu = sub.add_parser("study", help="speed-against-accuracy sweep: runs, CSV, Markdown table, Pareto plot")
-    stu.add_argument("spec", type=Path, help="study spec TOML (distsph/study.py describes it)")
+    stu.add_argument("spec", type=Path, help="study spec TOML (distsph/study/__init__.py describes it)")
     stu.add_argument("--out", type=Path, help="study folder (default: the spec's out)")
     stu.add_argument("--retry-failed", action="store_true", help="run points that failed before again")
     stu.add_argument("--report-only", action="store_true",

@@ -6,8 +6,10 @@ an idle core); the resume test, which changes that study folder, comes last.
 
 import csv
 import math
+import os
 import re
 import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -232,6 +234,23 @@ def test_launch_measures_each_child_and_times_out(tmp_path):
     assert small.maxrss_kib / 1024 < 100  # its own peak, not the largest child's so far, nor this process's
     slow = study.launch([sys.executable, "-c", "import time; time.sleep(60)"], tmp_path / "slow.log", timeout_s=1)
     assert slow.timed_out and slow.exit_code != 0 and slow.wall_s < 20
+
+
+def test_a_stopped_study_ends_its_running_child(tmp_path):
+    """SIGTERM to the study ends the child's own session too and reaps it: no run outlives the study."""
+    pid_file = tmp_path / "child.pid"
+    child = f"import os, time; open({str(pid_file)!r}, 'w').write(str(os.getpid())); time.sleep(120)"
+    parent = (f"import sys; from distsph.study import launch; "
+              f"launch([sys.executable, '-c', {child!r}], __import__('pathlib').Path({str(tmp_path / 'c.log')!r}))")
+    proc = subprocess.Popen([sys.executable, "-c", parent], env=study.child_env())
+    deadline = time.monotonic() + 60
+    while not (pid_file.is_file() and pid_file.read_text()) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    pid = int(pid_file.read_text())
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=30) == 128 + signal.SIGTERM
+    with pytest.raises(ProcessLookupError):  # gone and reaped (a zombie would still answer)
+        os.kill(pid, 0)
 
 
 def test_resumed_study_does_not_rerun_finished_points(quick):

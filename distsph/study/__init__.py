@@ -90,7 +90,7 @@ import sys
 from pathlib import Path
 
 from ..config import ConfigError, _value
-from .launch import Launch, child_env, launch
+from .launch import Launch, Stopped, child_env, launch
 from .metrics import measure, read_snapshots, run_costs
 from .report import markdown_table, pareto_front, write_outputs
 from .spec import METRICS, Point, StudySpec, _settings_text, load_spec, make_points, mpiexec
@@ -133,7 +133,12 @@ def run_point(spec: StudySpec, point: Point) -> dict:
     """Run one point into ``OUT/point_K``; write and return its record."""
     run_dir = spec.out / point.name
     log.info("%s: running %s", point.name, _settings_text(point))
-    done = launch(run_command(spec, point, run_dir), spec.out / f"{point.name}.log", spec.timeout_s, child_env())
+    try:
+        done = launch(run_command(spec, point, run_dir), spec.out / f"{point.name}.log", spec.timeout_s, child_env())
+    except Stopped as stop:
+        log.error("%s: the study was stopped by a signal (exit %s); the run was ended and waited for, no record "
+                  "written: the next `distsph study` runs this point again", point.name, stop.code)
+        raise
     ok = done.exit_code == 0 and _finished(run_dir)
     record = {**_record_key(spec, point), "index": point.index, "values": point.values,
               "status": "ok" if ok else "failed", "exit_code": done.exit_code,

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import signal
 import subprocess
+import threading
 import time as wallclock
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,17 +37,49 @@ def launch(cmd: list[str], log_path: Path, timeout_s: float = 0.0, env: dict | N
     resident set at fork (measured: a child running ``pass`` from a 500 MB
     parent reported 529 MB), so it would charge this process's memory to every
     point. ``timeout_s`` > 0 ends the child's process group after that many seconds.
+
+    The child runs in its own session (so that a timeout can end mpiexec and
+    its ranks together), which also shields it from signals sent to this
+    process: a SIGTERM or SIGHUP to the study (``timeout``, a batch system's
+    time limit, a closed terminal) is therefore turned into an exception here
+    that ends the child's group and waits for it (the solver checkpoints on
+    SIGTERM) before the study exits. Without it a study killed from outside
+    left its current run going: a resumed study then ran the same point
+    twice on one GPU, each at half the speed (the H100 study of 2026-12-14).
     """
     start = wallclock.perf_counter()
     with open(log_path, "w") as sink:
         proc = subprocess.Popen(cmd, stdout=sink, stderr=subprocess.STDOUT, env=env, start_new_session=True)
     try:
-        status, usage, timed_out = _wait(proc, start, timeout_s)
+        with _signals_raise():
+            status, usage, timed_out = _wait(proc, start, timeout_s)
     except BaseException:
         _end_group(proc)
         raise
     proc.returncode = os.waitstatus_to_exitcode(status)
     return Launch(proc.returncode, wallclock.perf_counter() - start, int(usage), timed_out)
+
+
+class Stopped(SystemExit):
+    """SIGTERM or SIGHUP reached the study while a child ran (exit status 128 + signal)."""
+
+
+@contextlib.contextmanager
+def _signals_raise():
+    """Within: SIGTERM and SIGHUP raise :class:`Stopped` (main thread only; elsewhere nothing changes)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def stop(signum, _frame):
+        raise Stopped(128 + signum)
+
+    previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGTERM, signal.SIGHUP)}
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def _hwm_kib(pid: int) -> int:
