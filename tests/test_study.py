@@ -157,7 +157,7 @@ def test_nested_tables_are_dotted_keys(tmp_path):
 def test_failed_runs_are_recorded_and_do_not_stop_the_study(tmp_path, monkeypatch):
     calls = []
 
-    def failing(spec, point, run_dir):
+    def failing(spec, point, run_dir, resume=False):
         calls.append(point.index)
         return [sys.executable, "-c", "import sys; print('[0] stopping: boom at step 7', file=sys.stderr); "
                 "sys.exit(3)"]
@@ -180,7 +180,7 @@ def test_failed_runs_are_recorded_and_do_not_stop_the_study(tmp_path, monkeypatc
 
 
 def test_changed_settings_do_not_reuse_a_point(tmp_path, monkeypatch, capsys):
-    monkeypatch.setattr(study, "run_command", lambda *a: [sys.executable, "-c", "raise SystemExit(3)"])
+    monkeypatch.setattr(study, "run_command", lambda *a, **k: [sys.executable, "-c", "raise SystemExit(3)"])
     out = tmp_path / "changed"
     study.run_study(study.load_spec(_spec(tmp_path, '[axes]\n"time.cfl" = [0.2]\n'), out=out))
     code = cli.main(["study", str(_spec(tmp_path, '[axes]\n"time.cfl" = [0.3]\n', "t.toml")), "--out", str(out)])
@@ -212,7 +212,7 @@ def test_solitary_metric_on_synthetic_runs(tmp_path, monkeypatch):
     script = tmp_path / "fake_run.py"
     script.write_text(FAKE_SOLITARY_RUN)
     fake = {0.2: ("c2", "2e9"), 0.3: ("c1", "1e9")}  # the exact wave costs more: both on the front
-    monkeypatch.setattr(study, "run_command", lambda spec, point, run_dir: [
+    monkeypatch.setattr(study, "run_command", lambda spec, point, run_dir, resume=False: [
         sys.executable, str(script), str(run_dir), *fake[point.values["time.cfl"]]])
     spec_path = tmp_path / "sol.toml"
     spec_path.write_text(f'case = "{ROOT / "cases" / "solitary_e.toml"}"\nmetric = "solitary"\n'
@@ -251,6 +251,30 @@ def test_a_stopped_study_ends_its_running_child(tmp_path):
     assert proc.wait(timeout=30) == 128 + signal.SIGTERM
     with pytest.raises(ProcessLookupError):  # gone and reaped (a zombie would still answer)
         os.kill(pid, 0)
+
+
+def test_a_study_stopped_mid_point_continues_it_from_its_checkpoint(tmp_path):
+    spec = _spec(tmp_path, 'device = "cpu"\n[axes]\n"time.cfl" = [0.2]\n[set]\n"resolution.delta" = 0.03\n'
+                           '"time.end" = 1.0\n"output.interval" = 0.25\n"output.vtk" = false\n'
+                           '"output.progress_interval" = 0.2\n')
+    out = tmp_path / "stopped"
+    proc = subprocess.Popen([sys.executable, "-m", "distsph.cli", "study", str(spec), "--out", str(out)],
+                            cwd=ROOT, env=study.child_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    log_path, deadline = out / "point_0.log", time.monotonic() + 300
+    while proc.poll() is None and not (log_path.is_file() and " step " in log_path.read_text()) \
+            and time.monotonic() < deadline:
+        time.sleep(0.1)  # the point is stepping (a progress line)
+    proc.send_signal(signal.SIGTERM)
+    text = proc.communicate(timeout=120)[0]
+    assert proc.returncode == 128 + signal.SIGTERM, text
+    assert "continues it from its last checkpoint" in text and not (out / "point_0.json").exists()
+    assert "stopping on SIGTERM" in log_path.read_text()
+    again = _study_cli(spec, "--out", out)
+    assert again.returncode == 0 and "point_0: continuing" in again.stdout + again.stderr, again.stdout + again.stderr
+    log_text = log_path.read_text()
+    assert "stopping on SIGTERM" in log_text and "restarted from" in log_text  # one log, both sessions
+    (row,) = _rows(out)
+    assert row["status"] == "ok" and float(row["p_err_max"]) < 0.1
 
 
 def test_resumed_study_does_not_rerun_finished_points(quick):

@@ -29,7 +29,11 @@ Each point K runs ``distsph run CASE --set ... --out OUT/point_K`` in a child
 process. ``OUT/point_K.json`` records the child (settings, exit status,
 message, wall time [s], peak RSS [MiB]) and ``OUT/point_K.log`` its output. A
 point whose record says it finished is not run again (a study resumes where
-it stopped); a record made with other settings stops the study (exit 2).
+it stopped); a record made with other settings stops the study (exit 2). A
+point stopped before it wrote its record (SIGTERM or SIGHUP to the study ends
+the running point, which checkpoints, and waits for it) is continued from its
+last checkpoint by the next study, with ``distsph run --restart``, if its
+run's ``config.toml`` holds the point's settings.
 Failed points (non-zero exit; 3 = a particle was lost) are recorded, not run
 again unless ``retry_failed``, and never abort the study.
 
@@ -89,7 +93,7 @@ import shutil
 import sys
 from pathlib import Path
 
-from ..config import ConfigError, _value
+from ..config import ConfigError, _value, load_case
 from .launch import Launch, Stopped, child_env, launch
 from .metrics import measure, read_snapshots, run_costs
 from .report import markdown_table, pareto_front, write_outputs
@@ -102,10 +106,14 @@ __all__ = ["METRICS", "Launch", "Point", "StudySpec", "child_env", "launch", "lo
 log = logging.getLogger(__name__)
 
 
-def run_command(spec: StudySpec, point: Point, run_dir: Path) -> list[str]:
-    """The ``distsph run`` command line of one point (under mpiexec when ranks > 1)."""
-    cmd = [sys.executable, "-m", "distsph.cli", "run", str(spec.case), "--out", str(run_dir),
-           "--device", spec.device, "--overwrite"]
+def run_command(spec: StudySpec, point: Point, run_dir: Path, resume: bool = False) -> list[str]:
+    """The ``distsph run`` command line of one point (under mpiexec when ranks > 1).
+
+    ``resume``: continue ``run_dir`` from its latest checkpoint (``--restart``)
+    instead of starting it afresh (``--out ... --overwrite``).
+    """
+    where = ["--restart", str(run_dir)] if resume else ["--out", str(run_dir), "--overwrite"]
+    cmd = [sys.executable, "-m", "distsph.cli", "run", str(spec.case), *where, "--device", spec.device]
     for item in spec.overrides(point):
         cmd += ["--set", item]
     if spec.ranks > 1:
@@ -129,15 +137,45 @@ def previous_record(spec: StudySpec, point: Point) -> dict | None:
     return record
 
 
-def run_point(spec: StudySpec, point: Point) -> dict:
-    """Run one point into ``OUT/point_K``; write and return its record."""
-    run_dir = spec.out / point.name
-    log.info("%s: running %s", point.name, _settings_text(point))
+def resumable(spec: StudySpec, point: Point, run_dir: Path) -> bool:
+    """True if ``run_dir`` holds a complete checkpoint of a run made with this point's settings.
+
+    That is a point whose run was stopped before it wrote a record (a study
+    ended by SIGTERM or a machine's time limit, or a point that timed out and
+    is retried): the next study continues it instead of starting it again.
+    """
+    from ..io.checkpoint import latest_checkpoint
+
+    if not (run_dir / "config.toml").is_file() or latest_checkpoint(run_dir) is None:
+        return False
     try:
-        done = launch(run_command(spec, point, run_dir), spec.out / f"{point.name}.log", spec.timeout_s, child_env())
+        return _settings_of(load_case(run_dir / "config.toml")) == _settings_of(load_case(spec.case,
+                                                                                         spec.overrides(point)))
+    except ConfigError:
+        return False
+
+
+def _settings_of(cfg) -> dict:
+    """A case's values less ``numerics.device`` (``--device`` sets it; a checkpoint continues on any device)."""
+    tree = cfg.as_dict()
+    tree["numerics"] = {k: v for k, v in tree["numerics"].items() if k != "device"}
+    return tree
+
+
+def run_point(spec: StudySpec, point: Point, may_resume: bool = True) -> dict:
+    """Run one point into ``OUT/point_K``; write and return its record.
+
+    ``may_resume`` (the point has no record): a stopped run of it is continued (:func:`resumable`).
+    """
+    run_dir = spec.out / point.name
+    resume = may_resume and resumable(spec, point, run_dir)
+    log.info("%s: %s %s", point.name, "continuing" if resume else "running", _settings_text(point))
+    cmd = run_command(spec, point, run_dir, resume=resume)
+    try:
+        done = launch(cmd, spec.out / f"{point.name}.log", spec.timeout_s, child_env(), append=resume)
     except Stopped as stop:
         log.error("%s: the study was stopped by a signal (exit %s); the run was ended and waited for, no record "
-                  "written: the next `distsph study` runs this point again", point.name, stop.code)
+                  "written: the next `distsph study` continues it from its last checkpoint", point.name, stop.code)
         raise
     ok = done.exit_code == 0 and _finished(run_dir)
     record = {**_record_key(spec, point), "index": point.index, "values": point.values,
@@ -192,7 +230,7 @@ def run_study(spec: StudySpec, retry_failed: bool = False, report_only: bool = F
             record = {"status": "not run", "exit_code": -1, "message": "not run", "wall_s": math.nan,
                       "peak_rss_mib": math.nan}
         else:
-            record = run_point(spec, point)
+            record = run_point(spec, point, may_resume=record is None)
         rows.append(point_row(spec, point, record))
     return write_outputs(spec, rows)
 

@@ -27,8 +27,9 @@ class Launch:
     timed_out: bool = False
 
 
-def launch(cmd: list[str], log_path: Path, timeout_s: float = 0.0, env: dict | None = None) -> Launch:
-    """Run ``cmd`` with stdout+stderr into ``log_path`` and wait for it.
+def launch(cmd: list[str], log_path: Path, timeout_s: float = 0.0, env: dict | None = None,
+           append: bool = False) -> Launch:
+    """Run ``cmd`` with stdout+stderr into ``log_path`` (after its text if ``append``) and wait for it.
 
     Peak memory is the largest ``VmHWM`` (the high-water resident set of one
     process's own address space, /proc/PID/status) of the child and its
@@ -48,7 +49,7 @@ def launch(cmd: list[str], log_path: Path, timeout_s: float = 0.0, env: dict | N
     twice on one GPU, each at half the speed (the H100 study of 2026-12-14).
     """
     start = wallclock.perf_counter()
-    with open(log_path, "w") as sink:
+    with open(log_path, "a" if append else "w") as sink:
         proc = subprocess.Popen(cmd, stdout=sink, stderr=subprocess.STDOUT, env=env, start_new_session=True)
     try:
         with _signals_raise():
