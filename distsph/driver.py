@@ -12,6 +12,7 @@ newest, and the CLI exits with status 3.
 """
 
 import logging
+import math
 import shutil
 import signal
 import time as wallclock
@@ -268,11 +269,13 @@ class Run:
         self.snapshot_step = s.step_count
         d = s.diagnostics()
         per = "/m" if self.cfg.dim == 2 else ""  # 2D: per metre of width
+        bottom = ("n/a (mirrored walls)" if math.isnan(d["bottom_force"])
+                  else f"{d['bottom_force']:.5g} N{per}")
         log.info("output t = %.4f s step %d: N = %d, mass = %.6g kg%s, momentum = (%.3g, %.3g, %.3g) kg m/s%s, "
-                 "KE = %.4g J%s, PE = %.6g J%s, max |v| = %.4g m/s, bottom force = %.5g N%s; "
+                 "KE = %.4g J%s, PE = %.6g J%s, max |v| = %.4g m/s, bottom force = %s; "
                  "written in %.4f s (VTK %.4f s, HDF5 %.4f s)",
                  s.time, s.step_count, d["count"], d["mass"], per, d["px"], d["py"], d["pz"], per, d["kinetic"],
-                 per, d["potential"], per, d["vmax"], d["bottom_force"], per, t_h5 - t0, t_vtk - t0, t_h5 - t_vtk)
+                 per, d["potential"], per, d["vmax"], bottom, t_h5 - t0, t_vtk - t0, t_h5 - t_vtk)
 
     def sample(self) -> None:
         height, gauges = self.sampler.sample(self.solver.state, self.dist)
