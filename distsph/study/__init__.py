@@ -141,8 +141,9 @@ def resumable(spec: StudySpec, point: Point, run_dir: Path) -> bool:
     """True if ``run_dir`` holds a complete checkpoint of a run made with this point's settings.
 
     That is a point whose run was stopped before it wrote a record (a study
-    ended by SIGTERM or a machine's time limit, or a point that timed out and
-    is retried): the next study continues it instead of starting it again.
+    ended by SIGTERM or a machine's time limit): the next study continues it
+    instead of starting it again. Its record's ``wall_s`` is then the last
+    session's; the table's run wall time (run.h5 /meta) counts all sessions.
     """
     from ..io.checkpoint import latest_checkpoint
 
