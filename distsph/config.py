@@ -210,6 +210,11 @@ class Config:
                          "the walls (no gradient correction, no images): it pressed two particles together and "
                          "collapsed the step of the 2D solitary wave at t = 3 to 4 s (docs/tradeoffs.md); "
                          'prefer physics.wall_model = "mirror" or density_diffusion = "renormalized"')
+        if phys.density_diffusion == "off" and phys.walls and phys.wall_model == "mirror":
+            notes.append('physics.density_diffusion = "off" with mirrored walls lets a free-surface particle at a '
+                         "wall, under tension, be drawn onto its own image: it collapsed the step of the 2D "
+                         "solitary wave at delta = 20 mm at t = 0.29 s (docs/tradeoffs.md); prefer "
+                         'physics.wall_model = "penalty" or a density diffusion')
         return notes
 
     @property

@@ -196,11 +196,21 @@ class Run:
                 self._events()
                 self._progress()
         except ParticleLost as exc:
-            log.error("stopping: %s; the last checkpoint is kept", exc)
+            log.error("stopping: %s; %s", exc, self._kept())
             self._close()
             raise
         final = self._finish()
         return final
+
+    def _kept(self) -> str:
+        """What a stopped run leaves to continue from (every rank reads the shared run directory)."""
+        from .io.checkpoint import latest_checkpoint, read_manifest
+
+        last = latest_checkpoint(self.out)
+        if last is None:
+            return "no checkpoint had been written yet (start the run again)"
+        return (f"the last checkpoint is kept: {last.name} at t = {read_manifest(last)['time']:.6g} s "
+                f"(to go on from it with other settings: distsph run --restart {self.out} --set KEY=VALUE)")
 
     def _step_limit(self) -> bool:
         """True at time.max_steps, at time.wall_limit (this session's wall time) or after SIGTERM/SIGINT."""

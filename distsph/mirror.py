@@ -73,11 +73,15 @@ def reflections(walls: tuple[str, ...], box_hi: tuple[float, float, float], delt
     return out
 
 
+def mirror_reflections(cfg) -> list[dict]:
+    """The reflections of a case: its mirrored walls' (``wall_model = "mirror"``), or the identity alone."""
+    walls = tuple(cfg.physics.walls) if cfg.physics.wall_model == "mirror" else ()
+    return reflections(walls, (cfg.domain.length, cfg.width, cfg.domain.height), cfg.resolution.delta)
+
+
 def build_mirrors(cfg, device) -> Mirrors:
     """The Mirrors struct of a case ("mirror" wall model), or the identity alone ("penalty")."""
-    walls = tuple(cfg.physics.walls) if cfg.physics.wall_model == "mirror" else ()
-    box_hi = (cfg.domain.length, cfg.width, cfg.domain.height)
-    refl = reflections(walls, box_hi, cfg.resolution.delta)
+    refl = mirror_reflections(cfg)
     g = np.array([0.0, 0.0, -cfg.physics.gravity])
     scale = cfg.physics.rho0 / cfg.sound_speed**2
     sign = np.array([r["sign"] for r in refl])
@@ -96,8 +100,7 @@ def build_mirrors(cfg, device) -> Mirrors:
 
 def count_reflections(cfg) -> int:
     """How many reflections the kernels loop over (1: the identity only, no mirrored walls)."""
-    walls = tuple(cfg.physics.walls) if cfg.physics.wall_model == "mirror" else ()
-    return len(reflections(walls, (cfg.domain.length, cfg.width, cfg.domain.height), cfg.resolution.delta))
+    return len(mirror_reflections(cfg))
 
 
 @wp.func

@@ -31,7 +31,7 @@ from .halo.exchange import HaloExchange
 from .halo.periodic import PeriodicY
 from .integrator import make_integrator, step_size
 from .limiter import limiting_particle
-from .mirror import build_mirrors
+from .mirror import build_mirrors, mirror_reflections
 from .neighbors import CellList
 from .params import make_params
 from .precision import Precision
@@ -309,7 +309,8 @@ class Solver:
         fields["acc"] = st["acc"].numpy()
         local = limiting_particle(each.numpy(), fields, st.n_own, h=cfg.h, cs=cfg.sound_speed,
                                   delta=cfg.resolution.delta, dx=cfg.dx,
-                                  period_y=cfg.width if self.periodic_y else 0.0)
+                                  period_y=cfg.width if self.periodic_y else 0.0,
+                                  reflections=mirror_reflections(cfg) if self.mirrored else None)
         return min(self.dist.allgather(local))[1]
 
     def _largest(self, name: str) -> tuple[float, int]:

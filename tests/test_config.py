@@ -88,9 +88,13 @@ def test_readme_lists_every_case_key():
 @pytest.mark.parametrize("diffusion,model,walls,warned", [("molteni", "penalty", ["z_min"], True),
                                                           ("molteni", "mirror", ["z_min"], False),
                                                           ("molteni", "penalty", [], False),
-                                                          ("renormalized", "penalty", ["z_min"], False)])
-def test_molteni_beside_penalty_walls_is_advised_against(diffusion, model, walls, warned):
+                                                          ("renormalized", "penalty", ["z_min"], False),
+                                                          ("off", "mirror", ["z_min"], True),
+                                                          ("off", "penalty", ["z_min"], False),
+                                                          ("renormalized", "mirror", ["z_min"], False)])
+def test_measured_failures_are_advised_against(diffusion, model, walls, warned):
+    """Molteni with penalty walls, and no diffusion with mirrored walls (both measured to collapse the step)."""
     cfg = tank(physics={"density_diffusion": diffusion, "wall_model": model, "walls": walls})
     notes = cfg.advisories()
     assert bool(notes) == warned
-    assert all("physics.density_diffusion" in n and "mirror" in n for n in notes)
+    assert all(f'physics.density_diffusion = "{diffusion}"' in n and "wall_model" in n for n in notes)

@@ -85,6 +85,20 @@ def test_collapsed_step_names_the_pair_that_sets_it(wp):
         s.step()
 
 
+def test_collapsed_step_at_a_mirrored_wall_names_the_particle_and_its_own_image(wp):
+    """A bottom particle 1e-10 m above a mirrored bottom, moving down at 1 cm/s: its own image sets the step."""
+    s = _solver(tank(physics={"wall_model": "mirror"}), wp)
+    s.step()
+    x = s.state["x"].numpy()[: s.state.n_own]
+    i = int(np.argmin(np.abs(x[:, 0] - 0.15) + x[:, 2]))  # the bottom layer, mid-tank
+    gid = _poke(s, "x", i, 2, 1e-10)
+    _poke(s, "v", i, 2, -1e-2)
+    with pytest.raises(ParticleLost, match=rf"^time step collapsed .*the step is set by global id {gid} at .*: "
+                                           r"its own mirror image across the wall z = 0 m closes on it at 0.02 m/s "
+                                           r"from [0-9.]+e-10 m \([0-9.]+e-08 dx\) away"):
+        s.step()
+
+
 def test_the_step_floor_can_be_switched_off(wp):
     s = _solver(tank(time={"dt_min_ratio": 0.0}), wp)
     s.step()
@@ -102,9 +116,9 @@ def test_cfl_past_the_stable_limit_stops_with_exit_3_and_keeps_a_checkpoint(tmp_
     proc = subprocess.run([sys.executable, "-m", "distsph.cli", "run", case, "--out", out, "--device", "cpu"],
                           capture_output=True, text=True, cwd=ROOT, timeout=600)
     assert proc.returncode == 3, proc.stderr[-2000:]
-    assert "global id" in proc.stderr and "last checkpoint is kept" in proc.stderr
     ckpt = latest_checkpoint(out)
     assert ckpt is not None
+    assert "global id" in proc.stderr and f"the last checkpoint is kept: {ckpt.name} at t = " in proc.stderr
     manifest = read_manifest(ckpt)
     assert 0.0 < manifest["time"] < 0.3 and manifest["n_rows"] == 1614  # every particle, before the loss
 
