@@ -97,7 +97,8 @@ def limiting_particle(dt_each: np.ndarray, fields: dict, n_own: int, *, h: float
     j, dist, speed, wall = closest_closing(x[i], v[i], x, v, delta, period_y, reflections)
     if j < 0 or by_force <= h / (cs + h * speed / dist):
         return float(dt_each[i]), f"the step is set by {where}: its acceleration {amag:.3g} m/s^2"
-    who = (f"global id {int(gid[j])}" if not wall else
-           f"its own mirror image across {wall}" if j == i else f"the mirror image of global id {int(gid[j])} across {wall}")
+    who = f"global id {int(gid[j])}"
+    if wall:
+        who = f"its own mirror image across {wall}" if j == i else f"the mirror image of {who} across {wall}"
     return float(dt_each[i]), (f"the step is set by {where}: {who} closes on it at "
                                f"{speed:.3g} m/s from {dist:.3g} m ({dist / dx:.3g} dx) away")

@@ -259,7 +259,8 @@ def test_a_study_stopped_mid_point_continues_it_from_its_checkpoint(tmp_path):
                            '"output.progress_interval" = 0.2\n')
     out = tmp_path / "stopped"
     proc = subprocess.Popen([sys.executable, "-m", "distsph.cli", "study", str(spec), "--out", str(out)],
-                            cwd=ROOT, env=study.child_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+                            cwd=ROOT, env=study.child_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True)
     log_path, deadline = out / "point_0.log", time.monotonic() + 300
     while proc.poll() is None and not (log_path.is_file() and " step " in log_path.read_text()) \
             and time.monotonic() < deadline:
