@@ -210,11 +210,13 @@ class Config:
                          "the walls (no gradient correction, no images): it pressed two particles together and "
                          "collapsed the step of the 2D solitary wave at t = 3 to 4 s (docs/tradeoffs.md); "
                          'prefer physics.wall_model = "mirror" or density_diffusion = "renormalized"')
-        if phys.density_diffusion == "off" and phys.walls and phys.wall_model == "mirror":
-            notes.append('physics.density_diffusion = "off" with mirrored walls lets a free-surface particle at a '
-                         "wall, under tension, be drawn onto its own image: it collapsed the step of the 2D "
-                         "solitary wave at delta = 20 mm at t = 0.29 s (docs/tradeoffs.md); prefer "
-                         'physics.wall_model = "penalty" or a density diffusion')
+        if phys.walls and phys.wall_model == "mirror":
+            notes.append('physics.wall_model = "mirror" lets a particle where the free surface meets a wall be '
+                         "drawn onto its own mirror image (nothing pushes it back at contact): it collapsed the "
+                         "step of the 2D dam break at the right-hand wall, at delta = 20 mm with "
+                         'physics.density_diffusion = "off" (t = 0.29 s) and at 15 mm with the renormalised '
+                         "diffusion (t = 0.92 s, CFL 0.2 and 0.4; docs/tradeoffs.md); prefer "
+                         'physics.wall_model = "penalty" for flows that run along a wall')
         return notes
 
     @property

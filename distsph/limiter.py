@@ -18,9 +18,10 @@ t = 3.17 s (docs/tradeoffs.md).
 term, the neighbour (or a mirror image across a mirrored wall, the
 particle's own among them), their distance and their closing speed. It is
 host numpy over one rank's slots (owned and halo), run once on the way out.
-Measured: diffusion off with mirrored walls on the same case at 20 mm
-collapsed at t = 0.29 s with a particle at the right-hand wall, x = L, and
-its own image (docs/tradeoffs.md).
+Measured: mirrored walls on the same case (at 20 mm without diffusion,
+t = 0.29 s; at 15 mm with the renormalised diffusion, t = 0.92 s) collapsed
+with a particle at the right-hand wall, x = L, and its own image
+(docs/tradeoffs.md).
 """
 
 from __future__ import annotations

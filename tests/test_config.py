@@ -86,15 +86,17 @@ def test_readme_lists_every_case_key():
 
 
 @pytest.mark.parametrize("diffusion,model,walls,warned", [("molteni", "penalty", ["z_min"], True),
-                                                          ("molteni", "mirror", ["z_min"], False),
+                                                          ("molteni", "mirror", ["z_min"], True),
                                                           ("molteni", "penalty", [], False),
                                                           ("renormalized", "penalty", ["z_min"], False),
                                                           ("off", "mirror", ["z_min"], True),
                                                           ("off", "penalty", ["z_min"], False),
-                                                          ("renormalized", "mirror", ["z_min"], False)])
+                                                          ("renormalized", "mirror", ["z_min"], True),
+                                                          ("renormalized", "mirror", [], False)])
 def test_measured_failures_are_advised_against(diffusion, model, walls, warned):
-    """Molteni with penalty walls, and no diffusion with mirrored walls (both measured to collapse the step)."""
+    """Molteni with penalty walls, and mirrored walls (both measured to collapse the dam break's step)."""
     cfg = tank(physics={"density_diffusion": diffusion, "wall_model": model, "walls": walls})
     notes = cfg.advisories()
     assert bool(notes) == warned
-    assert all(f'physics.density_diffusion = "{diffusion}"' in n and "wall_model" in n for n in notes)
+    assert all("physics.wall_model" in n and "collapsed" in n for n in notes)
+    assert any('"molteni" with penalty walls' in n for n in notes) == (warned and model == "penalty")
