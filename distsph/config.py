@@ -79,6 +79,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "contact": Key(0.5, float, "contact distance d_c in units of dx", 0.0, 2.0, True),
         "stiffness": Key(1.0, float, "spring k in units of (c_s/dx)^2", 0.0, 100.0, True),
         "damping": Key(2.0, float, "damper c in units of sqrt(k) (2 = critical)", 0.0, 100.0),
+        "mirror_contact": Key(0.15, float, "with mirrored walls: the same spring as a backstop within this "
+                              "distance [dx] of a wall (0: none)", 0.0, 0.5),
     },
     "time": {
         "end": Key(1.0, float, "simulated end time [s]", 0.0, 1e5),
@@ -210,13 +212,12 @@ class Config:
                          "the walls (no gradient correction, no images): it pressed two particles together and "
                          "collapsed the step of the 2D solitary wave at t = 3 to 4 s (docs/tradeoffs.md); "
                          'prefer physics.wall_model = "mirror" or density_diffusion = "renormalized"')
-        if phys.walls and phys.wall_model == "mirror":
-            notes.append('physics.wall_model = "mirror" lets a particle where the free surface meets a wall be '
-                         "drawn onto its own mirror image (nothing pushes it back at contact): it collapsed the "
-                         "step of the 2D dam break at the right-hand wall, at delta = 20 mm with "
-                         'physics.density_diffusion = "off" (t = 0.29 s) and at 15 mm with the renormalised '
-                         "diffusion (t = 0.92 s, CFL 0.2 and 0.4; docs/tradeoffs.md); prefer "
-                         'physics.wall_model = "penalty" for flows that run along a wall')
+        if phys.walls and phys.wall_model == "mirror" and self.walls.mirror_contact == 0.0:
+            notes.append('physics.wall_model = "mirror" with walls.mirror_contact = 0 (no backstop) lets a particle '
+                         "where the free surface meets a wall be drawn onto its own mirror image (nothing pushes "
+                         "it back at contact): it collapsed the step of the 2D dam break at the right-hand wall, "
+                         'at delta = 20 mm with physics.density_diffusion = "off" (t = 0.29 s) and at 15 mm with '
+                         "the renormalised diffusion (t = 0.92 s; docs/tradeoffs.md); keep the default 0.15")
         return notes
 
     @property

@@ -16,8 +16,10 @@ the wall. For a reflection R(x) = S x + o (S diagonal, entries +-1):
 
 (the mirrored ghost particles of Colagrossi & Landrini 2003, with the density
 continued hydrostatically, the usual correction under gravity). Pairs with ghosts enter every sum of the pair (the renormalised
-gradient, continuity, diffusion, pressure, the CFL bracket); no wall force
-is added. The candidates of the ghost pairs are the neighbours of R(x_i),
+gradient, continuity, diffusion, pressure, the CFL bracket); the only wall
+force is the penalty spring as a backstop within ``walls.mirror_contact`` dx
+of a wall (walls.py: the images alone let a particle reach the wall plane).
+The candidates of the ghost pairs are the neighbours of R(x_i),
 since |x_i - R(x_j)| = |R(x_i) - x_j|: the neighbour loop walks the stencil
 once more around R(x_i) and forms r_ij' = S (R(x_i) - x_j). The grid is
 padded by at least delta beyond every wall, so R(x_i) is always inside it.

@@ -63,7 +63,8 @@ def make_params(cfg, precision):
     P.gravity = precision.vec3(0.0, 0.0, -cfg.physics.gravity)
     P.wall_k = k
     P.wall_c = cfg.walls.damping * math.sqrt(k)
-    P.wall_dc = cfg.walls.contact * dx
+    mirrored = cfg.physics.wall_model == "mirror"  # the spring is then only a backstop (walls.py)
+    P.wall_dc = (cfg.walls.mirror_contact if mirrored else cfg.walls.contact) * dx
     P.box_hi = wp.vec3d(cfg.domain.length, cfg.width, cfg.domain.height)
     P.det_min = cfg.numerics.det_threshold
     return P

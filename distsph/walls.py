@@ -14,6 +14,19 @@ with an overlap of a few hundredths of dx (the still-water test measures it).
 
 Walls are the planes of the box [0, L] x [0, W] x [0, top]; which ones exist
 is a compile-time choice, so a case without walls runs no wall code at all.
+
+With mirrored walls (``physics.wall_model = "mirror"``, mirror.py) the same
+spring is a backstop with d_c = ``walls.mirror_contact`` dx (default 0.15 dx,
+against the lattice's 0.5 dx): the images alone do not keep a particle off
+the wall plane, since the pair with its own image pushes with the Gaussian's
+gradient, which vanishes at contact, and pulls under tension. Measured
+without it: the 2D dam break collapsed its step with a particle on the
+right-hand wall and its own image (at 20 mm without diffusion, t = 0.29 s;
+at 15 mm with the renormalised diffusion, t = 0.92 s; docs/tradeoffs.md);
+with 0.15 dx both ran on (to 0.6 s and, from the 0.5 s checkpoint, to
+1.0 s). The coarse still tank never comes within 0.15 dx of a wall (its
+figures are the same with and without the backstop); 0.25 dx touched in its
+start-up sloshing (largest speed 0.103 c0 against 0.089).
 """
 
 

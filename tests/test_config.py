@@ -86,17 +86,19 @@ def test_readme_lists_every_case_key():
 
 
 @pytest.mark.parametrize("diffusion,model,walls,warned", [("molteni", "penalty", ["z_min"], True),
-                                                          ("molteni", "mirror", ["z_min"], True),
+                                                          ("molteni", "mirror", ["z_min"], False),
                                                           ("molteni", "penalty", [], False),
                                                           ("renormalized", "penalty", ["z_min"], False),
-                                                          ("off", "mirror", ["z_min"], True),
+                                                          ("off", "mirror", ["z_min"], False),
+                                                          ("off", "mirror0", ["z_min"], True),
                                                           ("off", "penalty", ["z_min"], False),
-                                                          ("renormalized", "mirror", ["z_min"], True),
-                                                          ("renormalized", "mirror", [], False)])
+                                                          ("renormalized", "mirror0", ["z_min"], True),
+                                                          ("renormalized", "mirror0", [], False)])
 def test_measured_failures_are_advised_against(diffusion, model, walls, warned):
-    """Molteni with penalty walls, and mirrored walls (both measured to collapse the dam break's step)."""
-    cfg = tank(physics={"density_diffusion": diffusion, "wall_model": model, "walls": walls})
+    """Molteni with penalty walls, and mirrored walls without the backstop ("mirror0"): measured to collapse."""
+    cfg = tank(physics={"density_diffusion": diffusion, "wall_model": model.rstrip("0"), "walls": walls},
+               walls={"mirror_contact": 0.0 if model == "mirror0" else 0.15})
     notes = cfg.advisories()
     assert bool(notes) == warned
-    assert all("physics.wall_model" in n and "collapsed" in n for n in notes)
+    assert all(("physics.wall_model" in n or "walls.mirror_contact" in n) and "collapsed" in n for n in notes)
     assert any('"molteni" with penalty walls' in n for n in notes) == (warned and model == "penalty")

@@ -5,7 +5,7 @@ import pytest
 
 from distsph.decomp.distributor import Distributor
 from distsph.mirror import reflections
-from distsph.solver import Solver
+from distsph.solver import ParticleLost, Solver
 
 from helpers import tank
 from stillwater_probe import still_water_figures
@@ -64,3 +64,29 @@ def test_mirrored_still_water_stays_at_rest(wp):
     assert fig["ke_second"] <= 1.05 * fig["ke_first"]
     assert fig["count_change"] == 0 and fig["mass_change"] < 1e-12
     assert np.isnan(fig["bottom_force_over_weight"])  # not measured with mirrored walls
+
+
+def _driven_onto_the_bottom(contact: float, steps: int = 100) -> float:
+    """A mid-tank bottom particle put 0.1 dx above a mirrored bottom moving down at 0.3 m/s; its lowest z [dx]."""
+    s = Solver(tank(physics={"wall_model": "mirror"}, walls={"mirror_contact": contact}), Distributor(), "cpu")
+    s.populate()
+    s.step()
+    x, v, gid = (s.state[k].numpy() for k in ("x", "v", "gid"))
+    i = int(np.argmin(np.abs(x[: s.state.n_own, 0] - 0.15) + x[: s.state.n_own, 2]))
+    x[i, 2], v[i, 2], g = 0.1 * s.cfg.dx, -0.3, gid[i]
+    s.state["x"].assign(x)
+    s.state["v"].assign(v)
+    lowest = np.inf
+    for _ in range(steps):
+        s.step()
+        j = int(np.flatnonzero(s.state["gid"].numpy()[: s.state.n_own] == g)[0])
+        lowest = min(lowest, float(s.state["x"].numpy()[j, 2]) / s.cfg.dx)
+    return lowest
+
+
+def test_the_backstop_keeps_a_particle_off_a_mirrored_wall(wp):
+    """walls.mirror_contact: without it the particle reaches its own image and the step collapses (measured:
+    step 67); with the default 0.15 dx it turns back above 0.05 dx (measured lowest 0.096 dx)."""
+    assert _driven_onto_the_bottom(0.15) > 0.05
+    with pytest.raises(ParticleLost, match="its own mirror image across the wall z = 0 m"):
+        _driven_onto_the_bottom(0.0)
