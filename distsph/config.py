@@ -203,6 +203,13 @@ class Config:
         """The step of fluid at rest, cfl h / c_s [s] (SCHEME.md's cost model; ``time.dt_min_ratio``'s unit)."""
         return self.time.cfl * self.h / self.sound_speed
 
+    @property
+    def wall_contact(self) -> float:
+        """Contact distance d_c [m] of the penalty spring (walls.py): ``walls.contact`` dx with the penalty
+        walls, ``walls.mirror_contact`` dx (the backstop; 0: none) with mirrored walls."""
+        mirrored = self.physics.wall_model == "mirror"
+        return (self.walls.mirror_contact if mirrored else self.walls.contact) * self.dx
+
     def advisories(self) -> list[str]:
         """Settings that run but are measured to go wrong, each with what was seen (logged at start-up)."""
         phys = self.physics
@@ -212,7 +219,7 @@ class Config:
                          "the walls (no gradient correction, no images): it pressed two particles together and "
                          "collapsed the step of the 2D solitary wave at t = 3 to 4 s (docs/tradeoffs.md); "
                          'prefer physics.wall_model = "mirror" or density_diffusion = "renormalized"')
-        if phys.walls and phys.wall_model == "mirror" and self.walls.mirror_contact == 0.0:
+        if phys.walls and phys.wall_model == "mirror" and self.wall_contact == 0.0:
             notes.append('physics.wall_model = "mirror" with walls.mirror_contact = 0 (no backstop) lets a particle '
                          "where the free surface meets a wall be drawn onto its own mirror image (nothing pushes "
                          "it back at contact): it collapsed the step of the 2D dam break at the right-hand wall, "

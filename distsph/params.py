@@ -63,8 +63,7 @@ def make_params(cfg, precision):
     P.gravity = precision.vec3(0.0, 0.0, -cfg.physics.gravity)
     P.wall_k = k
     P.wall_c = cfg.walls.damping * math.sqrt(k)
-    mirrored = cfg.physics.wall_model == "mirror"  # the spring is then only a backstop (walls.py)
-    P.wall_dc = (cfg.walls.mirror_contact if mirrored else cfg.walls.contact) * dx
+    P.wall_dc = cfg.wall_contact  # with mirrored walls the spring is only a backstop (walls.py)
     P.box_hi = wp.vec3d(cfg.domain.length, cfg.width, cfg.domain.height)
     P.det_min = cfg.numerics.det_threshold
     return P

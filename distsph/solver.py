@@ -89,7 +89,7 @@ class Solver:
         reach = cfg.numerics.cell_reach
         periodic_y = "y" in cfg.physics.periodic
         mirror = cfg.physics.wall_model == "mirror" and bool(walls)
-        penalty = () if mirror and cfg.walls.mirror_contact == 0.0 else walls  # mirrored: the backstop (walls.py)
+        penalty = walls if cfg.wall_contact > 0.0 else ()  # with mirrored walls: the backstop (walls.py)
         regs = cfg.numerics.cuda_max_registers
         packed = self.packed_pairs = cfg.numerics.pair_positions == "relative"
         self.k_deriv = make_derivative_kernel(S, walls=penalty, diffusion=mode, reach=reach, periodic_y=periodic_y,
