@@ -13,6 +13,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -253,8 +254,23 @@ def test_a_stopped_study_ends_its_running_child(tmp_path):
         os.kill(pid, 0)
 
 
-def test_a_study_stopped_mid_point_continues_it_from_its_checkpoint(tmp_path):
-    spec = _spec(tmp_path, 'device = "cpu"\n[axes]\n"time.cfl" = [0.2]\n[set]\n"resolution.delta" = 0.03\n'
+def _running_with(text: str) -> list[int]:
+    """Pids of the processes whose command line holds ``text``."""
+    pids = []
+    for proc_dir in Path("/proc").glob("[0-9]*"):
+        try:
+            if text in (proc_dir / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace"):
+                pids.append(int(proc_dir.name))
+        except OSError:
+            continue
+    return pids
+
+
+@pytest.mark.parametrize("ranks", [1, 2])
+def test_a_study_stopped_mid_point_continues_it_from_its_checkpoint(tmp_path, ranks):
+    """Under mpiexec too: MPICH's hydra gives each rank a session of its own and passes the SIGTERM on."""
+    spec = _spec(tmp_path, f'device = "cpu"\nranks = {ranks}\n[axes]\n"time.cfl" = [0.2]\n[set]\n'
+                           '"resolution.delta" = 0.03\n'
                            '"time.end" = 1.0\n"output.interval" = 0.25\n"output.vtk" = false\n'
                            '"output.progress_interval" = 0.2\n')
     out = tmp_path / "stopped"
@@ -269,7 +285,8 @@ def test_a_study_stopped_mid_point_continues_it_from_its_checkpoint(tmp_path):
     text = proc.communicate(timeout=120)[0]
     assert proc.returncode == 128 + signal.SIGTERM, text
     assert "continues it from its last checkpoint" in text and not (out / "point_0.json").exists()
-    assert "stopping on SIGTERM" in log_path.read_text()
+    assert all(f"[{r}] stopping on " in log_path.read_text() for r in range(ranks))  # SIGTERM, or from rank 0
+    assert not _running_with(str(out / "point_0")), "a rank outlived the stopped study"
     again = _study_cli(spec, "--out", out)
     assert again.returncode == 0 and "point_0: continuing" in again.stdout + again.stderr, again.stdout + again.stderr
     log_text = log_path.read_text()

@@ -39,9 +39,11 @@ def launch(cmd: list[str], log_path: Path, timeout_s: float = 0.0, env: dict | N
     parent reported 529 MB), so it would charge this process's memory to every
     point. ``timeout_s`` > 0 ends the child's process group after that many seconds.
 
-    The child runs in its own session (so that a timeout can end mpiexec and
-    its ranks together), which also shields it from signals sent to this
-    process: a SIGTERM or SIGHUP to the study (``timeout``, a batch system's
+    The child runs in its own session, so that a timeout can end it and its
+    descendants together (under mpiexec, MPICH's hydra starts each rank in a
+    session of its own and passes the SIGTERM it gets on to them: measured,
+    both ranks checkpoint at one step, ``tests/test_study.py``). The own
+    session also shields the child from signals sent to this process: a SIGTERM or SIGHUP to the study (``timeout``, a batch system's
     time limit, a closed terminal) is therefore turned into an exception here
     that ends the child's group and waits for it (the solver checkpoints on
     SIGTERM) before the study exits. Without it a study killed from outside
