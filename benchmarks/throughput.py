@@ -252,14 +252,19 @@ def main():
         Path(args.out).write_text(text)
 
 
-def table(rows, ref, args) -> str:
-    commit = os.environ.get("DISTSPH_COMMIT", "")  # the GPU machine's copy of the tree has no usable git
+def commit_id() -> str:
+    """This tree's short commit: DISTSPH_COMMIT (the GPU machine's copy of the tree has no usable git), git, or ?."""
+    commit = os.environ.get("DISTSPH_COMMIT", "")
     try:
         commit = commit or subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
                                           cwd=ROOT).stdout.strip()
     except OSError:
         commit = ""
-    commit = commit or "?"
+    return commit or "?"
+
+
+def table(rows, ref, args) -> str:
+    commit = commit_id()
     lines = [f"# distsph throughput: {card(args.device)}", "",
              f"Warp {wp.__version__}, commit {commit}, {args.precision}, {args.steps} timed steps after 3 warm-up "
              f"steps; options {args.set or 'defaults'}"
