@@ -153,3 +153,32 @@ def test_relative_pair_positions_match_float64_ones(wp):
         assert n == n64 == n32
         assert np.abs(rel64 - ref).max() < 1e-12
         assert 0.0 < np.abs(rel32 - ref).max() < 1e-5
+
+
+def test_support_options_set_the_neighbour_count_and_the_smoothing_length(wp):
+    """resolution.neighbours N sets the lattice (an interior particle counts N to 1.2 N within delta: fewer
+    neighbours, fewer pairs to evaluate) and resolution.support = delta/h the kernel's width, which stays
+    normalised on that lattice (the Shepard sum of an interior particle near 1)."""
+    from distsph.kernel import w_numpy
+
+    pairs = {}
+    for neighbours, support in ((50, 3.0), (70, 3.0), (70, 2.5)):
+        cfg = tank(domain={"length": 0.12, "n_y": 5}, resolution={"neighbours": neighbours, "support": support},
+                   fluid=[{"x": [0.0, 0.12], "z": [0.0, 0.08]}])
+        assert abs(cfg.h - cfg.resolution.delta / support) < 1e-15
+        _check(cfg, wp)  # the cell list finds exactly these neighbours (jittered lattice)
+        s = Solver(cfg, Distributor(), "cpu")
+        s.populate()
+        x = s.state["x"].numpy()[: s.state.n_own]
+        delta = cfg.resolution.delta
+        count, _ = _brute(x, np.zeros(len(x)), cfg.width, delta)
+        inner = (x[:, 0] > delta) & (x[:, 0] < 0.12 - delta) & (x[:, 2] > delta) & (x[:, 2] < x[:, 2].max() - delta)
+        assert inner.sum() > 20
+        assert neighbours <= count[inner].mean() <= 1.2 * neighbours  # a cubic lattice: 56 for 50, 80 for 70
+        i = np.flatnonzero(inner)[0]
+        shifts = [x + np.array([0.0, k * cfg.width, 0.0]) for k in (-1, 0, 1)]
+        r = np.concatenate([np.linalg.norm(xs - x[i], axis=1) for xs in shifts])
+        shepard = np.sum(cfg.dx**3 * w_numpy(r[r < delta], cfg.h, support, 3))
+        assert abs(shepard - 1.0) < 0.03, (neighbours, support, shepard)  # 1.019, 1.005, 1.0002
+        pairs[(neighbours, support)] = count.sum()
+    assert pairs[(50, 3.0)] < 0.75 * pairs[(70, 3.0)]
