@@ -45,17 +45,18 @@ VARIANTS = (
 
 def run(kind: str, maker, size: float, args) -> list[str]:
     """Table rows of every variant of one particle set: the median over ``args.rounds`` rounds of all variants."""
-    times = {name: [] for name, _ in VARIANTS}
+    times, count = {name: [] for name, _ in VARIANTS}, {}
     for k in range(args.rounds):
         for name, extra in VARIANTS:
             r = throughput.measure(maker(size * 1e6, args.precision, extra), args.device, args.steps)
             times[name].append(r["wall"] / r["steps"])
+            count[name] = r["n"]
             print(f"round {k}: {kind}, {name}: {1e3 * times[name][-1]:.2f} ms per step", flush=True)
     rows, base = [], statistics.median(times[VARIANTS[0][0]])
     for name, _ in VARIANTS:
         per_step = statistics.median(times[name])
-        rows.append(f"| {kind} | {name} | {r['n']:,d} | {1e3 * per_step:.2f} | "
-                    f"{1e3 * min(times[name]):.2f} to {1e3 * max(times[name]):.2f} | {r['n'] / per_step:.3g} | "
+        rows.append(f"| {kind} | {name} | {count[name]:,d} | {1e3 * per_step:.2f} | "
+                    f"{1e3 * min(times[name]):.2f} to {1e3 * max(times[name]):.2f} | {count[name] / per_step:.3g} | "
                     f"{per_step / base:.2f} |")
     return rows
 
