@@ -52,6 +52,10 @@ def _parser() -> argparse.ArgumentParser:
                      help="sub-cell peak estimate (none: the paper's highest cell centre)")
     ana.add_argument("--follow", type=float, default=0.25, metavar="M",
                      help="search the peak within M metres of the previous one (0: global maximum, the paper's)")
+    ana.add_argument("--stretch", type=float, nargs=2, default=(9.0, 4.0), metavar=("FAR", "NEAR"),
+                     help="measure speeds from FAR to NEAR metres from the right-hand end (default: the paper's 9 4)")
+    ana.add_argument("--t-fit", type=float, default=6.6, metavar="S",
+                     help="time of the KdV shape fit (Fig. 7) [s] (default: the paper's 6.6)")
     ana.set_defaults(func=cmd_analyze)
     ren = sub.add_parser("render", help="PNG of a snapshot coloured by speed")
     ren.add_argument("run_dir", type=Path)
@@ -150,8 +154,8 @@ def cmd_analyze(args) -> int:
 
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     for summary in analyze_runs([str(d) for d in args.run_dirs], str(args.out) if args.out else None,
-                                resample=args.resample, refine=args.peak,
-                                follow=args.follow if args.follow > 0 else None):
+                                resample=args.resample, refine=args.peak, t_fit=args.t_fit,
+                                follow=args.follow if args.follow > 0 else None, stretch=tuple(args.stretch)):
         print(f"{summary.get('name', '?')}: sigma_II = {summary.get('sigma_II')}, "
               f"rms vs c1 = {summary.get('rms_c1')}, speeds = {summary.get('n_speeds')}")
     return 0

@@ -292,3 +292,18 @@ def test_analyze_one_run_defaults_to_its_analysis_folder(tmp_path):
     (summary,) = report.analyze_runs(tmp_path / "one")
     assert (tmp_path / "one" / "analysis" / "summary_one.json").is_file()
     assert summary["n_speeds"] == 0 and summary["particle_steps"] is None
+
+
+def test_the_analysis_stretch_is_chosen_and_checked(tmp_path):
+    rec = synthetic.soliton_record(amplitude=0.045, amplitude_end=0.031, delta=0.01, dx=0.0039)
+    _write_run(tmp_path / "run", rec, meta=False)
+    run = report.load_run(tmp_path / "run")
+    paper = report.measure_run(run)
+    near = report.measure_run(run, stretch=(6.0, 4.0))
+    assert paper["x_range"] == pytest.approx((L - 9.0, L - 4.0))
+    assert near["x_range"] == pytest.approx((L - 6.0, L - 4.0))
+    assert 0 < near["speeds"].t.size < paper["speeds"].t.size
+    assert near["speeds"].t.max() < paper["speeds"].t.max() - 1.5  # at 6 m from x = L 2.6 s before 9 m
+    for bad in ((4.0, 9.0), (9.0, -1.0), (L + 1.0, 4.0)):
+        with pytest.raises(ValueError, match="analysis stretch"):
+            report.measure_run(run, stretch=bad)

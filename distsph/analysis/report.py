@@ -133,13 +133,15 @@ FOLLOW_DEFAULT = 0.25
 
 
 def measure_run(run: dict, *, window: int = 20, resample: str = "filter", t_fit: float = 6.6,
-                refine: bool | str = PEAK_DEFAULT, follow: float | None = FOLLOW_DEFAULT) -> dict:
+                refine: bool | str = PEAK_DEFAULT, follow: float | None = FOLLOW_DEFAULT,
+                stretch: tuple[float, float] = WINDOW_FROM_RIGHT) -> dict:
     """Still level, elevation, peak track, speeds and shape fit of one run (SCHEME.md).
 
     ``refine`` and ``follow`` [m] choose the peak tracking (wave.track_peak); the
     defaults fit a parabola over the crest and follow the leading crest, which
     cut sigma_II by 2 to 4 times on the H100 runs of docs/results/ against the
-    paper's highest-cell track (``refine="none", follow=None``).
+    paper's highest-cell track (``refine="none", follow=None``). ``stretch``
+    (far, near) [m from the right-hand end]: where speeds are measured.
     """
     p = run_parameters(run)
     level = wave.still_level(run["x"], run["height"][0], length=p["length"], column_width=p["column_width"])
@@ -150,13 +152,22 @@ def measure_run(run: dict, *, window: int = 20, resample: str = "filter", t_fit:
                     run["name"], level, p["depth"])
     eta = run["height"] - level
     x_p, A = wave.track_peak(run["x"], eta, refine=refine, follow=follow)
-    x_range = (p["length"] - WINDOW_FROM_RIGHT[0], p["length"] - WINDOW_FROM_RIGHT[1])
+    x_range = _x_range(p["length"], stretch)
     speeds = wave.wave_speed(run["time"], x_p, A, t_s=p["t_s"], window=window, resample=resample,
                              x_range=x_range)
     shape = wave.shape_fit(run["time"], run["x"], eta, p["depth"], t_fit=t_fit, refine=refine)
     return {"params": p, "level": level, "eta": eta, "x_p": x_p, "A": A, "speeds": speeds,
             "x_range": x_range, "window": window, "shape": shape, "c0": wave.c0(p["g"], p["depth"]),
             "peak": {"refine": str(refine), "follow_m": follow}}
+
+
+def _x_range(length: float, stretch) -> tuple[float, float]:
+    """The stretch (far, near) [m from x = L] as an x interval [m], checked against the tank."""
+    far, near = (float(v) for v in stretch)
+    if not 0.0 <= near < far <= length:
+        raise ValueError(f"analysis stretch: need 0 <= near < far <= L = {length:g} m "
+                         f"(got far = {far:g} m, near = {near:g} m from the right-hand end)")
+    return (length - far, length - near)
 
 
 def summarize(run: dict, m: dict) -> dict:
@@ -221,14 +232,15 @@ def _clean(value):
 
 def analyze_runs(run_dirs, out_dir=None, *, window: int = 20, resample: str = "filter",
                  t_fit: float = 6.6, refine: bool | str = PEAK_DEFAULT,
-                 follow: float | None = FOLLOW_DEFAULT) -> list[dict]:
+                 follow: float | None = FOLLOW_DEFAULT,
+                 stretch: tuple[float, float] = WINDOW_FROM_RIGHT) -> list[dict]:
     """Analyse runs and write figures, ``summary_<name>.json`` and ``report.md``.
 
     ``run_dirs``: one run directory or a list. ``out_dir`` defaults to
     ``RUN_DIR/analysis/`` for one run, else ``analysis/`` beside the first run.
     Returns the per-run summaries (the JSON contents). ``window``,
     ``resample``, ``t_fit`` [s], ``refine`` and ``follow`` [m] as in :func:`wave.wave_speed`,
-    :func:`wave.shape_fit` and :func:`wave.track_peak`.
+    :func:`wave.shape_fit` and :func:`wave.track_peak`; ``stretch`` as in :func:`measure_run`.
     """
     dirs = [Path(run_dirs)] if isinstance(run_dirs, (str, Path)) else [Path(d) for d in run_dirs]
     out = Path(out_dir) if out_dir else (dirs[0] / "analysis" if len(dirs) == 1 else dirs[0].parent / "analysis")
@@ -237,7 +249,8 @@ def analyze_runs(run_dirs, out_dir=None, *, window: int = 20, resample: str = "f
     for d in dirs:
         run = load_run(d)
         run["name"] = _unique(run["name"], [s["name"] for s in summaries])
-        m = measure_run(run, window=window, resample=resample, t_fit=t_fit, refine=refine, follow=follow)
+        m = measure_run(run, window=window, resample=resample, t_fit=t_fit, refine=refine, follow=follow,
+                        stretch=stretch)
         summary = summarize(run, m)
         summary["figures"] = run_figures(run, m, out)
         (out / f"summary_{run['name']}.json").write_text(json.dumps(summary, indent=2))
