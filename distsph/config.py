@@ -1,10 +1,11 @@
-"""The frozen configuration tree: defaults, TOML loading, ``extends``, ``--set``.
+"""The frozen configuration tree: TOML loading, ``extends``, ``--set``, writing.
 
-Every key has exactly one documented default, in :data:`SCHEMA` below. A case
-file (TOML, data only: nothing in it is executed) names only what differs from
-the defaults; ``extends = "other.toml"`` (a path relative to the file) takes
-another case as the base, and ``--set section.key=value`` overrides come last.
-Unknown keys and out-of-range values raise :class:`ConfigError`, whose message
+Every key has exactly one documented default, in :data:`distsph.schema.SCHEMA`.
+A case file (TOML, data only: nothing in it is executed) names only what
+differs from the defaults; ``extends = "other.toml"`` (a path relative to the
+file) takes another case as the base, and ``--set section.key=value``
+overrides come last. Unknown keys and out-of-range values raise
+:class:`ConfigError` (from :func:`distsph.schema.validate`), whose message
 names the key and the allowed range; the CLI turns it into exit status 2
 before anything is written.
 
@@ -17,121 +18,12 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
-WALL_NAMES = ("x_min", "x_max", "y_min", "y_max", "z_min", "z_max")
+from .schema import SCHEMA, ConfigError, deepcopy, describe_schema, toml_value, validate
 
-
-class ConfigError(ValueError):
-    """A case file or override is invalid; the message names the key."""
-
-
-@dataclass(frozen=True)
-class Key:
-    """One configuration key: default, type, allowed range or choices, doc."""
-
-    default: Any
-    kind: type | tuple
-    doc: str
-    lo: float | None = None
-    hi: float | None = None
-    lo_open: bool = False
-    choices: tuple | None = None
-    subset_of: tuple | None = None
-
-
-SCHEMA: dict[str, dict[str, Key]] = {
-    "case": {
-        "name": Key("case", str, "short name of the case, used for run folders"),
-        "description": Key("", str, "free text"),
-    },
-    "domain": {
-        "length": Key(2.0, float, "tank length L along x [m]; walls at x=0 and x=L", 0.0, 1e4, True),
-        "height": Key(0.4, float, "top of the neighbour grid [m]; particles above are still handled", 0.0, 1e3, True),
-        "n_y": Key(1, int, "spanwise lattice count; periodic slab width = n_y*dx", 1, 4096),
-        "dimension": Key(3, int, "3: the paper's quasi-2D periodic slab; 2: a true x-z plane "
-                         "(2D kernel, no y, masses per metre of width)", choices=(2, 3)),
-    },
-    "resolution": {
-        "delta": Key(0.02, float, "kernel support radius delta [m]", 0.0, 1.0, True),
-        "neighbours": Key(70, int, "mean neighbour count N: dx = (4 pi delta^3/(3N))^(1/3); 2D: (pi delta^2/N)^(1/2)", 8, 1000),
-        "support": Key(3.0, float, "delta/h", 1.5, 5.0),
-    },
-    "physics": {
-        "gravity": Key(9.81, float, "gravitational acceleration, along -z [m/s^2]", 0.0, 100.0),
-        "rho0": Key(1000.0, float, "reference density [kg/m^3]", 0.0, 1e5, True),
-        "depth": Key(0.103, float, "ambient depth H for c_s = sqrt(gH)/M [m]", 0.0, 1e3, True),
-        "mach": Key(0.1, float, "Mach number M", 0.0, 1.0, True),
-        "sound_speed": Key(0.0, float, "c_s [m/s] if > 0, else sqrt(g H)/M", 0.0, 1e5),
-        "walls": Key(["x_min", "x_max", "z_min"], list, "walls of the box", subset_of=WALL_NAMES),
-        "wall_model": Key("penalty", str, "penalty: the paper's penalty force; mirror: mirrored ghost walls "
-                          "(full kernel support at the wall, free slip by reflection, hydrostatic ghost density)",
-                          choices=("penalty", "mirror")),
-        "periodic": Key(["y"], list, "periodic axes", subset_of=("y",)),
-        "density_diffusion": Key("renormalized", str, "delta-SPH term",
-                                 choices=("off", "molteni", "renormalized")),
-        "xi": Key(0.1, float, "density diffusion coefficient", 0.0, 1.0),
-        "kernel_normalization": Key("exact", str, "C1 of the Gaussian (SCHEME.md)", choices=("exact", "paper")),
-    },
-    "walls": {
-        "contact": Key(0.5, float, "contact distance d_c in units of dx", 0.0, 2.0, True),
-        "stiffness": Key(1.0, float, "spring k in units of (c_s/dx)^2", 0.0, 100.0, True),
-        "damping": Key(2.0, float, "damper c in units of sqrt(k) (2 = critical)", 0.0, 100.0),
-        "mirror_contact": Key(0.15, float, "with mirrored walls: the same spring as a backstop within this "
-                              "distance [dx] of a wall (0: none)", 0.0, 0.5),
-    },
-    "time": {
-        "end": Key(1.0, float, "simulated end time [s]", 0.0, 1e5),
-        "cfl": Key(0.2, float, "CFL number of the adaptive step", 0.0, 2.0, True),
-        "max_steps": Key(0, int, "stop after this many steps (0: no limit)", 0, 10**10),
-        "wall_limit": Key(0.0, float, "checkpoint and stop after this much wall time [s] (0: no limit); "
-                          "continue with --restart", 0.0, 1e8),
-        "dt_min_ratio": Key(1e-3, float, "stop when dt falls below this fraction of the still-water step "
-                            "cfl h / c_s (a collapsed step: the run would crawl); 0: never", 0.0, 1.0),
-    },
-    "output": {
-        "interval": Key(0.1, float, "snapshot interval (VTK, HDF5) [s]; 0: none", 0.0, 1e5),
-        "sample_interval": Key(0.033, float, "surface/gauge sampling interval t_s [s]; 0: off", 0.0, 1e5),
-        "gauges": Key([], list, "x positions of wave gauges [m]"),
-        "vtk": Key(True, bool, "write VTK pieces for ParaView"),
-        "vtk_compression": Key("zlib", str, "VTK piece compression (none: 1.7x larger, 4x faster to write)",
-                               choices=("zlib", "none")),
-        "hdf5": Key(True, bool, "write the HDF5 run file"),
-        "checkpoint_interval": Key(0.0, float, "checkpoint every this much simulated time [s]; 0: off", 0.0, 1e5),
-        "checkpoint_wall": Key(1800.0, float, "checkpoint every this much wall time [s]; 0: off", 0.0, 1e7),
-        "progress_interval": Key(5.0, float, "progress line every this much wall time [s]", 0.0, 1e5),
-    },
-    "numerics": {
-        "precision": Key("float32", str, "arithmetic precision (positions are always float64)",
-                         choices=("float32", "float64")),
-        "device": Key("auto", str, "Warp device: auto picks cuda:<local rank> when present",
-                      choices=("auto", "cpu", "cuda")),
-        "cell_reach": Key(2, int, "neighbour stencil: cells of edge delta/reach, (2 reach + 1)^3 of them", 1, 3),
-        "graph": Key(True, bool, "one rank: capture the step once and replay it (a CUDA graph on a GPU, "
-                      "Warp's recorded replay on CPU); several ranks always launch eagerly"),
-        "cuda_max_registers": Key(64, int, "register cap per thread of the two neighbour kernels on a GPU "
-                                  "(0: the compiler's choice; fewer registers, more resident warps)", 0, 255),
-        "pair_positions": Key("float64", str, "neighbour side of the pair loops: float64 positions, or positions "
-                              "relative to the rank's grid origin packed with drho in the arithmetic precision "
-                              "(one load per candidate; in float32 differences good to ~6e-8 of the slab's extent)",
-                              choices=("float64", "relative")),
-        "reorder_every": Key(20, int, "sort owned particles by cell every this many steps (0: never)", 0, 10**9),
-        "det_threshold": Key(0.01, float, "renormalisation fallback: det(M_i) below this uses L_i = I "
-                             "(a full support has det(M) ~ 1, a free surface ~ 0.5, a fluid corner 0.03-0.1)", 0.0, 1.0),
-    },
-    "decomp": {
-        "rebalance_threshold": Key(0.2, float, "rebalance when max/mean particle count - 1 exceeds this", 0.0, 100.0),
-        "rebalance_every": Key(200, int, "check the balance every this many steps (0: never)", 0, 10**9),
-    },
-}
-
-FLUID_KEYS = {
-    "x": "x range [x0, x1] of the block [m]",
-    "z": "z range [z0, z1] of the block [m]",
-    "level": "still-water level of the block for the hydrostatic start [m] (default: top of its filled lattice)",
-}
+__all__ = ["Config", "ConfigError", "Section", "config_from_dict", "describe_schema", "dumps_toml", "load_case",
+           "validate"]
 
 
 class Section:
@@ -249,7 +141,7 @@ def load_case(path: str | Path, overrides: list[str] | None = None) -> Config:
 
 def config_from_dict(raw: dict) -> Config:
     """Validate an in-memory tree (tests, studies)."""
-    return Config(validate(_deepcopy(raw)))
+    return Config(validate(deepcopy(raw)))
 
 
 def _read_with_extends(path: Path, seen: tuple) -> dict:
@@ -271,21 +163,13 @@ def _read_with_extends(path: Path, seen: tuple) -> dict:
 
 
 def _merge(base: dict, top: dict) -> dict:
-    out = _deepcopy(base)
+    out = deepcopy(base)
     for key, value in top.items():
         if isinstance(value, dict) and isinstance(out.get(key), dict):
             out[key] = _merge(out[key], value)
         else:
-            out[key] = _deepcopy(value)
+            out[key] = deepcopy(value)
     return out
-
-
-def _deepcopy(v):
-    if isinstance(v, dict):
-        return {k: _deepcopy(x) for k, x in v.items()}
-    if isinstance(v, list):
-        return [_deepcopy(x) for x in v]
-    return v
 
 
 def _apply_override(raw: dict, item: str) -> None:
@@ -312,116 +196,6 @@ def _apply_override(raw: dict, item: str) -> None:
     node[last] = value
 
 
-# Validation ---------------------------------------------------------------------
-
-
-def validate(raw: dict) -> dict:
-    """Return the full tree with defaults filled in, or raise ConfigError."""
-    raw = _deepcopy(raw)
-    unknown = set(raw) - set(SCHEMA) - {"fluid"}
-    if unknown:
-        name = sorted(unknown)[0]
-        raise ConfigError(f"unknown section or key '{name}' (allowed: {', '.join(list(SCHEMA) + ['fluid'])})")
-    tree = {}
-    for section, keys in SCHEMA.items():
-        given = raw.get(section, {})
-        if not isinstance(given, dict):
-            raise ConfigError(f"'{section}' must be a table")
-        extra = set(given) - set(keys)
-        if extra:
-            name = sorted(extra)[0]
-            raise ConfigError(f"unknown key '{section}.{name}' (allowed: {', '.join(keys)})")
-        tree[section] = {k: _check(f"{section}.{k}", spec, given.get(k, spec.default)) for k, spec in keys.items()}
-    tree["fluid"] = _check_fluid(raw.get("fluid", []), tree)
-    _check_cross(tree)
-    return tree
-
-
-def _check(name: str, spec: Key, value):
-    value = _coerce(name, spec, value)
-    if spec.choices is not None and value not in spec.choices:
-        raise ConfigError(f"'{name}' = {value!r} is not allowed (choose from {', '.join(map(repr, spec.choices))})")
-    if spec.subset_of is not None:
-        bad = [v for v in value if v not in spec.subset_of]
-        if bad or len(set(value)) != len(value):
-            raise ConfigError(f"'{name}' = {value!r}: items must be distinct, from {', '.join(spec.subset_of)}")
-    if spec.lo is not None and spec.kind in (int, float):
-        if value < spec.lo or (spec.lo_open and value == spec.lo) or value > spec.hi:
-            left = "(" if spec.lo_open else "["
-            raise ConfigError(f"'{name}' = {value!r} is out of range {left}{spec.lo}, {spec.hi}]")
-    return value
-
-
-def _coerce(name: str, spec: Key, value):
-    kind = spec.kind
-    if kind is float and isinstance(value, int) and not isinstance(value, bool):
-        value = float(value)
-    if kind is bool and not isinstance(value, bool):
-        raise ConfigError(f"'{name}' = {value!r}: expected true or false")
-    if kind is int and (isinstance(value, bool) or not isinstance(value, int)):
-        raise ConfigError(f"'{name}' = {value!r}: expected an integer")
-    if kind is float and not isinstance(value, float):
-        raise ConfigError(f"'{name}' = {value!r}: expected a number")
-    if kind is str and not isinstance(value, str):
-        raise ConfigError(f"'{name}' = {value!r}: expected a string")
-    if kind is list and not isinstance(value, list):
-        raise ConfigError(f"'{name}' = {value!r}: expected a list")
-    if kind is float and not math.isfinite(value):
-        raise ConfigError(f"'{name}' = {value!r}: must be finite")
-    return value
-
-
-def _check_fluid(blocks, tree) -> list[dict]:
-    if not isinstance(blocks, list) or not blocks:
-        raise ConfigError("'fluid': at least one [[fluid]] block is required")
-    out = []
-    for n, block in enumerate(blocks):
-        name = f"fluid[{n}]"
-        if not isinstance(block, dict):
-            raise ConfigError(f"'{name}' must be a table")
-        extra = set(block) - set(FLUID_KEYS)
-        if extra:
-            raise ConfigError(f"unknown key '{name}.{sorted(extra)[0]}' (allowed: {', '.join(FLUID_KEYS)})")
-        clean = {}
-        for axis, top in (("x", tree["domain"]["length"]), ("z", tree["domain"]["height"])):
-            rng = block.get(axis)
-            if (not isinstance(rng, list) or len(rng) != 2
-                    or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in rng)):
-                raise ConfigError(f"'{name}.{axis}' must be [lo, hi] in metres")
-            lo, hi = float(rng[0]), float(rng[1])
-            if not (0.0 <= lo < hi <= top):
-                raise ConfigError(f"'{name}.{axis}' = {rng}: need 0 <= lo < hi <= {top}")
-            clean[axis] = [lo, hi]
-        level = block.get("level")
-        if level is not None:
-            if isinstance(level, bool) or not isinstance(level, (int, float)) or level <= 0:
-                raise ConfigError(f"'{name}.level' = {level!r}: must be a positive height in metres")
-            clean["level"] = float(level)
-        out.append(clean)
-    return out
-
-
-def _check_cross(tree) -> None:
-    gauges = tree["output"]["gauges"]
-    length = tree["domain"]["length"]
-    for g in gauges:
-        if isinstance(g, bool) or not isinstance(g, (int, float)) or not 0.0 <= g <= length:
-            raise ConfigError(f"'output.gauges' item {g!r} is out of range [0, {length}]")
-    if tree["physics"]["gravity"] == 0 and tree["physics"]["sound_speed"] == 0:
-        raise ConfigError("'physics.sound_speed' must be > 0 when physics.gravity = 0 (c_s = sqrt(gH)/M would be 0)")
-    walls, periodic = tree["physics"]["walls"], tree["physics"]["periodic"]
-    if "y" in periodic and ({"y_min", "y_max"} & set(walls)):
-        raise ConfigError("'physics.walls': y walls cannot be combined with a periodic y axis")
-    if tree["domain"]["dimension"] == 2:
-        if periodic or {"y_min", "y_max"} & set(walls):
-            raise ConfigError("'physics.periodic': a 2D case (domain.dimension = 2) has no y axis: set periodic = [] "
-                              "and no y walls")
-        if tree["domain"]["n_y"] != 1:
-            raise ConfigError("'domain.n_y': must be 1 in 2D (domain.dimension = 2)")
-    elif "y" not in periodic:
-        raise ConfigError("'physics.periodic': the quasi-2D slab needs 'y' periodic (y walls are not implemented)")
-
-
 # Writing ------------------------------------------------------------------------
 
 
@@ -432,39 +206,8 @@ def dumps_toml(tree: dict) -> str:
         if isinstance(body, list):
             for block in body:
                 lines.append(f"\n[[{section}]]")
-                lines += [f"{k} = {_value(v)}" for k, v in block.items()]
+                lines += [f"{k} = {toml_value(v)}" for k, v in block.items()]
         else:
             lines.append(f"\n[{section}]")
-            lines += [f"{k} = {_value(v)}" for k, v in body.items()]
+            lines += [f"{k} = {toml_value(v)}" for k, v in body.items()]
     return "\n".join(lines).lstrip() + "\n"
-
-
-def _value(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, float)):
-        return repr(v)
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(v, list):
-        return "[" + ", ".join(_value(x) for x in v) + "]"
-    raise TypeError(f"cannot write {v!r} as TOML")
-
-
-def describe_schema() -> str:
-    """The case-file reference as Markdown (used for the README)."""
-    rows = ["| key | default | allowed | meaning |", "| --- | --- | --- | --- |"]
-    for section, keys in SCHEMA.items():
-        for k, spec in keys.items():
-            if spec.choices:
-                allowed = ", ".join(map(str, spec.choices))
-            elif spec.subset_of:
-                allowed = "subset of " + ", ".join(spec.subset_of)
-            elif spec.lo is not None:
-                allowed = f"{'(' if spec.lo_open else '['}{spec.lo}, {spec.hi}]"
-            else:
-                allowed = spec.kind.__name__
-            rows.append(f"| `{section}.{k}` | `{_value(spec.default)}` | {allowed} | {spec.doc} |")
-    for k, doc in FLUID_KEYS.items():
-        rows.append(f"| `fluid[].{k}` | required{' ' if k != 'level' else ' (optional)'} | | {doc} |")
-    return "\n".join(rows)

@@ -93,7 +93,8 @@ import shutil
 import sys
 from pathlib import Path
 
-from ..config import ConfigError, _value, load_case
+from ..config import ConfigError, load_case
+from ..schema import toml_value
 from .launch import Launch, Stopped, child_env, launch
 from .metrics import measure, read_snapshots, run_costs
 from .report import markdown_table, pareto_front, write_outputs
@@ -257,4 +258,4 @@ def point_row(spec: StudySpec, point: Point, record: dict) -> dict:
 
 def _cell(value):
     """An axis value as a CSV cell: scalars as they are, lists as TOML text."""
-    return value if isinstance(value, (str, int, float)) else _value(value)
+    return value if isinstance(value, (str, int, float)) else toml_value(value)

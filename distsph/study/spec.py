@@ -8,7 +8,8 @@ import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from ..config import ConfigError, Key, _check, _value, load_case
+from ..config import ConfigError, load_case
+from ..schema import Key, check_value, toml_value
 
 
 
@@ -75,7 +76,7 @@ class StudySpec:
 
     def overrides(self, point: Point) -> list[str]:
         """The ``--set`` items of one point: the common ones, then its axis values."""
-        return list(self.common) + [f"{k}={_value(v)}" for k, v in point.values.items()]
+        return list(self.common) + [f"{k}={toml_value(v)}" for k, v in point.values.items()]
 
 
 def load_spec(path, out=None) -> StudySpec:
@@ -98,7 +99,7 @@ def load_spec(path, out=None) -> StudySpec:
                      device=v["device"], out=Path(out or v["out"] or Path("studies") / name),
                      metric=v["metric"], mode=v["mode"], cost=v["cost"],
                      error=_error_column(where, v["metric"], v["error"]), timeout_s=v["timeout_s"],
-                     axes=axes, common=tuple(f"{k}={_value(x)}" for k, x in common.items()))
+                     axes=axes, common=tuple(f"{k}={toml_value(x)}" for k, x in common.items()))
     spec = _with_points(spec)
     _check_launcher(where, spec.ranks)
     return spec
@@ -115,7 +116,7 @@ def _read_toml(path: Path) -> dict:
 
 def _spec_value(where: str, key: str, spec: Key, value):
     try:
-        return _check(key, spec, value)
+        return check_value(key, spec, value)
     except ConfigError as exc:
         raise ConfigError(f"{where}: {exc}") from None
 
@@ -159,7 +160,7 @@ def _check_tables(where: str, axes: dict, common: dict) -> None:
     for key, value in list(axes.items()) + list(common.items()):
         for item in value if key in axes else [value]:
             try:
-                _value(item)
+                toml_value(item)
             except TypeError:
                 raise ConfigError(f"{where}: '{key}' = {item!r}: not a plain TOML value") from None
 
@@ -207,7 +208,7 @@ def _with_points(spec: StudySpec) -> StudySpec:
 
 
 def _settings_text(point: Point) -> str:
-    return ", ".join(f"{k}={_value(v)}" for k, v in point.values.items())
+    return ", ".join(f"{k}={toml_value(v)}" for k, v in point.values.items())
 
 
 def _check_outputs(spec: StudySpec, point: Point, cfg) -> None:
