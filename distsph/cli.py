@@ -57,6 +57,12 @@ def _parser() -> argparse.ArgumentParser:
     ana.add_argument("--t-fit", type=float, default=6.6, metavar="S",
                      help="time of the KdV shape fit (Fig. 7) [s] (default: the paper's 6.6)")
     ana.set_defaults(func=cmd_analyze)
+    ref = sub.add_parser("reference", help="the Serre-Green-Naghdi dam break of a case, as a run directory")
+    ref.add_argument("case")
+    ref.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    ref.add_argument("--out", type=Path, required=True, help="run directory to write (run.h5, config.toml)")
+    ref.add_argument("--cell", type=float, default=0.005, metavar="M", help="SGN cell width [m] (default 0.005)")
+    ref.set_defaults(func=cmd_reference)
     ren = sub.add_parser("render", help="PNG of a snapshot coloured by speed")
     ren.add_argument("run_dir", type=Path)
     ren.add_argument("--time", type=float, help="simulated time [s] (default: last snapshot)")
@@ -158,6 +164,15 @@ def cmd_analyze(args) -> int:
                                 follow=args.follow if args.follow > 0 else None, stretch=tuple(args.stretch)):
         print(f"{summary.get('name', '?')}: sigma_II = {summary.get('sigma_II')}, "
               f"rms vs c1 = {summary.get('rms_c1')}, speeds = {summary.get('n_speeds')}")
+    return 0
+
+
+def cmd_reference(args) -> int:
+    from .analysis.reference import write_reference
+
+    if not 0.0 < args.cell <= 0.1:
+        raise ConfigError(f"--cell {args.cell!r}: the SGN cell width must be in (0, 0.1] m")
+    write_reference(load_case(args.case, args.set), args.out, cell=args.cell)
     return 0
 
 

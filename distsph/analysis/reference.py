@@ -1,0 +1,60 @@
+"""``distsph reference``: the Serre-Green-Naghdi answer for a case, as a run directory.
+
+Runs :func:`sgn.dam_break` on a case's tank (``domain.length``), still
+water (``[[fluid]]`` blocks: x range and top, or ``level``), gravity, end
+time and sample interval, and writes ``RUN_DIR/run.h5`` with the groups that
+``distsph analyze`` reads (docs/run_layout.md): ``/surface`` (the depth on the
+SGN cells every ``output.sample_interval``; the attribute ``delta`` is the
+cell width, ``dx`` is absent, since there are no particles and so no dx
+shift, and ``depth_filled`` is the ambient depth ``physics.depth``),
+``/gauges`` (the depth at the case's gauges) and ``/meta`` (the case's TOML,
+the wall time, ``devices = "numpy (SGN)"``). The still level is then the
+ambient depth itself, and the SGN record can stand beside SPH runs in
+Figs. 4 to 7 and the sigma_II table.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import sgn
+
+
+def fluid_blocks(cfg) -> list[tuple[float, float, float]]:
+    """[(x0, x1, top)] [m] of the case's [[fluid]] blocks (top: ``level`` when given)."""
+    return [(b.x[0], b.x[1], b.as_dict().get("level") or b.z[1]) for b in cfg.fluid]
+
+
+def write_reference(cfg, out: Path, *, cell: float = 0.005, smooth: float | None = None,
+                    progress=print) -> Path:
+    """Run the SGN dam break of ``cfg`` on cells of ``cell`` [m] and write ``out/run.h5``."""
+    import h5py
+
+    t0 = time.perf_counter()
+    x, times, height = sgn.dam_break(fluid_blocks(cfg), cfg.domain.length, cell, cfg.time.end,
+                                     cfg.output.sample_interval, smooth=smooth, g=cfg.physics.gravity)
+    wall = time.perf_counter() - t0
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "run.h5"
+    with h5py.File(path, "w") as f:
+        s = f.create_group("surface")
+        s["x"], s["time"], s["height"] = x, times, height
+        attrs = {"delta": float(x[1] - x[0]), "depth_filled": cfg.physics.depth,
+                 "depth_nominal": cfg.physics.depth, "length": cfg.domain.length,
+                 "sample_interval": cfg.output.sample_interval}
+        s.attrs.update(attrs)
+        gauges = np.asarray(cfg.output.gauges, dtype=float)
+        if gauges.size:
+            cells = np.clip(np.rint(gauges / (x[1] - x[0]) - 0.5).astype(int), 0, x.size - 1)
+            f["gauges/x"], f["gauges/height"] = x[cells], height[:, cells]
+        m = f.create_group("meta")
+        m.attrs.update({"config_toml": cfg.to_toml(), "devices": "numpy (SGN)", "wall_time_s": wall,
+                        "n_particles": 0, "model": "Serre-Green-Naghdi, distsph.analysis.sgn",
+                        "sgn_cell_m": float(x[1] - x[0])})
+    (out / "config.toml").write_text(cfg.to_toml())
+    progress(f"SGN reference {cfg.case.name}: {x.size} cells of {x[1] - x[0]:.4g} m to t = {times[-1]:.3f} s "
+             f"in {wall:.1f} s wall -> {path}")
+    return path

@@ -1,0 +1,68 @@
+"""The Serre-Green-Naghdi reference (distsph/analysis/sgn.py, reference.py)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from distsph.analysis import report, sgn
+from distsph.analysis.reference import write_reference
+from helpers import tank
+
+H = 0.103
+
+
+def test_cyclic_reduction_solves_a_tridiagonal_system():
+    rng = np.random.default_rng(3)
+    n = 777  # not a power of two
+    a, c, d = rng.random(n), rng.random(n), rng.random(n)
+    b = 2.5 + rng.random(n)
+    dense = np.diag(b) + np.diag(a[1:], -1) + np.diag(c[:-1], 1)
+    assert np.allclose(sgn.tridiagonal_solve(a, b, c, d), np.linalg.solve(dense, d), rtol=0, atol=1e-13)
+
+
+def test_velocity_inverts_G():
+    x = (np.arange(400) + 0.5) * 0.005
+    h, u = sgn.solitary_wave(x, 0.3 * H, H, 1.0)
+    u[0] = u[-1] = 0.0  # the walls
+    assert np.allclose(sgn.velocity(h, sgn.initial_G(h, u, 0.005), 0.005), u, atol=1e-12)
+
+
+@pytest.mark.parametrize("a_over_h", [0.1, 0.4])
+def test_the_solitary_wave_keeps_its_speed_and_shape(a_over_h):
+    """The exact SGN soliton over 1.5 s (about 1.7 m): speed sqrt(g (H + A)), amplitude and volume kept."""
+    dx, A = 0.004, a_over_h * H
+    x = (np.arange(int(4.0 / dx)) + 0.5) * dx
+    h, u = sgn.solitary_wave(x, A, H, 3.0)
+    t, rec = sgn.run_record(h, u, dx, 1.5, 0.5)
+    crest = [x[i] + 0.5 * dx * (r[i - 1] - r[i + 1]) / (r[i - 1] - 2 * r[i] + r[i + 1])
+             for r in rec for i in [int(np.argmax(r))]]
+    speed = -np.polyfit(t, crest, 1)[0]
+    assert speed == pytest.approx(np.sqrt(sgn.GRAVITY * (H + A)), rel=2e-3)
+    assert rec[-1].max() - H == pytest.approx(A, rel=1e-2)
+    assert rec[-1].sum() * dx == pytest.approx(rec[0].sum() * dx, abs=1e-12)
+    exact, _ = sgn.solitary_wave(x, A, H, 3.0 - speed * t[-1])
+    assert np.max(np.abs(rec[-1] - exact)) < 0.03 * A
+
+
+def test_the_reference_run_is_read_by_the_analysis(tmp_path):
+    cfg = tank(domain={"length": 3.13, "height": 0.3, "n_y": 1}, physics={"depth": H},
+               fluid=[{"x": [0.0, 3.0], "z": [0.0, H]}, {"x": [3.0, 3.13], "z": [0.0, 0.17]}],
+               time={"end": 2.5}, output={"interval": 0.0, "sample_interval": 0.033, "gauges": [1.13]})
+    write_reference(cfg, tmp_path / "sgn", cell=0.01, progress=lambda s: None)
+    run = report.load_run(tmp_path / "sgn")
+    assert run["height"].shape == (run["time"].size, 313) and run["gauges"]["height"].shape[1] == 1
+    assert run["height"].sum(axis=1) * 0.01 == pytest.approx(run["height"][0].sum() * 0.01, abs=1e-9)
+    m = report.measure_run(run, stretch=(2.5, 1.0))
+    assert m["level"] == pytest.approx(H, abs=1e-9)
+    assert m["speeds"].t.size >= 1
+    # the wave the 0.17 m column launches: a crest well above the ambient depth, travelling faster than c0
+    assert 0.1 < np.nanmax(m["speeds"].A) / H < 0.4
+    assert np.all(m["speeds"].c > m["c0"])
+    summary = report.summarize(run, m)
+    assert json.loads(json.dumps(summary))["devices"] == "numpy (SGN)"
+
+
+def test_dry_cells_are_refused():
+    with pytest.raises(ValueError, match="whole bottom"):
+        sgn.dam_break([(0.0, 1.0, H)], 2.0, 0.01, 0.1, 0.05)
