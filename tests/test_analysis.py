@@ -269,7 +269,7 @@ def test_analyze_runs_writes_figures_json_and_report(tmp_path):
     _write_run(tmp_path / "short", rec, meta=False, t_max=1.0)
     summaries = report.analyze_runs([tmp_path / "full", tmp_path / "short"])
     out = tmp_path / "analysis"
-    names = ["fig4_speed_amplitude.png", "fig5_sigma_delta.png", "report.md"] + [
+    names = ["fig4_speed_amplitude.png", "fig5_sigma_delta.png", "amplitude_time.png", "report.md"] + [
         f"{kind}_{run}.png" for kind in ("fig6", "fig7", "gauge") for run in ("full", "short")]
     for name in names:
         assert (out / name).stat().st_size > 0, name

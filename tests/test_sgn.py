@@ -60,7 +60,7 @@ def test_the_reference_run_is_read_by_the_analysis(tmp_path):
     assert 0.1 < np.nanmax(m["speeds"].A) / H < 0.4
     assert np.all(m["speeds"].c > m["c0"])
     summary = report.summarize(run, m)
-    assert json.loads(json.dumps(summary))["devices"] == "numpy (SGN)"
+    assert json.loads(json.dumps(summary))["devices"] == "numpy (SGN)" and summary["model"] == "SGN"
 
 
 def test_dry_cells_are_refused():

@@ -156,7 +156,7 @@ def measure_run(run: dict, *, window: int = 20, resample: str = "filter", t_fit:
     speeds = wave.wave_speed(run["time"], x_p, A, t_s=p["t_s"], window=window, resample=resample,
                              x_range=x_range)
     shape = wave.shape_fit(run["time"], run["x"], eta, p["depth"], t_fit=t_fit, refine=refine)
-    return {"params": p, "level": level, "eta": eta, "x_p": x_p, "A": A, "speeds": speeds,
+    return {"params": p, "level": level, "eta": eta, "x_p": x_p, "A": A, "t": run["time"], "speeds": speeds,
             "x_range": x_range, "window": window, "shape": shape, "c0": wave.c0(p["g"], p["depth"]),
             "peak": {"refine": str(refine), "follow_m": follow}}
 
@@ -185,7 +185,8 @@ def summarize(run: dict, m: dict) -> dict:
            "level_minus_depth_m": m["level"] - p["depth"], "c0_m_s": c0,
            "shape_fit": m["shape"]._asdict(), "t_end_s": float(run["time"][-1]) if run["time"].size else None,
            "speeds": {"t_s": s.t.tolist(), "c_m_s": s.c.tolist(), "A_m": s.A.tolist()},
-           "peak_tracking": m["peak"], "message": _speed_message(run, m)}
+           "peak_tracking": m["peak"], "message": _speed_message(run, m),
+           "model": "SGN" if str(run["meta"].get("model", "")).startswith("Serre") else "SPH"}
     out.update({k: p[k] for k in ("delta", "dx", "length", "t_s", "depth_nominal", "depth_filled",
                                   "column_height")})
     out.update({k: run["meta"].get(k) for k in COST_FIELDS})
@@ -355,9 +356,29 @@ def _gauge(run: dict, m: dict):
 
 
 def study_figures(measured: list, summaries: list, out: Path) -> dict:
-    """Fig. 4 and Fig. 5 over all runs; returns {kind: file name}."""
+    """Fig. 4, Fig. 5 and the amplitude history over all runs; returns {kind: file name}."""
     return {"fig4": _save(_fig4(measured, summaries), out / "fig4_speed_amplitude.png"),
-            "fig5": _save(_fig5(summaries), out / "fig5_sigma_delta.png")}
+            "fig5": _save(_fig5(summaries), out / "fig5_sigma_delta.png"),
+            "amplitude": _save(_amplitude(measured, summaries), out / "amplitude_time.png")}
+
+
+def _is_sph(summary: dict) -> bool:
+    return summary.get("model", "SPH") == "SPH"
+
+
+def _amplitude(measured: list, summaries: list):
+    """A/H of the tracked crest against time, a moving average over the speed window, every run."""
+    fig, ax = _axes()
+    for m, s in zip(measured, summaries):
+        a_h, t, w = m["A"] / m["params"]["depth"], m["t"], m["window"]
+        ok = np.isfinite(a_h)
+        if ok.sum() > w:
+            smooth = np.convolve(a_h[ok], np.ones(w) / w, mode="valid")
+            ax.plot(t[ok][w // 2:w // 2 + smooth.size], smooth, "-" if _is_sph(s) else "k--", lw=1.2,
+                    label=s["name"])
+    ax.set(xlabel="t [s]", ylabel="A/H", title="crest amplitude (moving average)")
+    ax.legend(fontsize=7)
+    return fig
 
 
 def _fig4(measured: list, summaries: list):
@@ -366,7 +387,7 @@ def _fig4(measured: list, summaries: list):
     top = 0.6
     for m, s in zip(measured, summaries):
         a_h = m["speeds"].A / m["params"]["depth"]
-        ax.plot(a_h, m["speeds"].c / m["c0"], "o", ms=4, label=s["name"])
+        ax.plot(a_h, m["speeds"].c / m["c0"], "o" if _is_sph(s) else "x", ms=4, label=s["name"])
         top = max(top, float(np.max(a_h, initial=0.0)) * 1.1)
     a = np.linspace(0.0, top, 200)
     ax.plot(a, wave.c1(a, 1.0), "k--", lw=1.0, label="c1 (KdV)")
@@ -381,7 +402,7 @@ def _fig5(summaries: list):
     fig, ax = _axes()
     series = {}
     for s in summaries:
-        if s["sigma_II"] is not None and s["delta"] is not None:
+        if s["sigma_II"] is not None and s["delta"] is not None and _is_sph(s):
             key = None if s["column_height"] is None else round(s["column_height"], 4)
             series.setdefault(key, []).append((1e3 * s["delta"], s["sigma_II"]))
     for key, points in sorted(series.items(), key=lambda kv: (kv[0] is None, kv[0] or 0.0)):
@@ -389,7 +410,7 @@ def _fig5(summaries: list):
         unknown = "all runs" if len(series) == 1 else "H' unknown"
         ax.plot(d, sig, "o-", label=unknown if key is None else f"H' = {key:g} m")
     if not series:
-        ax.text(0.5, 0.5, "no run has wave speeds in the window", ha="center", transform=ax.transAxes)
+        ax.text(0.5, 0.5, "no SPH run has wave speeds in the window", ha="center", transform=ax.transAxes)
     else:
         ax.legend(fontsize=8)
     ax.set(xlabel="delta [mm]", ylabel="sigma_II", title="RMS deviation from c2")
@@ -431,7 +452,8 @@ def report_markdown(summaries: list, study: dict) -> str:
             f"| {_fmt(s['mean_abs_c1_minus_c2_over_c0'], '.3e')} | {_fmt(s['shape_fit']['rms_over_A'], '.3f')} "
             f"| {_fmt(s['particle_steps'], '.3g')} | {_fmt(s['wall_time_s'], '.4g')} | {s['devices'] or '-'} |")
     lines += [""] + [f"- **{s['name']}**: {s['message']}" for s in summaries if s["message"]]
-    lines += ["", "## Figures", "", f"![Fig. 4]({study['fig4']})", "", f"![Fig. 5]({study['fig5']})", ""]
+    lines += ["", "## Figures", "", f"![Fig. 4]({study['fig4']})", "", f"![Fig. 5]({study['fig5']})", "",
+              f"![crest amplitude]({study['amplitude']})", ""]
     for s in summaries:
         f = s["figures"]
         lines += [f"### {s['name']}", "", f"![Fig. 6]({f['fig6']})", "", f"![Fig. 7]({f['fig7']})", "",
