@@ -15,6 +15,17 @@ Decisions (SCHEME.md asks to decide and document them):
 - Mass: m_i = rho_i dx^3, so every particle starts with volume exactly dx^3.
 - Global ids: block by block, x-major then z then y, computable per slab, so
   each rank builds only its own particles and ids agree for any rank count.
+- A solitary wave on a block (``soliton = [x0, A]``): the block's surface is
+  raised to level + eta(x), eta = A sech^2(kappa (x - x0)) with the
+  Serre-Green-Naghdi kappa = sqrt(3 A / (4 H^2 (H + A))), H the block's depth
+  (level - z0); each lattice column keeps the points below level + eta(x_i)
+  (``_index_range`` as for z1). The particles move with the SGN wave towards
+  -x: u = -c eta / (H + eta), c = sqrt(g (H + A)), uniform over the depth,
+  and w = -(z - z0) du/dx, which makes the field divergence-free; the
+  pressure is hydrostatic below the raised surface. This is the SGN wave to
+  the lattice's resolution, without the SGN's non-hydrostatic pressure
+  (of order (A/H) (kappa H)^2, 4 % of rho g A at A/H = 0.2), so the wave
+  sheds a small tail as it settles.
 """
 
 from __future__ import annotations
@@ -26,17 +37,46 @@ import numpy as np
 
 @dataclass(frozen=True)
 class BlockLattice:
-    """Index ranges of one fluid block on the global lattice."""
+    """Index ranges of one fluid block on the global lattice (k1: the top without a soliton)."""
 
     i0: int
     i1: int
     k0: int
     k1: int
     level: float
+    z0: float = 0.0
+    dx: float = 1.0
+    soliton: tuple[float, float] | None = None
 
-    @property
-    def count_2d(self) -> int:
-        return max(self.i1 - self.i0, 0) * max(self.k1 - self.k0, 0)
+    def eta(self, x) -> np.ndarray:
+        """The soliton's elevation at x [m] (zero without one)."""
+        x = np.asarray(x, dtype=float)
+        if self.soliton is None:
+            return np.zeros(x.shape)
+        x0, amp = self.soliton
+        depth = self.level - self.z0
+        kappa = np.sqrt(3.0 * amp / (4.0 * depth**2 * (depth + amp)))
+        return amp / np.cosh(kappa * (x - x0)) ** 2
+
+    def top(self, i) -> np.ndarray:
+        """End of the block's k range in lattice column i (k1, raised under a soliton)."""
+        i = np.asarray(i)
+        if self.soliton is None:
+            return np.full(i.shape, self.k1)
+        surface = self.k1 * self.dx + self.eta((i + 0.5) * self.dx)
+        return np.ceil(surface / self.dx - 0.5 - 1e-9).astype(int)
+
+    def points(self) -> tuple[np.ndarray, np.ndarray]:
+        """(i, k) of every lattice point of the block, x-major then z."""
+        i_all = np.arange(self.i0, self.i1)
+        tops = self.top(i_all)
+        k_hi = int(tops.max(initial=self.k1))
+        i, k = (a.ravel() for a in np.meshgrid(i_all, np.arange(self.k0, k_hi), indexing="ij"))
+        inside = k < np.repeat(tops, k_hi - self.k0)
+        return i[inside], k[inside]
+
+    def contains(self, i, k) -> np.ndarray:
+        return (i >= self.i0) & (i < self.i1) & (k >= self.k0) & (k < self.top(i))
 
 
 def _index_range(lo: float, hi: float, dx: float) -> tuple[int, int]:
@@ -50,8 +90,9 @@ def block_lattices(cfg) -> list[BlockLattice]:
     for block in cfg.fluid:
         i0, i1 = _index_range(*block.x, dx)
         k0, k1 = _index_range(*block.z, dx)
-        level = block.as_dict().get("level", k1 * dx)
-        out.append(BlockLattice(i0, i1, k0, k1, level))
+        spec = block.as_dict()
+        soliton = tuple(spec["soliton"]) if "soliton" in spec else None
+        out.append(BlockLattice(i0, i1, k0, k1, spec.get("level", k1 * dx), block.z[0], dx, soliton))
     return out
 
 
@@ -61,15 +102,15 @@ def count_particles(cfg) -> int:
     total = 0
     lats = block_lattices(cfg)
     for b, lat in enumerate(lats):
-        i, k = np.meshgrid(np.arange(lat.i0, lat.i1), np.arange(lat.k0, lat.k1), indexing="ij")
-        total += int(np.count_nonzero(_not_in_earlier(i.ravel(), k.ravel(), lats[:b]))) * ny
+        i, k = lat.points()
+        total += int(np.count_nonzero(_not_in_earlier(i, k, lats[:b]))) * ny
     return total
 
 
 def _not_in_earlier(i, k, earlier) -> np.ndarray:
     keep = np.ones(i.shape, dtype=bool)
     for lat in earlier:
-        keep &= ~((i >= lat.i0) & (i < lat.i1) & (k >= lat.k0) & (k < lat.k1))
+        keep &= ~lat.contains(i, k)
     return keep
 
 
@@ -85,26 +126,40 @@ def build_particles(cfg, x_lo: float = -np.inf, x_hi: float = np.inf) -> dict[st
     lats = block_lattices(cfg)
     parts, base = [], 0
     for b, lat in enumerate(lats):
-        i_all = np.arange(lat.i0, lat.i1)
-        k_all = np.arange(lat.k0, lat.k1)
-        i, k, j = (a.ravel() for a in np.meshgrid(i_all, k_all, np.arange(ny), indexing="ij"))
+        i2, k2 = lat.points()
+        i, k, j = np.repeat(i2, ny), np.repeat(k2, ny), np.tile(np.arange(ny), i2.size)
         keep = _not_in_earlier(i, k, lats[:b])
         local_id = np.cumsum(keep) - 1
         x = (i + 0.5) * dx
         mine = keep & (x >= x_lo) & (x < x_hi)
         z = (k[mine] + 0.5) * dx
-        drho = rho0 * g * (lat.level - z) / cs**2
+        drho = rho0 * g * (lat.level + lat.eta(x[mine]) - z) / cs**2
         y = np.zeros(z.shape) if cfg.dim == 2 else (j[mine] + 0.5) * dx
         parts.append({
             "x": np.stack([x[mine], y, z], axis=1),
             "drho": drho,
             "mass": (rho0 + drho) * cfg.cell_volume,
             "gid": (base + local_id[mine]).astype(np.int32),
+            "v": _soliton_velocity(lat, x[mine], z, g),
         })
         base += int(np.count_nonzero(keep))
-    out = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
-    out["v"] = np.zeros_like(out["x"])
-    return out
+    return {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
+
+
+def _soliton_velocity(lat: BlockLattice, x, z, g: float) -> np.ndarray:
+    """(n, 3) velocity [m/s] of a block's SGN solitary wave at the points (zero without one)."""
+    v = np.zeros((x.size, 3))
+    if lat.soliton is None or x.size == 0:
+        return v
+    depth, amp = lat.level - lat.z0, lat.soliton[1]
+    c = np.sqrt(g * (depth + amp))
+    eta = lat.eta(x)
+    x0 = lat.soliton[0]
+    kappa = np.sqrt(3.0 * amp / (4.0 * depth**2 * (depth + amp)))
+    deta = -2.0 * kappa * eta * np.tanh(kappa * (x - x0))
+    v[:, 0] = -c * eta / (depth + eta)
+    v[:, 2] = (z - lat.z0) * c * depth * deta / (depth + eta) ** 2  # -(z - z0) du/dx
+    return v
 
 
 def column_counts(cfg) -> tuple[np.ndarray, np.ndarray]:
@@ -114,7 +169,7 @@ def column_counts(cfg) -> tuple[np.ndarray, np.ndarray]:
     counts = np.zeros(n_col)
     lats = block_lattices(cfg)
     for b, lat in enumerate(lats):
-        i, k = (a.ravel() for a in np.meshgrid(np.arange(lat.i0, lat.i1), np.arange(lat.k0, lat.k1), indexing="ij"))
+        i, k = lat.points()
         keep = _not_in_earlier(i, k, lats[:b])
         np.add.at(counts, np.clip(i[keep], 0, n_col - 1), ny)
     return counts, np.arange(n_col + 1) * dx

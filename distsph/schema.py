@@ -127,6 +127,8 @@ FLUID_KEYS = {
     "x": "x range [x0, x1] of the block [m]",
     "z": "z range [z0, z1] of the block [m]",
     "level": "still-water level of the block for the hydrostatic start [m] (default: top of its filled lattice)",
+    "soliton": "[x0, A]: a solitary wave of amplitude A [m] centred at x0 [m] on the block's surface, travelling "
+               "towards -x (Serre-Green-Naghdi profile and depth-averaged velocity; geometry.py)",
 }
 
 
@@ -215,8 +217,26 @@ def _check_fluid(blocks, tree) -> list[dict]:
             if isinstance(level, bool) or not isinstance(level, (int, float)) or level <= 0:
                 raise ConfigError(f"'{name}.level' = {level!r}: must be a positive height in metres")
             clean["level"] = float(level)
+        if "soliton" in block:
+            clean["soliton"] = _check_soliton(name, block["soliton"], clean)
         out.append(clean)
     return out
+
+
+def _check_soliton(name: str, value, block: dict) -> list[float]:
+    """[x0, A] of a block's solitary wave: x0 inside the block, 0 < A <= 0.6 of its depth."""
+    if (not isinstance(value, list) or len(value) != 2
+            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
+        raise ConfigError(f"'{name}.soliton' = {value!r}: must be [x0, A] in metres")
+    x0, amp = float(value[0]), float(value[1])
+    depth = block.get("level", block["z"][1]) - block["z"][0]
+    if not block["x"][0] <= x0 <= block["x"][1]:
+        raise ConfigError(f"'{name}.soliton' x0 = {x0:g} m must lie in the block, [{block['x'][0]:g}, "
+                          f"{block['x'][1]:g}] m")
+    if not 0.0 < amp <= 0.6 * depth:
+        raise ConfigError(f"'{name}.soliton' A = {amp:g} m is out of range (0, {0.6 * depth:g}] m "
+                          f"(0.6 of the block's depth)")
+    return [x0, amp]
 
 
 def _check_cross(tree) -> None:
@@ -277,5 +297,6 @@ def describe_schema() -> str:
                 allowed = spec.kind.__name__
             rows.append(f"| `{section}.{k}` | `{toml_value(spec.default)}` | {allowed} | {spec.doc} |")
     for k, doc in FLUID_KEYS.items():
-        rows.append(f"| `fluid[].{k}` | required{' ' if k != 'level' else ' (optional)'} | | {doc} |")
+        need = "optional" if k in ("level", "soliton") else "required"
+        rows.append(f"| `fluid[].{k}` | {need} | | {doc} |")
     return "\n".join(rows)
