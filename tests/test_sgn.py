@@ -66,3 +66,15 @@ def test_the_reference_run_is_read_by_the_analysis(tmp_path):
 def test_dry_cells_are_refused():
     with pytest.raises(ValueError, match="whole bottom"):
         sgn.dam_break([(0.0, 1.0, H)], 2.0, 0.01, 0.1, 0.05)
+
+
+def test_a_case_soliton_is_the_sgn_solitary_wave(tmp_path):
+    cfg = tank(domain={"length": 3.0, "height": 0.3, "n_y": 1}, physics={"depth": H},
+               fluid=[{"x": [0.0, 3.0], "z": [0.0, H], "soliton": [2.2, 0.3 * H]}],
+               time={"end": 1.0}, output={"interval": 0.0, "sample_interval": 0.05})
+    write_reference(cfg, tmp_path / "sol", cell=0.005, progress=lambda s: None)
+    run = report.load_run(tmp_path / "sol")
+    assert np.max(run["height"][0]) - H == pytest.approx(0.3 * H, rel=1e-3)
+    assert np.max(run["height"][-1]) - H == pytest.approx(0.3 * H, rel=1e-2)
+    travelled = run["x"][np.argmax(run["height"][0])] - run["x"][np.argmax(run["height"][-1])]
+    assert travelled / run["time"][-1] == pytest.approx(np.sqrt(sgn.GRAVITY * 1.3 * H), rel=5e-3)

@@ -1,7 +1,8 @@
 """``distsph reference``: the Serre-Green-Naghdi answer for a case, as a run directory.
 
 Runs :func:`sgn.dam_break` on a case's tank (``domain.length``), still
-water (``[[fluid]]`` blocks: x range and top, or ``level``), gravity, end
+water (``[[fluid]]`` blocks: x range and top, or ``level``; a block's
+``soliton`` as the SGN solitary wave on it), gravity, end
 time and sample interval, and writes ``RUN_DIR/run.h5`` with the groups that
 ``distsph analyze`` reads (docs/run_layout.md): ``/surface`` (the depth on the
 SGN cells every ``output.sample_interval``; the attribute ``delta`` is the
@@ -28,6 +29,16 @@ def fluid_blocks(cfg) -> list[tuple[float, float, float]]:
     return [(b.x[0], b.x[1], b.as_dict().get("level") or b.z[1]) for b in cfg.fluid]
 
 
+def solitons(cfg) -> list[tuple[float, float, float]]:
+    """[(x0, A, H)] [m] of the case's blocks that carry a solitary wave (H: the block's depth)."""
+    out = []
+    for b in cfg.fluid:
+        spec = b.as_dict()
+        if "soliton" in spec:
+            out.append((spec["soliton"][0], spec["soliton"][1], (spec.get("level") or b.z[1]) - b.z[0]))
+    return out
+
+
 def write_reference(cfg, out: Path, *, cell: float = 0.005, smooth: float | None = None,
                     progress=print) -> Path:
     """Run the SGN dam break of ``cfg`` on cells of ``cell`` [m] and write ``out/run.h5``."""
@@ -35,7 +46,8 @@ def write_reference(cfg, out: Path, *, cell: float = 0.005, smooth: float | None
 
     t0 = time.perf_counter()
     x, times, height = sgn.dam_break(fluid_blocks(cfg), cfg.domain.length, cell, cfg.time.end,
-                                     cfg.output.sample_interval, smooth=smooth, g=cfg.physics.gravity)
+                                     cfg.output.sample_interval, smooth=smooth, solitons=solitons(cfg),
+                                     g=cfg.physics.gravity)
     wall = time.perf_counter() - t0
     out.mkdir(parents=True, exist_ok=True)
     path = out / "run.h5"

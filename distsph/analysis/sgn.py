@@ -164,14 +164,16 @@ def run_record(h, u, dx: float, t_end: float, t_s: float, cfl: float = 0.3, g: f
 
 
 def dam_break(blocks, length: float, dx: float, t_end: float, t_s: float, *, smooth: float | None = None,
-              cfl: float = 0.3, g: float = GRAVITY):
-    """The case's fluid at rest released at t = 0: (x (n,), time (nt,), height (nt, n)) [m, s, m].
+              solitons=(), cfl: float = 0.3, g: float = GRAVITY):
+    """The case's fluid released at t = 0: (x (n,), time (nt,), height (nt, n)) [m, s, m].
 
     ``blocks``: [(x0, x1, top)] [m]; each cell takes the highest top among
-    the blocks holding its centre. ``smooth`` [m] (default: one cell) is the
-    standard deviation of a Gaussian that rounds the steps of that initial
-    depth (reflected at the walls, so the volume is kept): the SGN equations
-    have no solution for a sharp step.
+    the blocks holding its centre, at rest. ``smooth`` [m] (default: one cell)
+    is the standard deviation of a Gaussian that rounds the steps of that
+    initial depth (reflected at the walls, so the volume is kept): the SGN
+    equations have no solution for a sharp step. ``solitons``: [(x0, A, H)]
+    [m], solitary waves (:func:`solitary_wave`) added on top, with their
+    velocity.
     """
     n = int(round(length / dx))
     dx = length / n
@@ -182,7 +184,12 @@ def dam_break(blocks, length: float, dx: float, t_end: float, t_s: float, *, smo
     if np.min(h) <= 0.0:
         raise ValueError("SGN dam break: the fluid blocks must cover the whole bottom (no dry cells)")
     h = _gaussian_smooth(h, (smooth if smooth is not None else dx) / dx)
-    times, height = run_record(h, np.zeros(n), dx, t_end, t_s, cfl, g)
+    u = np.zeros(n)
+    for x0, amp, depth in solitons:
+        hs, us = solitary_wave(x, amp, depth, x0, g)
+        u = (h * u + hs * us) / (h + hs - depth)  # the wave's volume flux added to the flow's
+        h = h + hs - depth
+    times, height = run_record(h, u, dx, t_end, t_s, cfl, g)
     return x, times, height
 
 
