@@ -24,8 +24,8 @@ Decisions (SCHEME.md asks to decide and document them):
   and w = -(z - z0) du/dx, which makes the field divergence-free; the
   pressure is hydrostatic below the raised surface. This is the SGN wave to
   the lattice's resolution, without the SGN's non-hydrostatic pressure
-  (of order (A/H) (kappa H)^2, 4 % of rho g A at A/H = 0.2), so the wave
-  sheds a small tail as it settles.
+  (of order (kappa H)^2 rho g A, a seventh of rho g A at A/H = 0.23), so
+  the wave sheds a small tail as it settles.
 """
 
 from __future__ import annotations
@@ -48,15 +48,19 @@ class BlockLattice:
     dx: float = 1.0
     soliton: tuple[float, float] | None = None
 
+    @property
+    def kappa(self) -> float:
+        """The soliton's SGN wave number sqrt(3 A / (4 H^2 (H + A))) [1/m], H = level - z0."""
+        depth, amp = self.level - self.z0, self.soliton[1]
+        return float(np.sqrt(3.0 * amp / (4.0 * depth**2 * (depth + amp))))
+
     def eta(self, x) -> np.ndarray:
         """The soliton's elevation at x [m] (zero without one)."""
         x = np.asarray(x, dtype=float)
         if self.soliton is None:
             return np.zeros(x.shape)
         x0, amp = self.soliton
-        depth = self.level - self.z0
-        kappa = np.sqrt(3.0 * amp / (4.0 * depth**2 * (depth + amp)))
-        return amp / np.cosh(kappa * (x - x0)) ** 2
+        return amp / np.cosh(self.kappa * (x - x0)) ** 2
 
     def top(self, i) -> np.ndarray:
         """End of the block's k range in lattice column i (k1, raised under a soliton)."""
@@ -154,9 +158,7 @@ def _soliton_velocity(lat: BlockLattice, x, z, g: float) -> np.ndarray:
     depth, amp = lat.level - lat.z0, lat.soliton[1]
     c = np.sqrt(g * (depth + amp))
     eta = lat.eta(x)
-    x0 = lat.soliton[0]
-    kappa = np.sqrt(3.0 * amp / (4.0 * depth**2 * (depth + amp)))
-    deta = -2.0 * kappa * eta * np.tanh(kappa * (x - x0))
+    deta = -2.0 * lat.kappa * eta * np.tanh(lat.kappa * (x - lat.soliton[0]))
     v[:, 0] = -c * eta / (depth + eta)
     v[:, 2] = (z - lat.z0) * c * depth * deta / (depth + eta) ** 2  # -(z - z0) du/dx
     return v
