@@ -283,6 +283,7 @@ def test_analyze_runs_writes_figures_json_and_report(tmp_path):
     assert short["n_speeds"] == 0 and short["sigma_II"] is None and "no wave speed" in short["message"]
     text = (out / "report.md").read_text()
     assert "| full |" in text and "no wave speed" in text and "fig7_full.png" in text
+    assert "speeds from peaks inside 9 to 4 m from x = L" in text and "amplitude_time.png" in text
     assert [s["name"] for s in summaries] == ["full", "short"]
 
 

@@ -431,11 +431,17 @@ def _peak_words(summaries: list) -> str:
     return f"sub-cell estimate {', '.join(map(str, kinds))}, {follow}"
 
 
+def _stretch_words(summaries: list) -> str:
+    spans = sorted({(s["length"] - s["x_range_m"][0], s["length"] - s["x_range_m"][1]) for s in summaries
+                    if s.get("length") is not None})
+    return ", ".join(f"{far:g} to {near:g} m from x = L" for far, near in spans) or "the stretch"
+
+
 def report_markdown(summaries: list, study: dict) -> str:
     """The Markdown report: one table row per run, messages, then the figures."""
     lines = ["# Solitary-wave analysis", "",
              "SCHEME.md, wave analysis (Toth 2017 sec. 7). eta = surface height - still level; "
-             "c0 = sqrt(g H) with the depth H listed; speeds from peaks inside x in [L-9, L-4] m; "
+             f"c0 = sqrt(g H) with the depth H listed; speeds from peaks inside {_stretch_words(summaries)}; "
              f"peak tracking: {_peak_words(summaries)}.", "",
              "| run | delta [mm] | H' [m] | depth H [m] (source) | still level [m] | n speeds (resample) "
              "| mean A/H | c/c0 range | sigma_II | rms vs c1 | mean abs(c1-c2)/c0 | shape rms/A "
