@@ -1,0 +1,162 @@
+"""The figures of ``distsph analyze``: per run (Figs. 6, 7, the gauge) and over runs (Figs. 4, 5, amplitude).
+
+Each function takes the measured run (:func:`report.measure_run`) and returns
+a matplotlib figure; :func:`run_figures` and :func:`study_figures` save them
+as PNG at ``DPI`` and return their file names. Headless (the Agg backend).
+Units SI on every axis.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from . import wave
+
+DPI = 100
+GAUGE_FROM_RIGHT = 4.0
+"""The gauge plot sits 4 m from the right-hand end [m]."""
+
+
+def _axes(width: float = 5.0, height: float = 3.5):
+    """A fresh Agg figure and its axes (no pyplot state)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(width, height))
+    FigureCanvasAgg(fig)
+    return fig, fig.add_subplot()
+
+
+def _save(fig, path: Path) -> str:
+    fig.tight_layout()
+    fig.savefig(path, dpi=DPI)
+    return path.name
+
+
+def run_figures(run: dict, m: dict, out: Path) -> dict:
+    """Fig. 6, Fig. 7 and the gauge plot of one run; returns {kind: file name}."""
+    name = run["name"]
+    return {"fig6": _save(_fig6(run, m), out / f"fig6_{name}.png"),
+            "fig7": _save(_fig7(run, m), out / f"fig7_{name}.png"),
+            "gauge": _save(_gauge(run, m), out / f"gauge_{name}.png")}
+
+
+def _fig6(run: dict, m: dict):
+    """Space-time image of eta [m], x along the abscissa, t up (paper Fig. 6)."""
+    fig, ax = _axes(6.0, 4.0)
+    x, t, eta = run["x"], run["time"], m["eta"]
+    # the 99.5th percentile, so that the collapsing column does not wash out the wave
+    lim = float(np.nanpercentile(np.abs(eta), 99.5)) if np.any(np.isfinite(eta)) else 1.0
+    lim = lim if lim > 0 else 1.0
+    image = ax.imshow(eta, origin="lower", aspect="auto", cmap="RdBu_r", vmin=-lim, vmax=lim,
+                      extent=(x[0], x[-1], t[0], t[-1] if t[-1] > t[0] else t[0] + 1.0),
+                      interpolation="nearest")
+    for edge in m["x_range"]:
+        ax.axvline(edge, color="k", lw=0.6, ls=":")
+    fig.colorbar(image, ax=ax, label="eta [m]")
+    ax.set(xlabel="x [m]", ylabel="t [s]", title=f"{run['name']}: surface elevation")
+    return fig
+
+
+def _fig7(run: dict, m: dict):
+    """eta at the fit time against the fitted KdV sech^2 (paper Fig. 7)."""
+    fig, ax = _axes()
+    fit, x = m["shape"], run["x"]
+    j = int(np.argmin(np.abs(run["time"] - fit.t)))
+    ax.plot(x, m["eta"][j], "-", lw=1.2, label="SPH")
+    if np.isfinite(fit.k):
+        ax.plot(x, wave.kdv_profile(x, fit.A, fit.x_p, m["params"]["depth"]), "--", lw=1.0, label="KdV")
+        ax.axvspan(*fit.front, color="0.9", label="front region")
+        ax.set_xlim(max(x[0], fit.x_p - 8.0 / fit.k), min(x[-1], fit.x_p + 8.0 / fit.k))
+    ax.set(xlabel="x [m]", ylabel="eta [m]", title=f"{run['name']}: t = {fit.t:.3f} s")
+    ax.legend(fontsize=8)
+    return fig
+
+
+def gauge_series(run: dict, m: dict) -> tuple:
+    """(t, eta, source) at x = L - 4 m: /gauges if one lies within delta, else the surface cell."""
+    p = m["params"]
+    x_g = p["length"] - GAUGE_FROM_RIGHT
+    g = run["gauges"]
+    if g is not None and g["x"].size:
+        i = int(np.argmin(np.abs(g["x"] - x_g)))
+        if abs(g["x"][i] - x_g) <= p["delta"]:
+            return run["time"], g["height"][:, i] - m["level"], f"gauge at x = {g['x'][i]:.3f} m"
+    i = int(np.argmin(np.abs(run["x"] - x_g)))
+    return run["time"], m["eta"][:, i], f"surface cell at x = {run['x'][i]:.3f} m"
+
+
+def _gauge(run: dict, m: dict):
+    """Elevation at x = L - 4 m against time, shifted so that its peak is at t = 0."""
+    fig, ax = _axes()
+    t, eta, source = gauge_series(run, m)
+    if np.any(np.isfinite(eta)):
+        ax.plot(t - t[np.nanargmax(eta)], eta, lw=1.0)
+    else:
+        ax.text(0.5, 0.5, "no surface data at the gauge", ha="center", transform=ax.transAxes)
+    ax.set(xlabel="t - t_peak [s]", ylabel="eta [m]", title=f"{run['name']}: {source}")
+    return fig
+
+
+def study_figures(measured: list, summaries: list, out: Path) -> dict:
+    """Fig. 4, Fig. 5 and the amplitude history over all runs; returns {kind: file name}."""
+    return {"fig4": _save(_fig4(measured, summaries), out / "fig4_speed_amplitude.png"),
+            "fig5": _save(_fig5(summaries), out / "fig5_sigma_delta.png"),
+            "amplitude": _save(_amplitude(measured, summaries), out / "amplitude_time.png")}
+
+
+def _is_sph(summary: dict) -> bool:
+    return summary.get("model", "SPH") == "SPH"
+
+
+def _amplitude(measured: list, summaries: list):
+    """A/H of the tracked crest against time, a moving average over the speed window, every run."""
+    fig, ax = _axes()
+    for m, s in zip(measured, summaries):
+        a_h, t, w = m["A"] / m["params"]["depth"], m["t"], m["window"]
+        ok = np.isfinite(a_h)
+        if ok.sum() > w:
+            smooth = np.convolve(a_h[ok], np.ones(w) / w, mode="valid")
+            ax.plot(t[ok][w // 2:w // 2 + smooth.size], smooth, "-" if _is_sph(s) else "k--", lw=1.2,
+                    label=s["name"])
+    ax.set(xlabel="t [s]", ylabel="A/H", title="crest amplitude (moving average)")
+    ax.legend(fontsize=7)
+    return fig
+
+
+def _fig4(measured: list, summaries: list):
+    """c/c0 against A/H per run with the c1 (dashed) and c2 (solid) curves (paper Fig. 4)."""
+    fig, ax = _axes()
+    top = 0.6
+    for m, s in zip(measured, summaries):
+        a_h = m["speeds"].A / m["params"]["depth"]
+        ax.plot(a_h, m["speeds"].c / m["c0"], "o" if _is_sph(s) else "x", ms=4, label=s["name"])
+        top = max(top, float(np.max(a_h, initial=0.0)) * 1.1)
+    a = np.linspace(0.0, top, 200)
+    ax.plot(a, wave.c1(a, 1.0), "k--", lw=1.0, label="c1 (KdV)")
+    ax.plot(a, wave.c2(a, 1.0), "k-", lw=1.0, label="c2 (2nd order)")
+    ax.set(xlabel="A/H", ylabel="c/c0", title="wave speed against amplitude")
+    ax.legend(fontsize=7)
+    return fig
+
+
+def _fig5(summaries: list):
+    """sigma_II against delta [mm], one series per column height H' (paper Fig. 5)."""
+    fig, ax = _axes()
+    series = {}
+    for s in summaries:
+        if s["sigma_II"] is not None and s["delta"] is not None and _is_sph(s):
+            key = None if s["column_height"] is None else round(s["column_height"], 4)
+            series.setdefault(key, []).append((1e3 * s["delta"], s["sigma_II"]))
+    for key, points in sorted(series.items(), key=lambda kv: (kv[0] is None, kv[0] or 0.0)):
+        d, sig = np.array(sorted(points)).T
+        unknown = "all runs" if len(series) == 1 else "H' unknown"
+        ax.plot(d, sig, "o-", label=unknown if key is None else f"H' = {key:g} m")
+    if not series:
+        ax.text(0.5, 0.5, "no SPH run has wave speeds in the window", ha="center", transform=ax.transAxes)
+    else:
+        ax.legend(fontsize=8)
+    ax.set(xlabel="delta [mm]", ylabel="sigma_II", title="RMS deviation from c2")
+    return fig
