@@ -34,6 +34,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .analysis.sgn import solitary_wavenumber
+
 
 @dataclass(frozen=True)
 class BlockLattice:
@@ -51,8 +53,7 @@ class BlockLattice:
     @property
     def kappa(self) -> float:
         """The soliton's SGN wave number sqrt(3 A / (4 H^2 (H + A))) [1/m], H = level - z0."""
-        depth, amp = self.level - self.z0, self.soliton[1]
-        return float(np.sqrt(3.0 * amp / (4.0 * depth**2 * (depth + amp))))
+        return solitary_wavenumber(self.soliton[1], self.level - self.z0)
 
     def eta(self, x) -> np.ndarray:
         """The soliton's elevation at x [m] (zero without one)."""

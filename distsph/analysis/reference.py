@@ -9,7 +9,8 @@ SGN cells every ``output.sample_interval``; the attribute ``delta`` is the
 cell width, ``dx`` is absent, since there are no particles and so no dx
 shift, and ``depth_filled`` is the ambient depth ``physics.depth``),
 ``/gauges`` (the depth at the case's gauges) and ``/meta`` (the case's TOML,
-the wall time, ``devices = "numpy (SGN)"``). The still level is then the
+the wall time, ``devices = "numpy (SGN)"``, ``model = "SGN"``, which the
+summaries carry and Fig. 5 leaves out). The still level is then the
 ambient depth itself, and the SGN record can stand beside SPH runs in
 Figs. 4 to 7 and the sigma_II table.
 """
@@ -64,7 +65,7 @@ def write_reference(cfg, out: Path, *, cell: float = 0.005, smooth: float | None
             f["gauges/x"], f["gauges/height"] = x[cells], height[:, cells]
         m = f.create_group("meta")
         m.attrs.update({"config_toml": cfg.to_toml(), "devices": "numpy (SGN)", "wall_time_s": wall,
-                        "n_particles": 0, "model": "Serre-Green-Naghdi, distsph.analysis.sgn",
+                        "n_particles": 0, "model": "SGN",
                         "sgn_cell_m": float(x[1] - x[0])})
     (out / "config.toml").write_text(cfg.to_toml())
     progress(f"SGN reference {cfg.case.name}: {x.size} cells of {x[1] - x[0]:.4g} m to t = {times[-1]:.3f} s "

@@ -186,7 +186,7 @@ def summarize(run: dict, m: dict) -> dict:
            "shape_fit": m["shape"]._asdict(), "t_end_s": float(run["time"][-1]) if run["time"].size else None,
            "speeds": {"t_s": s.t.tolist(), "c_m_s": s.c.tolist(), "A_m": s.A.tolist()},
            "peak_tracking": m["peak"], "message": _speed_message(run, m),
-           "model": "SGN" if str(run["meta"].get("model", "")).startswith("Serre") else "SPH"}
+           "model": run["meta"].get("model", "SPH")}
     out.update({k: p[k] for k in ("delta", "dx", "length", "t_s", "depth_nominal", "depth_filled",
                                   "column_height")})
     out.update({k: run["meta"].get(k) for k in COST_FIELDS})

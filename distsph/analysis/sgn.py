@@ -36,7 +36,8 @@ import math
 
 import numpy as np
 
-GRAVITY = 9.81
+from .wave import GRAVITY
+
 
 
 def tridiagonal_solve(lower, diag, upper, rhs):
@@ -112,10 +113,10 @@ def tendency(h, G, dx: float, g: float = GRAVITY):
     return -(fh[1:] - fh[:-1]) / dx, -(fg[1:] - fg[:-1]) / dx, u
 
 
-def step(h, G, dx: float, cfl: float = 0.3, g: float = GRAVITY):
-    """One SSP-RK2 step; returns (h, G, dt [s])."""
+def step(h, G, dx: float, cfl: float = 0.3, g: float = GRAVITY, dt_max: float = math.inf):
+    """One SSP-RK2 step of at most ``dt_max`` [s]; returns (h, G, dt [s])."""
     dh, dG, u = tendency(h, G, dx, g)
-    dt = cfl * dx / float(np.max(np.abs(u) + np.sqrt(g * h)))
+    dt = min(cfl * dx / float(np.max(np.abs(u) + np.sqrt(g * h))), dt_max)
     h1, G1 = h + dt * dh, G + dt * dG
     dh1, dG1, _ = tendency(h1, G1, dx, g)
     return 0.5 * (h + h1 + dt * dh1), 0.5 * (G + G1 + dt * dG1), dt
@@ -130,13 +131,18 @@ def initial_G(h, u, dx: float):
     return u * h - (flux[1:] - flux[:-1]) / (3.0 * dx)
 
 
+def solitary_wavenumber(A: float, H: float) -> float:
+    """kappa = sqrt(3 A / (4 H^2 (H + A))) [1/m] of the SGN solitary wave of amplitude A on depth H [m]."""
+    return math.sqrt(3.0 * A / (4.0 * H * H * (H + A)))
+
+
 def solitary_wave(x, A: float, H: float, x0: float, g: float = GRAVITY):
     """The SGN solitary wave (h, u) [m, m/s] of amplitude A [m] at x0 [m], travelling towards -x.
 
     h = H + A sech^2(kappa (x - x0)), kappa = sqrt(3 A / (4 H^2 (H + A))),
     c = sqrt(g (H + A)), u = -c (h - H) / h.
     """
-    kappa = math.sqrt(3.0 * A / (4.0 * H * H * (H + A)))
+    kappa = solitary_wavenumber(A, H)
     h = H + A / np.cosh(kappa * (np.asarray(x, dtype=float) - x0)) ** 2
     return h, -math.sqrt(g * (H + A)) * (h - H) / h
 
@@ -153,11 +159,8 @@ def run_record(h, u, dx: float, t_end: float, t_s: float, cfl: float = 0.3, g: f
             k += 1
         if t >= t_end - 1e-12:
             break
-        dt_max = min(k * t_s, t_end) - t
-        h_new, G_new, dt = step(h, G, dx, cfl, g)
-        if dt > dt_max:  # land on the sample time: redo the step with a cfl that fits
-            h_new, G_new, dt = step(h, G, dx, cfl * dt_max / dt, g)
-        h, G, t = h_new, G_new, t + dt
+        h, G, dt = step(h, G, dx, cfl, g, dt_max=min(k * t_s, t_end) - t)  # lands on the sample times
+        t += dt
         if not np.all(np.isfinite(h)) or np.min(h) <= 0.0:
             raise FloatingPointError(f"SGN: the depth left (0, inf) at t = {t:.4f} s")
     return np.array(times), np.array(rows)
