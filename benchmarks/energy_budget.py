@@ -24,7 +24,7 @@ import numpy as np
 
 
 def energy_history(run_dir: Path, rho0: float = 1000.0, g: float = 9.81):
-    """(times (n,), E - E(0) (n,) [J/m]) of a run's snapshots, or None without snapshots."""
+    """(times (n,), E - E(0) (n,) [J/m], the case) of a run's snapshots, or None without snapshots."""
     with h5py.File(run_dir / "run.h5", "r") as f:
         snaps = f.get("snapshots")
         keys = sorted(k for k in snaps.keys() if k.isdigit()) if snaps is not None else []
@@ -35,7 +35,7 @@ def energy_history(run_dir: Path, rho0: float = 1000.0, g: float = 9.81):
         m = rho0 * dx**2 if cfg["domain"]["dimension"] == 2 else rho0 * dx**2 / cfg["domain"]["n_y"]
         e = [m * (0.5 * np.sum(snaps[k]["velocity"][()] ** 2) + g * np.sum(snaps[k]["position"][()][:, 2]))
              for k in keys]
-        return snaps["times"][()][: len(keys)], np.array(e) - e[0]
+        return snaps["times"][()][: len(keys)], np.array(e) - e[0], cfg
 
 
 def describe(cfg: dict) -> str:
@@ -57,9 +57,7 @@ def main(argv=None) -> int:
         if hist is None:
             print(f"| {d.name} | no snapshots |" + " |" * (len(args.times) + 1))
             continue
-        t, e = hist
-        with h5py.File(d / "run.h5", "r") as f:
-            cfg = tomllib.loads(f["meta"].attrs["config_toml"])
+        t, e, cfg = hist
         picked = [(t[i], e[i]) for i in (int(np.argmin(np.abs(t - x))) for x in args.times)]
         cells = " | ".join(f"{v:.2f}" if abs(ts - x) < 0.26 else "(ended)" for (ts, v), x in zip(picked, args.times))
         (t0, e0), (t1, e1) = picked[-2], picked[-1]
