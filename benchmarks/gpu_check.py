@@ -22,7 +22,8 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "tests" / "mpi_scripts" / "run_steps.py"
-CASES = (("dam", "float64"), ("dam", "float32"), ("still", "float64"), ("dam_mirror", "float64"))
+CASES = (("dam", "float64"), ("dam", "float32"), ("still", "float64"), ("dam_mirror", "float64"),
+         ("dam_wide", "float64"))
 
 
 def run(cmd: list, device: str) -> None:

@@ -16,7 +16,9 @@ synchronised) with the paper's scheme and with one term changed at a time:
 - mirrored ghost walls instead of the penalty force (one more stencil walk
   per reflection for the particles within delta of a wall);
 - no walls at all (no wall loop: the fluid is then unconfined, which for a
-  dozen steps changes nothing about the cost).
+  dozen steps changes nothing about the cost);
+- Monaghan's artificial viscosity added (one more pair term in the
+  derivative pass; not the paper's, viscosity.py).
 
 Every variant is measured once per round, the rounds one after the other in
 one process; the table gives the median time per step over the rounds, its
@@ -40,6 +42,7 @@ VARIANTS = (
     ("diffusion off (no gradient pass, no term)", ['physics.density_diffusion="off"']),
     ("mirrored walls", ['physics.wall_model="mirror"']),
     ("no walls", ["physics.walls=[]"]),
+    ("artificial viscosity (alpha = 0.01)", ['physics.viscosity="artificial"']),
 )
 
 

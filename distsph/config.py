@@ -96,6 +96,11 @@ class Config:
         return self.time.cfl * self.h / self.sound_speed
 
     @property
+    def sample_cell(self) -> float:
+        """Width of the surface sampling cells [m]: ``output.sample_cell``, or delta where it is 0 (sampling.py)."""
+        return self.output.sample_cell or self.resolution.delta
+
+    @property
     def wall_contact(self) -> float:
         """Contact distance d_c [m] of the penalty spring (walls.py): ``walls.contact`` dx with the penalty
         walls, ``walls.mirror_contact`` dx (the backstop; 0: none) with mirrored walls."""

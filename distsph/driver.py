@@ -110,7 +110,7 @@ class Run:
         for c in (self.snap_clock, self.sample_clock, self.ckpt_clock):
             c.advance(s.time)
         self.last_ckpt_wall = wallclock.perf_counter()
-        self.sampler = SurfaceSampler(cfg.domain.length, cfg.resolution.delta, cfg.dx, cfg.output.gauges, device)
+        self.sampler = SurfaceSampler(cfg.domain.length, cfg.sample_cell, cfg.dx, cfg.output.gauges, device)
         self._open_writers(restart_time=s.time if restart else None)
 
     # Set-up -----------------------------------------------------------------
@@ -138,6 +138,8 @@ class Run:
         solver.particle_steps = float(scalars.get("particle_steps", 0.0))
         self.stats.wall_before = float(scalars.get("wall_time", 0.0))
         self.stats.io_time = float(scalars.get("io_time", 0.0))
+        # the first progress line's rate and ETA count from here, not from step 0
+        self.stats.steps_at_progress, self.stats.psteps_at_progress = solver.step_count, solver.particle_steps
         self.snapshot_step = int(scalars.get("snapshot_step", -1))
         self.checkpoint_step = solver.step_count
         self.solver = solver

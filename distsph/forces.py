@@ -4,6 +4,7 @@ For each owned particle i it evaluates, from SCHEME.md,
 
 - continuity (``continuity.py``) plus density diffusion (``diffusion.py``),
 - the pressure force (``momentum.py``) with the linear EOS (``eos.py``),
+  and, where the case names it, the artificial viscosity (``viscosity.py``),
 - gravity and the penalty walls (``walls.py``), or the mirrored ghost walls
   (``mirror.py``: the pairs with the neighbours' mirror images),
 - the particle's CFL bracket (``timestep.py``), reduced with ``atomic_min``
@@ -12,7 +13,8 @@ For each owned particle i it evaluates, from SCHEME.md,
 
 The terms live in their own modules as Warp functions; this module only
 fuses them into one pass so each pair is read once. What the scene does not
-need is not compiled in: ``diffusion="off"`` drops the diffusion sum, an empty
+need is not compiled in: ``diffusion="off"`` drops the diffusion sum, ``viscosity=False``
+the viscous sum, an empty
 wall set drops the wall code, the penalty model drops the ghost transforms.
 """
 
@@ -28,12 +30,13 @@ from .mirror import Mirrors, applies, ghost_drho, reflect
 from .neighbors import Grid, cell_of, make_pair_access, make_row_range, sorted_struct
 from .params import params_struct
 from .timestep import make_dt_candidate
+from .viscosity import make_viscosity
 from .walls import make_wall_accel
 
 
 def make_derivative_kernel(scalar, *, walls: tuple[str, ...], diffusion: str, reach: int = 1,
                            periodic_y: bool = False, mirror: bool = False, max_registers: int = 0,
-                           packed: bool = False):
+                           packed: bool = False, viscosity: bool = False):
     """The derivative kernel; ``walls`` are the penalty walls, ``mirror`` adds the ghost-wall pairs.
 
     ``max_registers`` > 0 caps the registers per thread on CUDA (``__maxnreg__``;
@@ -50,6 +53,7 @@ def make_derivative_kernel(scalar, *, walls: tuple[str, ...], diffusion: str, re
     continuity_pair = make_continuity(scalar)
     diffusion_pair = make_diffusion(scalar, diffusion)
     pressure_pair = make_momentum(scalar)
+    viscous_pair = make_viscosity(scalar)
     pressure = make_eos(scalar)
     wall_accel = make_wall_accel(scalar, walls)
     dt_candidate = make_dt_candidate(scalar)
@@ -57,6 +61,7 @@ def make_derivative_kernel(scalar, *, walls: tuple[str, ...], diffusion: str, re
     with_gradient = diffusion == "renormalized"  # G is read only by the renormalised diffusion
     with_walls = len(walls) > 0
     with_mirror = mirror
+    with_viscosity = viscosity
 
     @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=max_registers or None)
     def derivatives(p: P, grid: Grid, nb: Nb, x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=V),
@@ -73,6 +78,7 @@ def make_derivative_kernel(scalar, *, walls: tuple[str, ...], diffusion: str, re
         conv = S(0.0)
         diff = S(0.0)
         force = V()
+        visc = V()
         vmax = S(0.0)
         for r in range(mir.n):  # the particles themselves, then their mirror images (mirror.py)
             if applies(mir, r, xi):
@@ -108,8 +114,12 @@ def make_derivative_kernel(scalar, *, walls: tuple[str, ...], diffusion: str, re
                                 if wp.static(with_diffusion):
                                     diff = diff + diffusion_pair(drho_i - drho_j, r_ij, r2, g_i, g_j, gw, vol_j)
                                 force = force + pressure_pair(p_i, pressure(drho_j, p.cs2), gw, vol_j)
+                                if wp.static(with_viscosity):
+                                    visc = visc + viscous_pair(v_ij, r_ij, r2, gw, rho_i, p.rho0 + drho_j, vol_j, p.h)
                                 vmax = wp.max(vmax, wp.abs(wp.dot(v_ij, r_ij)) / r2)
         a = force / rho_i + p.gravity
+        if wp.static(with_viscosity):
+            a = a + p.visc_coef * visc
         if wp.static(with_walls):
             a = a + wall_accel(xi, vi, p)
         acc[i] = a

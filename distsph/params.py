@@ -32,6 +32,7 @@ def params_struct(scalar):
         cs2: S             # c_s^2 [m^2/s^2]
         rho0: S            # reference density [kg/m^3]
         diff_coef: S       # xi h c_s [m^2/s]
+        visc_coef: S       # alpha c_s [m/s] (the artificial viscosity, viscosity.py)
         gravity: V         # body acceleration [m/s^2]
         wall_k: S          # spring per unit mass [1/s^2]
         wall_c: S          # damper per unit mass [1/s]
@@ -60,6 +61,7 @@ def make_params(cfg, precision):
     P.cs2 = cs * cs
     P.rho0 = cfg.physics.rho0
     P.diff_coef = cfg.physics.xi * h * cs
+    P.visc_coef = cfg.physics.alpha * cs
     P.gravity = precision.vec3(0.0, 0.0, -cfg.physics.gravity)
     P.wall_k = k
     P.wall_c = cfg.walls.damping * math.sqrt(k)

@@ -1,7 +1,8 @@
 """In-run surface sampling (SCHEME.md, wave analysis; paper section 7).
 
-A uniform grid of delta-sized cells along x on the bottom plane (each cell
-spans the full periodic width); the altitude of the highest owned particle
+A uniform grid of cells along x on the bottom plane, delta wide as in the
+paper unless ``output.sample_cell`` sets the width (each cell spans the full
+periodic width); the altitude of the highest owned particle
 of each cell is found on the device with ``atomic_max``; only the nc cell
 values leave the device. The distributor takes the maximum over ranks onto
 rank 0, which shifts it up by dx: that is the surface height. Gauges read
@@ -26,15 +27,15 @@ def _highest(x: wp.array(dtype=wp.vec3d), inv_cell: wp.float64, nc: int, zmax: w
 
 
 class SurfaceSampler:
-    """The delta grid along x of one run, and its gauges."""
+    """The grid of cells of width ``cell`` [m] along x of one run, and its gauges."""
 
-    def __init__(self, length: float, delta: float, dx: float, gauges, device):
-        self.nc = max(1, math.ceil(length / delta - 1e-9))
-        self.delta = delta
+    def __init__(self, length: float, cell: float, dx: float, gauges, device):
+        self.nc = max(1, math.ceil(length / cell - 1e-9))
+        self.cell = cell
         self.dx = dx
-        self.x = (np.arange(self.nc) + 0.5) * delta
+        self.x = (np.arange(self.nc) + 0.5) * cell
         self.gauge_x = np.asarray(gauges, dtype=np.float64)
-        self.gauge_cell = np.clip(np.floor(self.gauge_x / delta).astype(int), 0, self.nc - 1)
+        self.gauge_cell = np.clip(np.floor(self.gauge_x / cell).astype(int), 0, self.nc - 1)
         self.zmax = wp.zeros(self.nc, dtype=wp.float64, device=device)
         self.device = device
 
@@ -42,7 +43,7 @@ class SurfaceSampler:
         """This rank's highest particle altitude per cell [m] (-1e30 where empty)."""
         self.zmax.fill_(_EMPTY)
         if state.n_own:
-            wp.launch(_highest, dim=state.n_own, inputs=[state["x"], 1.0 / self.delta, self.nc, self.zmax],
+            wp.launch(_highest, dim=state.n_own, inputs=[state["x"], 1.0 / self.cell, self.nc, self.zmax],
                       device=self.device)
         return self.zmax.numpy()
 

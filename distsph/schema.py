@@ -69,6 +69,10 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "density_diffusion": Key("renormalized", str, "delta-SPH term",
                                  choices=("off", "molteni", "renormalized")),
         "xi": Key(0.1, float, "density diffusion coefficient", 0.0, 1.0),
+        "viscosity": Key("off", str, "momentum viscosity: off (the paper's inviscid scheme) or artificial "
+                         "(Monaghan's, approaching pairs only; viscosity.py)", choices=("off", "artificial")),
+        "alpha": Key(0.01, float, "artificial viscosity coefficient alpha (nu of order alpha h c_s / 8 in 2D, "
+                     "/ 10 in 3D)", 0.0, 1.0, True),
         "kernel_normalization": Key("exact", str, "C1 of the Gaussian (SCHEME.md)", choices=("exact", "paper")),
     },
     "walls": {
@@ -90,6 +94,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
     "output": {
         "interval": Key(0.1, float, "snapshot interval (VTK, HDF5) [s]; 0: none", 0.0, 1e5),
         "sample_interval": Key(0.033, float, "surface/gauge sampling interval t_s [s]; 0: off", 0.0, 1e5),
+        "sample_cell": Key(0.0, float, "width of the surface sampling cells [m]; 0: delta (the paper's); a wide "
+                           "kernel's delta is coarser than the wave needs", 0.0, 1.0),
         "gauges": Key([], list, "x positions of wave gauges [m]"),
         "vtk": Key(True, bool, "write VTK pieces for ParaView"),
         "vtk_compression": Key("zlib", str, "VTK piece compression (none: 1.7x larger, 4x faster to write)",

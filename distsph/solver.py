@@ -93,7 +93,8 @@ class Solver:
         regs = cfg.numerics.cuda_max_registers
         packed = self.packed_pairs = cfg.numerics.pair_positions == "relative"
         self.k_deriv = make_derivative_kernel(S, walls=penalty, diffusion=mode, reach=reach, periodic_y=periodic_y,
-                                              mirror=mirror, max_registers=regs, packed=packed)
+                                              mirror=mirror, max_registers=regs, packed=packed,
+                                              viscosity=cfg.physics.viscosity == "artificial")
         self.k_grad = (make_gradient_kernel(S, reach=reach, dim=cfg.dim, periodic_y=periodic_y, mirror=mirror,
                                             max_registers=regs, packed=packed)
                        if mode == "renormalized" else None)

@@ -123,14 +123,17 @@ def test_every_shipped_case_loads(path):
     assert cfg.dx > 0 and cfg.fluid
 
 
-def test_the_wide_case_keeps_the_particles_and_widens_the_kernel():
-    """solitary_e_2d_wide: the lattice of solitary_e_2d (same dx) with h/dx 1.46 instead of 0.84."""
+@pytest.mark.parametrize("column,viscosity", [("e", "off"), ("f", "artificial")])
+def test_the_wide_cases_keep_the_particles_and_widen_the_kernel(column, viscosity):
+    """solitary_{e,f}_2d_wide: the lattice of solitary_{e,f}_2d (same dx) with h/dx 1.46 instead of 0.84;
+    the breaking column (f) names the artificial viscosity, the other runs without it."""
     from distsph.geometry import count_particles
 
-    narrow = load_case(ROOT / "cases" / "solitary_e_2d.toml")
-    wide = load_case(ROOT / "cases" / "solitary_e_2d_wide.toml")
+    narrow = load_case(ROOT / "cases" / f"solitary_{column}_2d.toml")
+    wide = load_case(ROOT / "cases" / f"solitary_{column}_2d_wide.toml")
     assert wide.dx == pytest.approx(narrow.dx, rel=1e-5)
     assert count_particles(wide) == count_particles(narrow)
     assert narrow.h / narrow.dx == pytest.approx(0.84, abs=0.01)
     assert wide.h / wide.dx == pytest.approx(1.46, abs=0.01)
     assert wide.physics.wall_model == "mirror"
+    assert (narrow.physics.viscosity, wide.physics.viscosity) == ("off", viscosity)

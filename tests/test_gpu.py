@@ -2,7 +2,7 @@
 
 Skipped where Warp sees no CUDA device (CI). On the GPU machine each case of
 ``benchmarks/gpu_check.py`` (the dam break in float64 and float32, still water,
-the dam break with mirrored walls) runs on the CPU and on ``cuda:0``, on one
+the dam break with mirrored walls, and with the wide viscous kernel) runs on the CPU and on ``cuda:0``, on one
 rank and on two ranks sharing the card, through ``tests/mpi_scripts/run_steps.py``;
 the test asserts that every particle is there and that positions and steps
 agree to round-off: the summation order of the atomics differs between the

@@ -36,6 +36,16 @@ def test_serial_equals_parallel(tmp_path, case, precision, tol):
         assert (par["counts"][:, -1] > 0).all()
 
 
+def test_serial_equals_parallel_wide_viscous(tmp_path):
+    """The viscous pair term reads the halo's velocities: 1 and 2 ranks agree with it too."""
+    ref = _run(tmp_path, 1, "dam_wide", 100, "float64")
+    par = _run(tmp_path, 2, "dam_wide", 100, "float64")
+    np.testing.assert_array_equal(par["gid"], ref["gid"])
+    err = np.abs(par["x"] - ref["x"]).max() / float(ref["dx"])
+    assert err < 1e-9, f"2 ranks differ from 1 by {err:.3e} dx"
+    assert np.all(par["dts"] == par["dts"][0])
+
+
 def test_migration_conserves_particles_through_many_crossings(tmp_path):
     out = tmp_path / "mig.npz"
     run_mpi(3, SCRIPTS / "migrate_flow.py", out)

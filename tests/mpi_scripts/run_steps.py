@@ -2,7 +2,8 @@
 
     python run_steps.py CASE STEPS PRECISION OUT.npz [uniform|balanced] [rebalance_every]
 
-CASE is "still" or "dam" (tests/helpers.py), "dam_mirror" the dam break with mirrored walls. The npz holds gid, x, v, drho of
+CASE is "still" or "dam" (tests/helpers.py), "dam_mirror" the dam break with mirrored walls,
+"dam_wide" that with a wider kernel (N = 150 at the same dx) and the artificial viscosity. The npz holds gid, x, v, drho of
 every particle (gathered), the dt of every step as seen by each rank, and the
 owned counts per rank. The device is $DISTSPH_DEVICE (default cpu; benchmarks/gpu_check.py
 runs this script on cuda and compares with a CPU result).
@@ -31,6 +32,9 @@ def main():
     over = {"numerics": {"precision": precision}, "decomp": {"rebalance_every": rebalance, "rebalance_threshold": 0.0}}
     if case.endswith("_mirror"):
         case, over["physics"] = case[: -len("_mirror")], {"wall_model": "mirror"}
+    if case.endswith("_wide"):  # N = 150 at the N = 70 spacing, mirrored walls, the artificial viscosity
+        case, over["physics"] = case[: -len("_wide")], {"wall_model": "mirror", "viscosity": "artificial", "alpha": 0.05}
+        over["resolution"] = {"delta": 0.02 * (150 / 70) ** (1 / 3), "neighbours": 150}
     cfg = (tank if case == "still" else dam_break)(**over)
     dist = Distributor()
     layout = SlabLayout.uniform(dist.size, cfg.domain.length) if layout_kind == "uniform" else None
