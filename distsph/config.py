@@ -122,6 +122,9 @@ class Config:
                          "it back at contact): it collapsed the step of the 2D dam break at the right-hand wall, "
                          'at delta = 20 mm with physics.density_diffusion = "off" (t = 0.29 s) and at 15 mm with '
                          "the renormalised diffusion (t = 0.92 s; docs/tradeoffs.md); keep the default 0.15")
+        if phys.viscosity == "off" and phys.alpha != SCHEMA["physics"]["alpha"].default:
+            notes.append(f"physics.alpha = {phys.alpha:g} has no effect: physics.viscosity is \"off\" "
+                         '(set physics.viscosity = "artificial" to use it)')
         # penalty walls ran at h/dx 0.84 and collapsed at 1.19; 1.03 was not measured
         if phys.walls and phys.wall_model == "penalty" and self.h / self.dx > 1.1:
             notes.append(f"h/dx = {self.h / self.dx:.2f} (resolution.neighbours = {self.resolution.neighbours}) with "

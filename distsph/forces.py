@@ -13,9 +13,9 @@ For each owned particle i it evaluates, from SCHEME.md,
 
 The terms live in their own modules as Warp functions; this module only
 fuses them into one pass so each pair is read once. What the scene does not
-need is not compiled in: ``diffusion="off"`` drops the diffusion sum, ``viscosity=False``
-the viscous sum, an empty
-wall set drops the wall code, the penalty model drops the ghost transforms.
+need is not compiled in: ``diffusion="off"`` drops the diffusion sum,
+``viscosity=False`` the viscous sum, an empty wall set the wall code, the
+penalty model the ghost transforms.
 """
 
 

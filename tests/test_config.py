@@ -116,6 +116,16 @@ def test_a_wide_kernel_with_penalty_walls_is_advised_against(neighbours, model, 
     assert all(f"resolution.neighbours = {neighbours}" in n and "collapsed" in n for n in notes)
 
 
+@pytest.mark.parametrize("viscosity,alpha,warned", [("off", 0.01, False), ("off", 0.05, True),
+                                                    ("artificial", 0.05, False)])
+def test_an_alpha_without_the_viscosity_is_named(viscosity, alpha, warned):
+    """physics.alpha changed while physics.viscosity is off does nothing: the start-up log says so."""
+    cfg = tank(physics={"viscosity": viscosity, "alpha": alpha})
+    notes = [n for n in cfg.advisories() if "physics.alpha" in n]
+    assert bool(notes) == warned
+    assert all(f"physics.alpha = {alpha:g} has no effect" in n for n in notes)
+
+
 @pytest.mark.parametrize("path", sorted((ROOT / "cases").glob("*.toml")), ids=lambda p: p.name)
 def test_every_shipped_case_loads(path):
     """A case file in cases/ that no longer validates (a renamed key, a range) fails here, not on a GPU."""
