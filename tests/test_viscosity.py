@@ -82,3 +82,19 @@ def test_viscosity_stops_a_head_on_pair(wp):
     acc = st["acc"].numpy()[:n]
     rel = np.dot(acc[j] - acc[i], e)  # > 0: j is pushed away from i
     assert rel > 100.0 * cfg.physics.gravity, rel
+
+
+def test_viscosity_off_is_the_default_and_ignores_alpha(wp):
+    """The paper's scheme is inviscid: no viscosity unless a case names it, whatever alpha says."""
+    assert tank().physics.viscosity == "off"
+    acc = []
+    for alpha in (0.01, 0.5):
+        s = Solver(_block("off", alpha=alpha), Distributor(), "cpu")
+        s.populate()
+        st = s.state
+        n = st.n_own
+        v = np.random.default_rng(5).normal(0.0, 0.05, size=(n, 3)) * np.array([1.0, 0.0, 1.0])
+        st["v"].assign(np.concatenate([v, st["v"].numpy()[n:]]))
+        s.evaluate()
+        acc.append(st["acc"].numpy()[:n].copy())
+    np.testing.assert_array_equal(acc[0], acc[1])

@@ -3,8 +3,8 @@
     python run_steps.py CASE STEPS PRECISION OUT.npz [uniform|balanced] [rebalance_every]
 
 CASE is "still" or "dam" (tests/helpers.py), "dam_mirror" the dam break with mirrored walls,
-"dam_wide" that with a wider kernel (N = 150 at the same dx) and the artificial viscosity. The npz holds gid, x, v, drho of
-every particle (gathered), the dt of every step as seen by each rank, and the
+"dam_wide" that with a wider kernel (N = 150 at the same dx) and the artificial viscosity.
+The npz holds gid, x, v, drho of every particle (gathered), the dt of every step as seen by each rank, and the
 owned counts per rank. The device is $DISTSPH_DEVICE (default cpu; benchmarks/gpu_check.py
 runs this script on cuda and compares with a CPU result).
 """
