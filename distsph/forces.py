@@ -115,7 +115,7 @@ def make_derivative_kernel(scalar, *, walls: tuple[str, ...], diffusion: str, re
                                     diff = diff + diffusion_pair(drho_i - drho_j, r_ij, r2, g_i, g_j, gw, vol_j)
                                 force = force + pressure_pair(p_i, pressure(drho_j, p.cs2), gw, vol_j)
                                 if wp.static(with_viscosity):
-                                    visc = visc + viscous_pair(v_ij, r_ij, r2, gw, rho_i, p.rho0 + drho_j, vol_j, p.h)
+                                    visc = visc + viscous_pair(v_ij, r_ij, r2, gw, rho_i, p.rho0 + drho_j, nb.mass[k], p.h)
                                 vmax = wp.max(vmax, wp.abs(wp.dot(v_ij, r_ij)) / r2)
         a = force / rho_i + p.gravity
         if wp.static(with_viscosity):

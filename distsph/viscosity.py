@@ -27,13 +27,12 @@ def make_viscosity(scalar):
     V = wp.types.vector(3, S)
 
     @wp.func
-    def viscous_pair(v_ij: V, r_ij: V, r2: S, grad_w: V, rho_i: S, rho_j: S, vol_j: S, h: S):
+    def viscous_pair(v_ij: V, r_ij: V, r2: S, grad_w: V, rho_i: S, rho_j: S, m_j: S, h: S):
         """-m_j Pi_ij gradW_ij / (alpha c_s): the caller multiplies the sum by alpha c_s once."""
         vr = wp.dot(v_ij, r_ij)
         out = V()
         if vr < S(0.0):
             mu = h * vr / (r2 + S(0.01) * h * h)
-            m_j = vol_j * rho_j
             out = (m_j * S(2.0) * mu / (rho_i + rho_j)) * grad_w
         return out
 
