@@ -1,6 +1,6 @@
 """Same case, same code, CPU against GPU (a device check, run on the GPU machine).
 
-    python benchmarks/gpu_check.py REF_DIR [--steps 200] [--mpirun mpirun ...]
+    python benchmarks/gpu_check.py REF_DIR [--steps 200] [--only CASE,CASE] [--mpirun mpirun ...]
 
 REF_DIR holds ``cpu_{case}_{precision}.npz`` written on a CPU machine by
 ``tests/mpi_scripts/run_steps.py`` (``python benchmarks/gpu_check.py REF_DIR --make-ref``
@@ -46,16 +46,20 @@ def main() -> int:
     ap.add_argument("--steps", type=int, default=200)
     ap.add_argument("--make-ref", action="store_true", help="write the CPU references (run on a CPU machine)")
     ap.add_argument("--mpirun", default="mpirun --allow-run-as-root --oversubscribe")
+    ap.add_argument("--only", default="", help="comma-separated case names (default: all of CASES)")
     args = ap.parse_args()
+    cases = [c for c in CASES if not args.only or c[0] in args.only.split(",")]
+    if not cases:
+        ap.error(f"--only {args.only!r} names none of {sorted({c for c, _ in CASES})}")
     args.ref_dir.mkdir(parents=True, exist_ok=True)
     py = [sys.executable, str(SCRIPT)]
     if args.make_ref:
-        for case, prec in CASES:
+        for case, prec in cases:
             run([*py, case, str(args.steps), prec, str(args.ref_dir / f"cpu_{case}_{prec}.npz")], "cpu")
         return 0
     rows = ["| case | precision | ranks | particles | same set | max |dx| / dx | max |dv| [m/s] | max |d dt| [s] |",
             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
-    for case, prec in CASES:
+    for case, prec in cases:
         ref = dict(np.load(args.ref_dir / f"cpu_{case}_{prec}.npz"))
         for ranks in (1, 2):
             out = args.ref_dir / f"gpu_{case}_{prec}_{ranks}.npz"
