@@ -48,9 +48,11 @@ def main() -> int:
     ap.add_argument("--mpirun", default="mpirun --allow-run-as-root --oversubscribe")
     ap.add_argument("--only", default="", help="comma-separated case names (default: all of CASES)")
     args = ap.parse_args()
-    cases = [c for c in CASES if not args.only or c[0] in args.only.split(",")]
-    if not cases:
-        ap.error(f"--only {args.only!r} names none of {sorted({c for c, _ in CASES})}")
+    known = sorted({c for c, _ in CASES})
+    wanted = set(args.only.split(",")) if args.only else set(known)
+    if wanted - set(known):
+        ap.error(f"--only: unknown case(s) {sorted(wanted - set(known))}; the cases are {known}")
+    cases = [c for c in CASES if c[0] in wanted]
     args.ref_dir.mkdir(parents=True, exist_ok=True)
     py = [sys.executable, str(SCRIPT)]
     if args.make_ref:
