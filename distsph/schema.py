@@ -85,7 +85,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
     "time": {
         "end": Key(1.0, float, "simulated end time [s]", 0.0, 1e5),
         "cfl": Key(0.2, float, "CFL number of the adaptive step", 0.0, 2.0, True),
-        "max_steps": Key(0, int, "stop at this step number, counted from t = 0 across restarts (0: no limit)", 0, 10**10),
+        "max_steps": Key(0, int, "stop at this step number, counted from t = 0 across restarts "
+                         "(0: no limit)", 0, 10**10),
         "wall_limit": Key(0.0, float, "checkpoint and stop after this much wall time [s] (0: no limit); "
                           "continue with --restart", 0.0, 1e8),
         "dt_min_ratio": Key(1e-3, float, "stop when dt falls below this fraction of the still-water step "
