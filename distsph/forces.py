@@ -108,14 +108,16 @@ def make_derivative_kernel(scalar, *, walls: tuple[str, ...], diffusion: str, re
                                     drho_j = drho_j + S(ghost_drho(mir, r, pair_x(nb, k)))
                                     v_j = wp.cw_mul(sg, v_j)
                                     g_j = wp.cw_mul(sg, g_j) + V(mir.grad_0[r])
-                                vol_j = nb.mass[k] / (p.rho0 + drho_j)
+                                m_j = nb.mass[k]
+                                rho_j = p.rho0 + drho_j
+                                vol_j = m_j / rho_j
                                 v_ij = vi - v_j
                                 conv = conv + continuity_pair(rho_i, v_ij, gw, vol_j)
                                 if wp.static(with_diffusion):
                                     diff = diff + diffusion_pair(drho_i - drho_j, r_ij, r2, g_i, g_j, gw, vol_j)
                                 force = force + pressure_pair(p_i, pressure(drho_j, p.cs2), gw, vol_j)
                                 if wp.static(with_viscosity):
-                                    visc = visc + viscous_pair(v_ij, r_ij, r2, gw, rho_i, p.rho0 + drho_j, nb.mass[k], p.h)
+                                    visc = visc + viscous_pair(v_ij, r_ij, r2, gw, rho_i, rho_j, m_j, p.h)
                                 vmax = wp.max(vmax, wp.abs(wp.dot(v_ij, r_ij)) / r2)
         a = force / rho_i + p.gravity
         if wp.static(with_viscosity):
