@@ -118,7 +118,7 @@ def make_derivative_kernel(scalar, *, walls: tuple[str, ...], diffusion: str, re
                                 force = force + pressure_pair(p_i, pressure(drho_j, p.cs2), gw, vol_j)
                                 if wp.static(with_viscosity):
                                     visc = visc + viscous_pair(v_ij, r_ij, r2, gw, rho_i, rho_j, m_j, p.h)
-                                vmax = wp.max(vmax, wp.abs(wp.dot(v_ij, r_ij)) / r2)
+                                vmax = wp.max(vmax, wp.abs(wp.dot(v_ij, r_ij)) / (r2 + p.closing_eta2))
         a = force / rho_i + p.gravity
         if wp.static(with_viscosity):
             a = a + p.visc_coef * visc

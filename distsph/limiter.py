@@ -51,15 +51,17 @@ def _wall_words(r: dict) -> str:
 
 
 def closest_closing(xi: np.ndarray, vi: np.ndarray, x: np.ndarray, v: np.ndarray, delta: float,
-                    period_y: float = 0.0, reflections: list[dict] | None = None) -> tuple[int, float, float, str]:
-    """The neighbour j of a particle at xi [m] with velocity vi [m/s] that has the largest |v_ij . r_ij| / r_ij^2.
+                    period_y: float = 0.0, reflections: list[dict] | None = None,
+                    eta2: float = 0.0) -> tuple[int, float, float, str, float]:
+    """The neighbour j of a particle at xi [m] with velocity vi [m/s] that has the largest |v_ij . r_ij| / (r_ij^2 + eta2).
 
     x, v: every slot's position [m] and velocity [m/s]; neighbours lie within
     ``delta`` [m], with their periodic y images when ``period_y`` [m] > 0 and
     their mirror images x_j' = S x_j + o, v_j' = S v_j across the mirrored walls
     near xi (``reflections``; the particle's own image among them).
+    ``eta2`` [m^2]: the step's softening (``time.closing_softening`` h^2, timestep.py).
     Returns (slot j, |r_ij| [m], closing speed |v_ij . r_ij| / |r_ij| [m/s],
-    the wall of the image or "" for a particle itself); j = -1 when none.
+    the wall of the image or "" for a particle itself, the term [1/s]); j = -1 when none.
     """
     reach = math.ceil(delta / period_y) if period_y > 0.0 else 0
     best = (-1, math.inf, 0.0, "", -1.0)  # slot, distance, closing speed, wall, term
@@ -72,20 +74,22 @@ def closest_closing(xi: np.ndarray, vi: np.ndarray, x: np.ndarray, v: np.ndarray
             if near.size == 0:
                 continue
             rate = np.abs(np.einsum("ij,ij->i", v_ij[near], r[near]))
-            term = rate / r2[near]
+            term = rate / (r2[near] + eta2)
             m = int(np.argmax(term))
             if term[m] > best[4]:
                 dist = math.sqrt(r2[near[m]])
                 best = (int(near[m]), dist, float(rate[m]) / dist, wall, float(term[m]))
-    return best[:4]
+    return best
 
 
 def limiting_particle(dt_each: np.ndarray, fields: dict, n_own: int, *, h: float, cs: float, delta: float,
-                      dx: float, period_y: float = 0.0, reflections: list[dict] | None = None) -> tuple[float, str]:
+                      dx: float, period_y: float = 0.0, reflections: list[dict] | None = None,
+                      eta2: float = 0.0) -> tuple[float, str]:
     """(its bracket [s], a sentence) for the owned particle with the smallest bracket ``dt_each`` [s].
 
     ``fields``: host copies of every slot's "x", "v", "acc", "gid" (owned first);
-    ``reflections``: the mirrored walls (``mirror.reflections``), None for penalty walls.
+    ``reflections``: the mirrored walls (``mirror.reflections``), None for penalty walls;
+    ``eta2`` [m^2]: the closing term's softening (timestep.py).
     (inf, "") when the rank owns no particle.
     """
     if n_own == 0:
@@ -95,8 +99,8 @@ def limiting_particle(dt_each: np.ndarray, fields: dict, n_own: int, *, h: float
     where = f"global id {int(gid[i])} at ({x[i, 0]:.4f}, {x[i, 1]:.4f}, {x[i, 2]:.4f}) m"
     amag = float(np.linalg.norm(acc[i]))
     by_force = math.sqrt(h / amag) if amag > 0.0 else math.inf
-    j, dist, speed, wall = closest_closing(x[i], v[i], x, v, delta, period_y, reflections)
-    if j < 0 or by_force <= h / (cs + h * speed / dist):
+    j, dist, speed, wall, term = closest_closing(x[i], v[i], x, v, delta, period_y, reflections, eta2)
+    if j < 0 or by_force <= h / (cs + h * term):
         return float(dt_each[i]), f"the step is set by {where}: its acceleration {amag:.3g} m/s^2"
     who = f"global id {int(gid[j])}"
     if wall:

@@ -39,6 +39,7 @@ def params_struct(scalar):
         wall_dc: S         # contact distance [m]
         box_hi: wp.vec3d   # far wall planes (x = L, y = W, z = top) [m]
         det_min: S         # renormalisation fallback threshold on det(M_i)
+        closing_eta2: S    # eta^2 of the step's closing term (timestep.py) [m^2]
 
     return Params
 
@@ -68,4 +69,5 @@ def make_params(cfg, precision):
     P.wall_dc = cfg.wall_contact  # with mirrored walls the spring is only a backstop (walls.py)
     P.box_hi = wp.vec3d(cfg.domain.length, cfg.width, cfg.domain.height)
     P.det_min = cfg.numerics.det_threshold
+    P.closing_eta2 = cfg.time.closing_softening * h * h
     return P

@@ -89,6 +89,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
                          "(0: no limit)", 0, 10**10),
         "wall_limit": Key(0.0, float, "checkpoint and stop after this much wall time [s] (0: no limit); "
                           "continue with --restart", 0.0, 1e8),
+        "closing_softening": Key(0.0, float, "eta^2 / h^2 in the step's closing term h abs(v_ij . r_ij) / (r_ij^2 "
+                                 "+ eta^2); 0: the paper's eq. 20 (SCHEME.md); 0.01: Monaghan's (1992), with which a "
+                                 "pair pressed onto one point no longer collapses the step (timestep.py)", 0.0, 1.0),
         "dt_min_ratio": Key(1e-3, float, "stop when dt falls below this fraction of the still-water step "
                             "cfl h / c_s (a collapsed step: the run would crawl); 0: never", 0.0, 1.0),
     },

@@ -311,7 +311,8 @@ class Solver:
         local = limiting_particle(each.numpy(), fields, st.n_own, h=cfg.h, cs=cfg.sound_speed,
                                   delta=cfg.resolution.delta, dx=cfg.dx,
                                   period_y=cfg.width if self.periodic_y else 0.0,
-                                  reflections=mirror_reflections(cfg) if self.mirrored else None)
+                                  reflections=mirror_reflections(cfg) if self.mirrored else None,
+                                  eta2=cfg.time.closing_softening * cfg.h**2)
         return min(self.dist.allgather(local))[1]
 
     def _largest(self, name: str) -> tuple[float, int]:

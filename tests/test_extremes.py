@@ -85,6 +85,21 @@ def test_collapsed_step_names_the_pair_that_sets_it(wp):
         s.step()
 
 
+def test_softened_closing_term_keeps_the_step_of_a_pair_pressed_onto_one_point(wp):
+    """time.closing_softening = 0.01 (Monaghan's eta^2 = 0.01 h^2): the same pair leaves the step near c_s's."""
+    s = _solver(tank(time={"closing_softening": 0.01}), wp)
+    s.step()
+    before = s.last_dt
+    x = s.state["x"].numpy()[: s.state.n_own]
+    i = 25
+    j = int(np.argsort(np.linalg.norm(x - x[i], axis=1))[1])
+    for c in range(3):
+        _poke(s, "x", j, c, x[i, c] + (1e-10 if c == 0 else 0.0))
+        _poke(s, "v", j, c, float(s.state["v"].numpy()[i, c]) + (1e-2 if c == 0 else 0.0))
+    # bounded by |v_ij| / (2 eta) = 5 |v_ij| / h: 0.05 m/s beside c_s, so the step changes by well under 1 %
+    assert s.step() == pytest.approx(before, rel=0.01)
+
+
 def test_collapsed_step_at_a_mirrored_wall_names_the_particle_and_its_own_image(wp):
     """A bottom particle 1e-10 m above a mirrored bottom, moving down at 1 cm/s: its own image sets the step."""
     s = _solver(tank(physics={"wall_model": "mirror"}), wp)
