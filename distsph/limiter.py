@@ -53,7 +53,7 @@ def _wall_words(r: dict) -> str:
 def closest_closing(xi: np.ndarray, vi: np.ndarray, x: np.ndarray, v: np.ndarray, delta: float,
                     period_y: float = 0.0, reflections: list[dict] | None = None,
                     eta2: float = 0.0) -> tuple[int, float, float, str, float]:
-    """The neighbour j of a particle at xi [m] with velocity vi [m/s] that has the largest |v_ij . r_ij| / (r_ij^2 + eta2).
+    """The neighbour j of a particle at xi [m] with velocity vi [m/s] with the largest |v_ij . r_ij| / (r_ij^2 + eta2).
 
     x, v: every slot's position [m] and velocity [m/s]; neighbours lie within
     ``delta`` [m], with their periodic y images when ``period_y`` [m] > 0 and
@@ -105,5 +105,6 @@ def limiting_particle(dt_each: np.ndarray, fields: dict, n_own: int, *, h: float
     who = f"global id {int(gid[j])}"
     if wall:
         who = f"its own mirror image across {wall}" if j == i else f"the mirror image of {who} across {wall}"
+    hint = "" if eta2 > 0.0 else " (time.closing_softening = 0.01, Monaghan's, bounds this term: timestep.py)"
     return float(dt_each[i]), (f"the step is set by {where}: {who} closes on it at "
-                               f"{speed:.3g} m/s from {dist:.3g} m ({dist / dx:.3g} dx) away")
+                               f"{speed:.3g} m/s from {dist:.3g} m ({dist / dx:.3g} dx) away{hint}")

@@ -42,6 +42,16 @@ def _poke(s, field, index, component, value):
     return int(s.state["gid"].numpy()[index])
 
 
+def _press_pair(s, i: int) -> tuple[int, int]:
+    """Put particle i's nearest neighbour j 1e-10 m from it along x, closing at 1 cm/s; returns (i, j)."""
+    x = s.state["x"].numpy()[: s.state.n_own]
+    j = int(np.argsort(np.linalg.norm(x - x[i], axis=1))[1])
+    for c in range(3):
+        _poke(s, "x", j, c, x[i, c] + (1e-10 if c == 0 else 0.0))
+        _poke(s, "v", j, c, float(s.state["v"].numpy()[i, c]) + (1e-2 if c == 0 else 0.0))
+    return i, j
+
+
 def test_particle_through_the_bottom_is_reported_with_its_id(wp):
     s = _solver(tank(), wp)
     s.step()
@@ -72,16 +82,12 @@ def test_collapsed_step_names_the_pair_that_sets_it(wp):
     """Two particles pressed onto one point (1e-10 m apart, 1 cm/s apart): the message names both and the gap."""
     s = _solver(tank(), wp)
     s.step()
-    x = s.state["x"].numpy()[: s.state.n_own]
-    i = 25
-    j = int(np.argsort(np.linalg.norm(x - x[i], axis=1))[1])  # its nearest neighbour
-    for c in range(3):
-        _poke(s, "x", j, c, x[i, c] + (1e-10 if c == 0 else 0.0))
-        _poke(s, "v", j, c, float(s.state["v"].numpy()[i, c]) + (1e-2 if c == 0 else 0.0))
+    i, j = _press_pair(s, 25)
     gi, gj = (int(g) for g in s.state["gid"].numpy()[[i, j]])
     pair = rf"(global id {gi} at .* global id {gj}|global id {gj} at .* global id {gi}) closes on it"
     with pytest.raises(ParticleLost, match=rf"^time step collapsed .*the step is set by {pair} at 0.01 m/s "
-                                           rf"from [0-9.]+e-10 m \([0-9.]+e-08 dx\) away"):
+                                           rf"from [0-9.]+e-10 m \([0-9.]+e-08 dx\) away \(time.closing_softening "
+                                           rf"= 0.01, Monaghan's, bounds this term"):
         s.step()
 
 
@@ -90,12 +96,7 @@ def test_softened_closing_term_keeps_the_step_of_a_pair_pressed_onto_one_point(w
     s = _solver(tank(time={"closing_softening": 0.01}), wp)
     s.step()
     before = s.last_dt
-    x = s.state["x"].numpy()[: s.state.n_own]
-    i = 25
-    j = int(np.argsort(np.linalg.norm(x - x[i], axis=1))[1])
-    for c in range(3):
-        _poke(s, "x", j, c, x[i, c] + (1e-10 if c == 0 else 0.0))
-        _poke(s, "v", j, c, float(s.state["v"].numpy()[i, c]) + (1e-2 if c == 0 else 0.0))
+    _press_pair(s, 25)
     # bounded by |v_ij| / (2 eta) = 5 |v_ij| / h: 0.05 m/s beside c_s, so the step changes by well under 1 %
     assert s.step() == pytest.approx(before, rel=0.01)
 
