@@ -96,6 +96,11 @@ class Config:
         return self.time.cfl * self.h / self.sound_speed
 
     @property
+    def closing_eta2(self) -> float:
+        """eta^2 of the step's closing term, ``time.closing_softening`` h^2 [m^2] (timestep.py)."""
+        return self.time.closing_softening * self.h**2
+
+    @property
     def sample_cell(self) -> float:
         """Width of the surface sampling cells [m]: ``output.sample_cell``, or delta where it is 0 (sampling.py)."""
         return self.output.sample_cell or self.resolution.delta

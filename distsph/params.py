@@ -69,5 +69,5 @@ def make_params(cfg, precision):
     P.wall_dc = cfg.wall_contact  # with mirrored walls the spring is only a backstop (walls.py)
     P.box_hi = wp.vec3d(cfg.domain.length, cfg.width, cfg.domain.height)
     P.det_min = cfg.numerics.det_threshold
-    P.closing_eta2 = cfg.time.closing_softening * h * h
+    P.closing_eta2 = cfg.closing_eta2
     return P

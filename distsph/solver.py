@@ -312,7 +312,7 @@ class Solver:
                                   delta=cfg.resolution.delta, dx=cfg.dx,
                                   period_y=cfg.width if self.periodic_y else 0.0,
                                   reflections=mirror_reflections(cfg) if self.mirrored else None,
-                                  eta2=cfg.time.closing_softening * cfg.h**2)
+                                  eta2=cfg.closing_eta2)
         return min(self.dist.allgather(local))[1]
 
     def _largest(self, name: str) -> tuple[float, int]:
