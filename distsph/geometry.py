@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .analysis.sgn import solitary_wavenumber
+from .solitary import solitary_wavenumber
 
 
 @dataclass(frozen=True)

@@ -36,6 +36,7 @@ import math
 
 import numpy as np
 
+from ..solitary import solitary_wavenumber
 from .wave import GRAVITY
 
 
@@ -128,11 +129,6 @@ def initial_G(h, u, dx: float):
     hg = np.concatenate(([h3[0]], h3, [h3[-1]]))
     flux = 0.5 * (hg[1:] + hg[:-1]) * (ug[1:] - ug[:-1]) / dx
     return u * h - (flux[1:] - flux[:-1]) / (3.0 * dx)
-
-
-def solitary_wavenumber(A: float, H: float) -> float:
-    """kappa = sqrt(3 A / (4 H^2 (H + A))) [1/m] of the SGN solitary wave of amplitude A on depth H [m]."""
-    return math.sqrt(3.0 * A / (4.0 * H * H * (H + A)))
 
 
 def solitary_wave(x, A: float, H: float, x0: float, g: float = GRAVITY):
