@@ -159,6 +159,7 @@ def test_wave_speed_recovers_c2(record_c2, resample):
     assert np.max(np.abs(s.c / c_true - 1.0)) < 2e-3
     assert np.all((s.x >= WINDOW[0]) & (s.x <= WINDOW[1]))
     assert wave.sigma_II(s.c, s.A, H, C0) < 2e-3
+    assert np.max(np.abs(wave.deviation_from_c2(s.c, s.A, H, C0))) < 2e-3
     assert 0.25 < np.min(s.A / H) and np.max(s.A / H) < 0.45
 
 
@@ -175,6 +176,9 @@ def test_sigma_II_of_a_c1_wave_is_the_c1_c2_offset(record_c1):
     assert offset > 0.01
     assert wave.sigma_II(s.c, s.A, H, C0) == pytest.approx(offset, rel=0.10)
     assert wave.rms_c1(s.c, s.A, H, C0) < 2e-3
+    c1, c2 = wave.c1(s.A / H, C0), wave.c2(s.A / H, C0)
+    np.testing.assert_allclose(wave.deviation_from_c2(s.c, s.A, H, C0), (c1 - c2) / c2, atol=2e-3)
+    assert np.all(wave.deviation_from_c2(s.c, s.A, H, C0) > 0.005)
 
 
 def test_wave_speed_short_record_and_bad_options():
@@ -279,10 +283,16 @@ def test_analyze_runs_writes_figures_json_and_report(tmp_path):
     assert full["column_height"] == pytest.approx(0.17)
     assert full["still_level_m"] == pytest.approx(H + 0.0039 / 2, abs=1e-9)
     assert full["depth_used_m"] == H and full["depth_source"] == "depth_filled"
+    devs = np.array(full["speeds"]["c_minus_c2_over_c2"])
+    assert devs.size == full["n_speeds"] and np.max(np.abs(devs)) < 5e-3
+    c0 = full["c0_m_s"]
+    c2k = wave.c2(np.array(full["speeds"]["A_m"]) / H, c0)
+    assert np.sqrt(np.mean((devs * c2k) ** 2)) / c0 == pytest.approx(full["sigma_II"], rel=1e-9)
     short = json.loads((out / "summary_short.json").read_text())
     assert short["n_speeds"] == 0 and short["sigma_II"] is None and "no wave speed" in short["message"]
     text = (out / "report.md").read_text()
     assert "| full |" in text and "no wave speed" in text and "fig7_full.png" in text
+    assert "(c - c2)/c2 [%]" in text and "- **full**: t = " in text and "- **short**: t =" not in text
     assert "speeds from peaks inside 9 to 4 m from x = L" in text and "amplitude_time.png" in text
     assert [s["name"] for s in summaries] == ["full", "short"]
 

@@ -184,7 +184,8 @@ def summarize(run: dict, m: dict) -> dict:
            "depth_used_m": p["depth"], "depth_source": p["depth_source"], "still_level_m": m["level"],
            "level_minus_depth_m": m["level"] - p["depth"], "c0_m_s": c0,
            "shape_fit": m["shape"]._asdict(), "t_end_s": float(run["time"][-1]) if run["time"].size else None,
-           "speeds": {"t_s": s.t.tolist(), "c_m_s": s.c.tolist(), "A_m": s.A.tolist()},
+           "speeds": {"t_s": s.t.tolist(), "c_m_s": s.c.tolist(), "A_m": s.A.tolist(),
+                      "c_minus_c2_over_c2": wave.deviation_from_c2(s.c, s.A, p["depth"], c0).tolist()},
            "peak_tracking": m["peak"], "message": _speed_message(run, m),
            "model": run["meta"].get("model", "SPH")}
     out.update({k: p[k] for k in ("delta", "dx", "length", "t_s", "depth_nominal", "depth_filled",
@@ -291,6 +292,20 @@ def _stretch_words(summaries: list) -> str:
     return ", ".join(f"{far:g} to {near:g} m from x = L" for far, near in spans) or "the stretch"
 
 
+def _per_sample_lines(summaries: list) -> list:
+    """One line per run with speeds: the sample times and (c - c2)/c2 [%] at each."""
+    rows = [s for s in summaries if s["n_speeds"]]
+    if not rows:
+        return []
+    lines = ["", "Per-sample speeds against c2 (the samples sigma_II pools), (c - c2)/c2 [%]:", ""]
+    for s in rows:
+        sp = s["speeds"]
+        times = ", ".join(f"{t:.2f}" for t in sp["t_s"])
+        devs = ", ".join("-" if d is None else f"{100 * d:+.2f}" for d in sp["c_minus_c2_over_c2"])
+        lines.append(f"- **{s['name']}**: t = {times} s: {devs}")
+    return lines
+
+
 def report_markdown(summaries: list, study: dict) -> str:
     """The Markdown report: one table row per run, messages, then the figures."""
     lines = ["# Solitary-wave analysis", "",
@@ -312,6 +327,7 @@ def report_markdown(summaries: list, study: dict) -> str:
             f"| {_fmt(s['mean_abs_c1_minus_c2_over_c0'], '.3e')} | {_fmt(s['shape_fit']['rms_over_A'], '.3f')} "
             f"| {_fmt(s['particle_steps'], '.3g')} | {_fmt(s['wall_time_s'], '.4g')} | {s['devices'] or '-'} |")
     lines += [""] + [f"- **{s['name']}**: {s['message']}" for s in summaries if s["message"]]
+    lines += _per_sample_lines(summaries)
     lines += ["", "## Figures", "", f"![Fig. 4]({study['fig4']})", "", f"![Fig. 5]({study['fig5']})", "",
               f"![crest amplitude]({study['amplitude']})", ""]
     for s in summaries:

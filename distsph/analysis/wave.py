@@ -282,6 +282,17 @@ def rms_c1(c_k, A_k, H: float, c0: float) -> float:
     return _rms_rel(c_k, c1(np.asarray(A_k, dtype=float) / H, c0), c0)
 
 
+def deviation_from_c2(c_k, A_k, H: float, c0: float):
+    """Per-sample relative deviation (c_k - c2(A_k/H)) / c2(A_k/H) [-] (SCHEME.md, wave analysis).
+
+    sigma_II pools these into one number; this keeps them apart, so that a wave still settling
+    where the stretch begins (a few slow first speeds) shows apart from a bias of every speed.
+    ``c_k`` [m/s], ``A_k`` [m], ``H`` [m], ``c0`` [m/s].
+    """
+    c_theory = c2(np.asarray(A_k, dtype=float) / H, c0)
+    return (np.asarray(c_k, dtype=float) - c_theory) / c_theory
+
+
 def _rms_rel(c_k, c_theory, c0: float) -> float:
     c_k = np.asarray(c_k, dtype=float)
     if c_k.size == 0:
