@@ -45,7 +45,9 @@ def _parser() -> argparse.ArgumentParser:
     info.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     info.set_defaults(func=cmd_info)
     ana = sub.add_parser("analyze", help="wave speed, sigma_II, KdV shape: figures and report")
-    ana.add_argument("run_dirs", nargs="+", type=Path)
+    ana.add_argument("run_dirs", nargs="+", type=Path, metavar="RUN_DIR",
+                     help="run directories; a summary_NAME.json of an earlier analysis joins Fig. 4, Fig. 5 "
+                          "and the report's table as it was measured")
     ana.add_argument("--out", type=Path, help="folder for figures and report")
     ana.add_argument("--resample", choices=("filter", "fine"), default="filter")
     ana.add_argument("--peak", choices=("crest", "parabola", "cellmax", "none"), default="crest",

@@ -297,6 +297,30 @@ def test_analyze_runs_writes_figures_json_and_report(tmp_path):
     assert [s["name"] for s in summaries] == ["full", "short"]
 
 
+def test_an_earlier_summary_joins_the_cross_run_figures(tmp_path):
+    rec = synthetic.soliton_record(amplitude=0.045, amplitude_end=0.031, delta=0.01, dx=0.0039)
+    _write_run(tmp_path / "old", rec, meta=True)
+    (old,) = report.analyze_runs(tmp_path / "old", tmp_path / "first")
+    slow = synthetic.soliton_record(amplitude=0.045, amplitude_end=0.031, delta=0.01, dx=0.0039, speed="c1")
+    _write_run(tmp_path / "new", slow, meta=True)
+    summary_file = tmp_path / "first" / "summary_old.json"
+    both = report.analyze_runs([tmp_path / "new", summary_file], tmp_path / "second")
+    assert [s["name"] for s in both] == ["new", "old"]
+    assert both[1]["sigma_II"] == old["sigma_II"] and both[1]["figures"] is None
+    assert both[0]["sigma_II"] > 3 * old["sigma_II"]  # the c1 record, measured anew
+    out = tmp_path / "second"
+    assert not (out / "summary_old.json").exists() and (out / "summary_new.json").is_file()
+    for name in ("fig4_speed_amplitude.png", "fig5_sigma_delta.png", "amplitude_time.png", "fig7_new.png"):
+        assert (out / name).stat().st_size > 0, name
+    text = (out / "report.md").read_text()
+    assert "| old |" in text and "| new |" in text and "- **old**: t = " in text
+    assert f"the row of `{summary_file}` (an earlier analysis" in text and "fig7_old.png" not in text
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"name": "x", "sigma_II": 0.1}))
+    with pytest.raises(ValueError, match="bad.json: not a distsph analysis summary .no delta, column_height"):
+        report.analyze_runs([tmp_path / "new", bad], tmp_path / "third")
+
+
 def test_analyze_one_run_defaults_to_its_analysis_folder(tmp_path):
     rec = synthetic.soliton_record(amplitude=0.04, delta=0.01, dx=0.0039, duration=1.5)
     _write_run(tmp_path / "one", rec, meta=False)

@@ -115,6 +115,8 @@ def _amplitude(measured: list, summaries: list):
     """A/H of the tracked crest against time, a moving average over the speed window, every run."""
     fig, ax = _axes()
     for m, s in zip(measured, summaries):
+        if m["A"] is None:  # an earlier analysis' summary holds no time series
+            continue
         a_h, t, w = m["A"] / m["params"]["depth"], m["t"], m["window"]
         ok = np.isfinite(a_h)
         if ok.sum() > w:

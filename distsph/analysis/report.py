@@ -16,6 +16,7 @@ import logging
 import math
 import tomllib
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -60,6 +61,38 @@ def load_run(run_dir) -> dict:
         raise ValueError(f"{path}: /surface is empty or /surface/height is not (time, x) shaped")
     run["config"] = _parse_config(run["meta"].get("config_toml"), run_dir / "config.toml")
     return run
+
+
+def load_summary(path) -> dict:
+    """An earlier analysis' ``summary_<name>.json`` as a summary of this one.
+
+    Its figures stay where they were drawn (``figures`` becomes None and
+    ``summary_file`` names the file); only its per-sample speeds join Fig. 4,
+    Fig. 5 and the report's table, measured the way the summary says
+    (``peak_tracking``, ``x_range_m``, ``window_samples``), not re-measured.
+    """
+    path = Path(path)
+    try:
+        s = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{path}: not a readable summary JSON ({exc})") from exc
+    need = ("name", "sigma_II", "delta", "column_height", "speeds", "c0_m_s", "depth_used_m", "shape_fit")
+    missing = [k for k in need if not isinstance(s, dict) or k not in s]
+    if missing:
+        raise ValueError(f"{path}: not a distsph analysis summary (no {', '.join(missing)})")
+    sp = s["speeds"]
+    if "c_minus_c2_over_c2" not in sp:  # summaries written before the per-sample deviations
+        sp["c_minus_c2_over_c2"] = _clean(wave.deviation_from_c2(
+            np.asarray(sp["c_m_s"], float), np.asarray(sp["A_m"], float), s["depth_used_m"], s["c0_m_s"]).tolist())
+    return dict(s, figures=None, summary_file=str(path))
+
+
+def _measured_from_summary(s: dict) -> dict:
+    """What Fig. 4 reads of a run, from a summary's per-sample speeds; no time series (``A`` None)."""
+    sp = s["speeds"]
+    speeds = SimpleNamespace(t=np.asarray(sp["t_s"], float), c=np.asarray(sp["c_m_s"], float),
+                             A=np.asarray(sp["A_m"], float))
+    return {"params": {"depth": s["depth_used_m"]}, "c0": s["c0_m_s"], "speeds": speeds, "A": None}
 
 
 def _attrs(node) -> dict:
@@ -238,17 +271,25 @@ def analyze_runs(run_dirs, out_dir=None, *, window: int = 20, resample: str = "f
                  stretch: tuple[float, float] = WINDOW_FROM_RIGHT) -> list[dict]:
     """Analyse runs and write figures, ``summary_<name>.json`` and ``report.md``.
 
-    ``run_dirs``: one run directory or a list. ``out_dir`` defaults to
+    ``run_dirs``: one run directory or a list; an entry ending in ``.json``
+    is an earlier analysis' summary (:func:`load_summary`). ``out_dir`` defaults to
     ``RUN_DIR/analysis/`` for one run, else ``analysis/`` beside the first run.
     Returns the per-run summaries (the JSON contents). ``window``,
     ``resample``, ``t_fit`` [s], ``refine`` and ``follow`` [m] as in :func:`wave.wave_speed`,
     :func:`wave.shape_fit` and :func:`wave.track_peak`; ``stretch`` as in :func:`measure_run`.
     """
     dirs = [Path(run_dirs)] if isinstance(run_dirs, (str, Path)) else [Path(d) for d in run_dirs]
-    out = Path(out_dir) if out_dir else (dirs[0] / "analysis" if len(dirs) == 1 else dirs[0].parent / "analysis")
+    alone = len(dirs) == 1 and dirs[0].suffix != ".json"
+    out = Path(out_dir) if out_dir else (dirs[0] / "analysis" if alone else dirs[0].parent / "analysis")
     out.mkdir(parents=True, exist_ok=True)
     measured, summaries = [], []
     for d in dirs:
+        if d.suffix == ".json":  # an earlier analysis' summary: it joins the cross-run figures as it is
+            summary = load_summary(d)
+            summary["name"] = _unique(summary["name"], [s["name"] for s in summaries])
+            measured.append(_measured_from_summary(summary))
+            summaries.append(summary)
+            continue
         run = load_run(d)
         run["name"] = _unique(run["name"], [s["name"] for s in summaries])
         m = measure_run(run, window=window, resample=resample, t_fit=t_fit, refine=refine, follow=follow,
@@ -327,11 +368,17 @@ def report_markdown(summaries: list, study: dict) -> str:
             f"| {_fmt(s['mean_abs_c1_minus_c2_over_c0'], '.3e')} | {_fmt(s['shape_fit']['rms_over_A'], '.3f')} "
             f"| {_fmt(s['particle_steps'], '.3g')} | {_fmt(s['wall_time_s'], '.4g')} | {s['devices'] or '-'} |")
     lines += [""] + [f"- **{s['name']}**: {s['message']}" for s in summaries if s["message"]]
+    lines += [f"- **{s['name']}**: the row of `{s['summary_file']}` (an earlier analysis, not re-measured)"
+              for s in summaries if s.get("summary_file")]
     lines += _per_sample_lines(summaries)
     lines += ["", "## Figures", "", f"![Fig. 4]({study['fig4']})", "", f"![Fig. 5]({study['fig5']})", "",
               f"![crest amplitude]({study['amplitude']})", ""]
     for s in summaries:
         f = s["figures"]
+        if f is None:
+            lines += [f"### {s['name']}", "", f"From the earlier analysis `{s['summary_file']}`: its Fig. 6, Fig. 7 "
+                      "and gauge plot are drawn there.", ""]
+            continue
         lines += [f"### {s['name']}", "", f"![Fig. 6]({f['fig6']})", "", f"![Fig. 7]({f['fig7']})", "",
                   f"![gauge]({f['gauge']})", ""]
     return "\n".join(lines)
