@@ -47,7 +47,7 @@ def _parser() -> argparse.ArgumentParser:
     ana = sub.add_parser("analyze", help="wave speed, sigma_II, KdV shape: figures and report")
     ana.add_argument("run_dirs", nargs="+", type=Path, metavar="RUN_DIR",
                      help="run directories; a summary_NAME.json of an earlier analysis joins Fig. 4, Fig. 5 "
-                          "and the report's table as it was measured")
+                          "and the report's table, re-measured from the crest track it keeps")
     ana.add_argument("--out", type=Path, help="folder for figures and report")
     ana.add_argument("--resample", choices=("filter", "fine"), default="filter")
     ana.add_argument("--peak", choices=("crest", "parabola", "cellmax", "none"), default="crest",

@@ -301,24 +301,35 @@ def test_an_earlier_summary_joins_the_cross_run_figures(tmp_path):
     rec = synthetic.soliton_record(amplitude=0.045, amplitude_end=0.031, delta=0.01, dx=0.0039)
     _write_run(tmp_path / "old", rec, meta=True)
     (old,) = report.analyze_runs(tmp_path / "old", tmp_path / "first")
+    assert len(old["track"]["t_s"]) == rec["time"].size
     slow = synthetic.soliton_record(amplitude=0.045, amplitude_end=0.031, delta=0.01, dx=0.0039, speed="c1")
     _write_run(tmp_path / "new", slow, meta=True)
     summary_file = tmp_path / "first" / "summary_old.json"
     both = report.analyze_runs([tmp_path / "new", summary_file], tmp_path / "second")
     assert [s["name"] for s in both] == ["new", "old"]
-    assert both[1]["sigma_II"] == old["sigma_II"] and both[1]["figures"] is None
+    assert both[1]["sigma_II"] == pytest.approx(old["sigma_II"], rel=1e-12) and both[1]["figures"] is None
     assert both[0]["sigma_II"] > 3 * old["sigma_II"]  # the c1 record, measured anew
     out = tmp_path / "second"
-    assert not (out / "summary_old.json").exists() and (out / "summary_new.json").is_file()
+    assert json.loads((out / "summary_old.json").read_text())["summary_file"] == str(summary_file)
     for name in ("fig4_speed_amplitude.png", "fig5_sigma_delta.png", "amplitude_time.png", "fig7_new.png"):
         assert (out / name).stat().st_size > 0, name
     text = (out / "report.md").read_text()
     assert "| old |" in text and "| new |" in text and "- **old**: t = " in text
-    assert f"the row of `{summary_file}` (an earlier analysis" in text and "fig7_old.png" not in text
+    assert f"from `{summary_file}` (an earlier analysis), its speeds re-measured" in text
+    assert "fig7_old.png" not in text
+    # another stretch re-measures the track; a summary without one is taken as it was measured
+    (near,) = report.analyze_runs([summary_file], tmp_path / "third", stretch=(6.0, 4.0))
+    assert 0 < near["n_speeds"] < old["n_speeds"] and near["x_range_m"] == pytest.approx([4.13, 6.13])
+    bare = dict(old)
+    del bare["track"]
+    (tmp_path / "bare.json").write_text(json.dumps(bare))
+    (kept,) = report.analyze_runs([tmp_path / "bare.json"], tmp_path / "fourth", stretch=(6.0, 4.0))
+    assert kept["n_speeds"] == old["n_speeds"] and not (tmp_path / "fourth" / "summary_old.json").exists()
+    assert "as it was measured" in (tmp_path / "fourth" / "report.md").read_text()
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps({"name": "x", "sigma_II": 0.1}))
     with pytest.raises(ValueError, match="bad.json: not a distsph analysis summary .no delta, column_height"):
-        report.analyze_runs([tmp_path / "new", bad], tmp_path / "third")
+        report.analyze_runs([tmp_path / "new", bad], tmp_path / "fifth")
 
 
 def test_analyze_one_run_defaults_to_its_analysis_folder(tmp_path):

@@ -115,7 +115,7 @@ def _amplitude(measured: list, summaries: list):
     """A/H of the tracked crest against time, a moving average over the speed window, every run."""
     fig, ax = _axes()
     for m, s in zip(measured, summaries):
-        if m["A"] is None:  # an earlier analysis' summary holds no time series
+        if m["A"] is None:  # a summary written before the peak track was kept
             continue
         a_h, t, w = m["A"] / m["params"]["depth"], m["t"], m["window"]
         ok = np.isfinite(a_h)
@@ -124,7 +124,10 @@ def _amplitude(measured: list, summaries: list):
             ax.plot(t[ok][w // 2:w // 2 + smooth.size], smooth, "-" if _is_sph(s) else "k--", lw=1.2,
                     label=s["name"])
     ax.set(xlabel="t [s]", ylabel="A/H", title="crest amplitude (moving average)")
-    ax.legend(fontsize=7)
+    if ax.lines:
+        ax.legend(fontsize=7)
+    else:
+        ax.text(0.5, 0.5, "no run has a crest track", ha="center", transform=ax.transAxes)
     return fig
 
 

@@ -67,9 +67,11 @@ def load_summary(path) -> dict:
     """An earlier analysis' ``summary_<name>.json`` as a summary of this one.
 
     Its figures stay where they were drawn (``figures`` becomes None and
-    ``summary_file`` names the file); only its per-sample speeds join Fig. 4,
-    Fig. 5 and the report's table, measured the way the summary says
-    (``peak_tracking``, ``x_range_m``, ``window_samples``), not re-measured.
+    ``summary_file`` names the file); its speeds join Fig. 4, Fig. 5 and the
+    report's table. A summary with a peak track (``track``, written since
+    2026-12-17) has them re-measured with this analysis' window, resampling
+    and stretch (:func:`remeasure_summary`); an older one as it was measured
+    (``x_range_m``, ``window_samples``).
     """
     path = Path(path)
     try:
@@ -204,27 +206,48 @@ def _x_range(length: float, stretch) -> tuple[float, float]:
 
 
 def summarize(run: dict, m: dict) -> dict:
-    """The JSON summary of one run (plain floats, NaN as None)."""
-    p, s, c0 = m["params"], m["speeds"], m["c0"]
-    a_h = s.A / p["depth"]
-    out = {"name": run["name"], "run_dir": run["dir"], "n_speeds": int(s.t.size),
-           "resample": s.resample, "window_samples": m["window"], "x_range_m": list(m["x_range"]),
-           "sigma_II": wave.sigma_II(s.c, s.A, p["depth"], c0),
-           "rms_c1": wave.rms_c1(s.c, s.A, p["depth"], c0),
-           "mean_A_over_H": _mean(a_h), "A_over_H_range": _range(a_h),
-           "speed_range_m_s": _range(s.c), "c_over_c0_range": _range(s.c / c0),
-           "mean_abs_c1_minus_c2_over_c0": _mean(np.abs(wave.c1(a_h, c0) - wave.c2(a_h, c0)) / c0),
+    """The JSON summary of one run (plain floats, NaN as None), with its peak track (``track``)."""
+    p, c0 = m["params"], m["c0"]
+    out = {"name": run["name"], "run_dir": run["dir"], **_speed_fields(m["speeds"], p["depth"], c0),
+           "window_samples": m["window"], "x_range_m": list(m["x_range"]),
            "depth_used_m": p["depth"], "depth_source": p["depth_source"], "still_level_m": m["level"],
            "level_minus_depth_m": m["level"] - p["depth"], "c0_m_s": c0,
            "shape_fit": m["shape"]._asdict(), "t_end_s": float(run["time"][-1]) if run["time"].size else None,
-           "speeds": {"t_s": s.t.tolist(), "c_m_s": s.c.tolist(), "A_m": s.A.tolist(),
-                      "c_minus_c2_over_c2": wave.deviation_from_c2(s.c, s.A, p["depth"], c0).tolist()},
+           "track": {"t_s": m["t"].tolist(), "x_p_m": m["x_p"].tolist(), "A_m": m["A"].tolist()},
            "peak_tracking": m["peak"], "message": _speed_message(run, m),
            "model": run["meta"].get("model", "SPH")}
     out.update({k: p[k] for k in ("delta", "dx", "length", "t_s", "depth_nominal", "depth_filled",
                                   "column_height")})
     out.update({k: run["meta"].get(k) for k in COST_FIELDS})
     return _clean(out)
+
+
+def _speed_fields(s, depth: float, c0: float) -> dict:
+    """The summary's fields that come from a speed series ``s`` (wave.SpeedSeries); ``depth`` [m], ``c0`` [m/s]."""
+    a_h = s.A / depth
+    return {"n_speeds": int(s.t.size), "resample": s.resample,
+            "sigma_II": wave.sigma_II(s.c, s.A, depth, c0), "rms_c1": wave.rms_c1(s.c, s.A, depth, c0),
+            "mean_A_over_H": _mean(a_h), "A_over_H_range": _range(a_h),
+            "speed_range_m_s": _range(s.c), "c_over_c0_range": _range(s.c / c0),
+            "mean_abs_c1_minus_c2_over_c0": _mean(np.abs(wave.c1(a_h, c0) - wave.c2(a_h, c0)) / c0),
+            "speeds": {"t_s": s.t.tolist(), "c_m_s": s.c.tolist(), "A_m": s.A.tolist(),
+                       "c_minus_c2_over_c2": wave.deviation_from_c2(s.c, s.A, depth, c0).tolist()}}
+
+
+def remeasure_summary(s: dict, *, window: int, resample: str, stretch) -> tuple[dict, dict]:
+    """(summary, measured) of an earlier summary's peak track, its speeds measured with these options.
+
+    The track is the one the summary's ``peak_tracking`` made, and its shape fit
+    is kept; ``window``, ``resample`` and ``stretch`` as in :func:`measure_run`.
+    """
+    t, x_p, A = (np.asarray(s["track"][k], float) for k in ("t_s", "x_p_m", "A_m"))
+    x_range = _x_range(s["length"], stretch)
+    sp = wave.wave_speed(t, x_p, A, t_s=s["t_s"], window=window, resample=resample, x_range=x_range)
+    message = "" if sp.t.size else f"no wave speed in x = [{x_range[0]:.3f}, {x_range[1]:.3f}] m"
+    out = dict(s, **_clean(_speed_fields(sp, s["depth_used_m"], s["c0_m_s"])), window_samples=window,
+               x_range_m=list(x_range), message=message)
+    return out, {"params": {"depth": s["depth_used_m"]}, "c0": s["c0_m_s"], "speeds": sp, "A": A, "t": t,
+                 "window": window}
 
 
 def _speed_message(run: dict, m: dict) -> str:
@@ -284,10 +307,15 @@ def analyze_runs(run_dirs, out_dir=None, *, window: int = 20, resample: str = "f
     out.mkdir(parents=True, exist_ok=True)
     measured, summaries = [], []
     for d in dirs:
-        if d.suffix == ".json":  # an earlier analysis' summary: it joins the cross-run figures as it is
+        if d.suffix == ".json":  # an earlier analysis' summary joins the cross-run figures
             summary = load_summary(d)
             summary["name"] = _unique(summary["name"], [s["name"] for s in summaries])
-            measured.append(_measured_from_summary(summary))
+            if summary.get("track"):
+                summary, m = remeasure_summary(summary, window=window, resample=resample, stretch=stretch)
+                (out / f"summary_{summary['name']}.json").write_text(json.dumps(summary, indent=2))
+            else:
+                m = _measured_from_summary(summary)
+            measured.append(m)
             summaries.append(summary)
             continue
         run = load_run(d)
@@ -368,7 +396,8 @@ def report_markdown(summaries: list, study: dict) -> str:
             f"| {_fmt(s['mean_abs_c1_minus_c2_over_c0'], '.3e')} | {_fmt(s['shape_fit']['rms_over_A'], '.3f')} "
             f"| {_fmt(s['particle_steps'], '.3g')} | {_fmt(s['wall_time_s'], '.4g')} | {s['devices'] or '-'} |")
     lines += [""] + [f"- **{s['name']}**: {s['message']}" for s in summaries if s["message"]]
-    lines += [f"- **{s['name']}**: the row of `{s['summary_file']}` (an earlier analysis, not re-measured)"
+    lines += [f"- **{s['name']}**: from `{s['summary_file']}` (an earlier analysis), "
+              + ("its speeds re-measured from its peak track" if s.get("track") else "as it was measured")
               for s in summaries if s.get("summary_file")]
     lines += _per_sample_lines(summaries)
     lines += ["", "## Figures", "", f"![Fig. 4]({study['fig4']})", "", f"![Fig. 5]({study['fig5']})", "",
