@@ -89,12 +89,21 @@ def load_summary(path) -> dict:
     return dict(s, figures=None, summary_file=str(path))
 
 
-def _measured_from_summary(s: dict) -> dict:
-    """What Fig. 4 reads of a run, from a summary's per-sample speeds; no time series (``A`` None)."""
+def _from_summary(s: dict, taken: list, *, window: int, resample: str, stretch) -> tuple[dict, dict]:
+    """(summary, measured) of a loaded summary: re-measured from its track if it has one, else as it is."""
+    s["name"] = _unique(s["name"], taken)
+    if s.get("track"):
+        return remeasure_summary(s, window=window, resample=resample, stretch=stretch)
     sp = s["speeds"]
     speeds = SimpleNamespace(t=np.asarray(sp["t_s"], float), c=np.asarray(sp["c_m_s"], float),
                              A=np.asarray(sp["A_m"], float))
-    return {"params": {"depth": s["depth_used_m"]}, "c0": s["c0_m_s"], "speeds": speeds, "A": None}
+    return s, _summary_view(s, speeds)
+
+
+def _summary_view(s: dict, speeds, t=None, A=None, window=None) -> dict:
+    """What the cross-run figures read of a summary's run; ``A`` None: no crest track (Fig. 4 and 5 only)."""
+    return {"params": {"depth": s["depth_used_m"]}, "c0": s["c0_m_s"], "speeds": speeds, "A": A, "t": t,
+            "window": window}
 
 
 def _attrs(node) -> dict:
@@ -246,8 +255,7 @@ def remeasure_summary(s: dict, *, window: int, resample: str, stretch) -> tuple[
     message = "" if sp.t.size else f"no wave speed in x = [{x_range[0]:.3f}, {x_range[1]:.3f}] m"
     out = dict(s, **_clean(_speed_fields(sp, s["depth_used_m"], s["c0_m_s"])), window_samples=window,
                x_range_m=list(x_range), message=message)
-    return out, {"params": {"depth": s["depth_used_m"]}, "c0": s["c0_m_s"], "speeds": sp, "A": A, "t": t,
-                 "window": window}
+    return out, _summary_view(s, sp, t, A, window)
 
 
 def _speed_message(run: dict, m: dict) -> str:
@@ -307,25 +315,19 @@ def analyze_runs(run_dirs, out_dir=None, *, window: int = 20, resample: str = "f
     out.mkdir(parents=True, exist_ok=True)
     measured, summaries = [], []
     for d in dirs:
+        taken = [s["name"] for s in summaries]
         if d.suffix == ".json":  # an earlier analysis' summary joins the cross-run figures
-            summary = load_summary(d)
-            summary["name"] = _unique(summary["name"], [s["name"] for s in summaries])
-            if summary.get("track"):
-                summary, m = remeasure_summary(summary, window=window, resample=resample, stretch=stretch)
-                (out / f"summary_{summary['name']}.json").write_text(json.dumps(summary, indent=2))
-            else:
-                m = _measured_from_summary(summary)
-            measured.append(m)
-            summaries.append(summary)
-            continue
-        run = load_run(d)
-        run["name"] = _unique(run["name"], [s["name"] for s in summaries])
-        m = measure_run(run, window=window, resample=resample, t_fit=t_fit, refine=refine, follow=follow,
-                        stretch=stretch)
-        summary = summarize(run, m)
-        summary["figures"] = run_figures(run, m, out)
-        (out / f"summary_{run['name']}.json").write_text(json.dumps(summary, indent=2))
-        log.info("%s: sigma_II = %s over %d speeds (%s)", run["name"], summary["sigma_II"],
+            summary, m = _from_summary(load_summary(d), taken, window=window, resample=resample, stretch=stretch)
+        else:
+            run = load_run(d)
+            run["name"] = _unique(run["name"], taken)
+            m = measure_run(run, window=window, resample=resample, t_fit=t_fit, refine=refine, follow=follow,
+                            stretch=stretch)
+            summary = summarize(run, m)
+            summary["figures"] = run_figures(run, m, out)
+        if m["A"] is not None:  # measured here: a track-less summary is only quoted
+            (out / f"summary_{summary['name']}.json").write_text(json.dumps(summary, indent=2))
+        log.info("%s: sigma_II = %s over %d speeds (%s)", summary["name"], summary["sigma_II"],
                  summary["n_speeds"], summary["resample"])
         measured.append(m)
         summaries.append(summary)
