@@ -64,6 +64,8 @@ def _parser() -> argparse.ArgumentParser:
     ref.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     ref.add_argument("--out", type=Path, required=True, help="run directory to write (run.h5, config.toml)")
     ref.add_argument("--cell", type=float, default=0.005, metavar="M", help="SGN cell width [m] (default 0.005)")
+    ref.add_argument("--lattice", action="store_true",
+                     help="start from the levels the case's SPH lattice fills (distsph info), not the nominal ones")
     ref.set_defaults(func=cmd_reference)
     ren = sub.add_parser("render", help="PNG of a snapshot coloured by speed")
     ren.add_argument("run_dir", type=Path)
@@ -130,7 +132,7 @@ def cmd_info(args) -> int:
 
 def info_lines(cfg) -> list[str]:
     """What ``distsph info`` prints: counts, memory, step and cost estimates."""
-    from .geometry import count_particles, filled_levels
+    from .geometry import count_particles, fill_report, whole_layer_deltas
 
     n = count_particles(cfg)
     dt = cfg.still_water_dt  # SCHEME.md cost model: dt ~ 0.2 h / c_s
@@ -145,8 +147,11 @@ def info_lines(cfg) -> list[str]:
         f"case            {cfg.case.name}",
         f"delta           {cfg.resolution.delta * 1e3:.4g} mm   dx = {cfg.dx * 1e3:.4g} mm   h = {cfg.h * 1e3:.4g} mm",
         f"tank            L = {cfg.domain.length:.4g} m, W_y = {cfg.width * 1e3:.4g} mm (n_y = {cfg.domain.n_y})",
-        f"depth           H = {cfg.physics.depth:.4g} m (H/dx = {cfg.physics.depth / cfg.dx:.4g}); filled levels "
-        + ", ".join(f"{lv:.4f}" for lv in filled_levels(cfg)) + " m",
+        f"depth           H = {cfg.physics.depth:.4g} m (H/dx = {cfg.physics.depth / cfg.dx:.4g})",
+        "filled levels   " + ", ".join(f"{lv:.4f} m (asked {top:.4g}, {100 * (lv / top - 1):+.2f} %)"
+                                       for top, lv in fill_report(cfg)),
+        "whole layers    H fills " + " or ".join(f"{n} layers at delta = {d * 1e3:.5g} mm"
+                                               for d, n in whole_layer_deltas(cfg)),
         f"sound speed     c_s = {cfg.sound_speed:.4g} m/s",
         f"particles       {n:,d}",
         f"memory          ~{per * n / 2**20:.1f} MiB on the device (~{per:.0f} B/particle, "
@@ -170,11 +175,14 @@ def cmd_analyze(args) -> int:
 
 
 def cmd_reference(args) -> int:
-    from .analysis.reference import write_reference
+    from .analysis.reference import lattice_overrides, write_reference
 
     if not 0.0 < args.cell <= 0.1:
         raise ConfigError(f"--cell {args.cell!r}: the SGN cell width must be in (0, 0.1] m")
-    write_reference(load_case(args.case, args.set), args.out, cell=args.cell)
+    cfg = load_case(args.case, args.set)
+    if args.lattice:
+        cfg = load_case(args.case, args.set + lattice_overrides(cfg))
+    write_reference(cfg, args.out, cell=args.cell)
     return 0
 
 

@@ -24,7 +24,7 @@ import numpy as np
 from . import __version__
 from .config import Config
 from .decomp.layout import SlabLayout
-from .geometry import filled_levels
+from .geometry import fill_report, filled_levels, whole_layer_deltas
 from .sampling import SurfaceSampler
 from .solver import ParticleLost, Solver
 from .state import HALO
@@ -190,6 +190,7 @@ class Run:
         log.info("run %s: %d particles on %d rank(s) [%s], dx = %.4g m, c_s = %.4g m/s",
                  cfg.case.name, s.n_global, self.dist.size, ", ".join(self.devices), cfg.dx, cfg.sound_speed)
         if s.step_count == 0:
+            _log_fill(cfg)
             self._events(force_snapshot=True)
         try:
             while s.time < cfg.time.end * (1 - 1e-12) and not self._step_limit():
@@ -340,3 +341,12 @@ def _hms(seconds: float) -> str:
         return "?"
     seconds = int(seconds)
     return f"{seconds // 3600:d}:{seconds // 60 % 60:02d}:{seconds % 60:02d}"
+
+
+
+def _log_fill(cfg) -> None:
+    """Log how the lattice rounded each block's top (geometry.py) and the deltas that fill H exactly."""
+    levels = ", ".join(f"{lv:.4f} m ({100 * (lv / top - 1.0):+.2f} %)" for top, lv in fill_report(cfg))
+    fits = " or ".join(f"{d * 1e3:.5g} mm" for d, _ in whole_layer_deltas(cfg))
+    log.info("filled levels %s of the asked block tops; resolution.delta = %s fills H = %.4g m exactly",
+             levels, fits, cfg.physics.depth)

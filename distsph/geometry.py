@@ -9,6 +9,13 @@ Decisions (SCHEME.md asks to decide and document them):
   whole number of dx is therefore rounded to the nearest layer count
   (H/dx = 52.67 at delta = 5 mm fills 53 layers, 0.1037 m): ``filled_levels``
   reports what was filled, and the analysis reports the depth it used.
+  The rounding changes the experiment, not only the resolution: at
+  delta = 12.99 mm (2D, N = 60, dx = 2.97 mm) H = 0.103 m fills 0.1040 m and
+  the 0.17 m column 0.1694 m, and the dam break's wave is 6 % lower (mean
+  A/H 0.234 against 0.248 and 0.249 at dx 3.96 and 1.98 mm, which fill
+  0.1030 m and 0.1704 m; M = 0.025 on the GPU).
+  ``distsph info`` prints each block's rounding and ``whole_layer_deltas``,
+  the nearest deltas that fill H exactly (docs/results/wide_kernel/, section 9).
 - Hydrostatic start: each block's still-water level is ``level`` if given,
   else the top of its filled lattice (n_z dx); p = rho_0 g (level - z) and
   rho = rho_0 + p / c_s^2 (the EOS), at rest.
@@ -30,6 +37,7 @@ Decisions (SCHEME.md asks to decide and document them):
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -122,6 +130,23 @@ def _not_in_earlier(i, k, earlier) -> np.ndarray:
 def filled_levels(cfg) -> list[float]:
     """Still-water level of each block [m] as filled by the lattice."""
     return [lat.level for lat in block_lattices(cfg)]
+
+
+def fill_report(cfg) -> list[tuple[float, float]]:
+    """(asked top z1, filled level) [m] of each fluid block (the lattice rounds a top to whole layers)."""
+    return [(block.z[1], lat.level) for block, lat in zip(cfg.fluid, block_lattices(cfg))]
+
+
+def whole_layer_deltas(cfg) -> list[tuple[float, int]]:
+    """(delta [m], layers) nearest ``resolution.delta`` at which the depth H fills whole layers.
+
+    dx is proportional to delta at a fixed neighbour count and dimension, so
+    n layers of dx = H / n need delta_n = delta H / (n dx); returned for the
+    layer counts either side of H / dx, finer first (one entry if H / dx is whole).
+    """
+    ratio = cfg.physics.depth / cfg.dx  # within 1e-4 of a whole count (a delta given to 7 digits) is whole
+    counts = sorted({max(1, math.floor(ratio + 1e-4)), max(1, math.ceil(ratio - 1e-4))}, reverse=True)
+    return [(cfg.resolution.delta * ratio / n, n) for n in counts]
 
 
 def build_particles(cfg, x_lo: float = -np.inf, x_hi: float = np.inf) -> dict[str, np.ndarray]:

@@ -18,7 +18,7 @@ try:
 except ImportError:  # running from a checkout that is not installed
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from distsph.analysis import report, synthetic, wave  # noqa: E402
+from distsph.analysis import figures, report, synthetic, wave  # noqa: E402
 
 H, L, DELTA, DX, T_S, G = 0.103, 10.13, 0.005, 0.0019555, 0.033, 9.81
 C0 = np.sqrt(G * H)
@@ -258,7 +258,7 @@ def _write_run(run_dir: Path, rec: dict, *, meta: bool, t_max: float | None = No
             s.attrs[key] = value
         if meta:
             m = f.create_group("meta")
-            m.attrs["config_toml"] = ('[resolution]\ndelta = 0.01\n[[fluid]]\nx = [0.0, 10.13]\nz = [0.0, 0.103]\n'
+            m.attrs["config_toml"] = ('[resolution]\ndelta = 0.01\n[physics]\nmach = 0.05\n[[fluid]]\nx = [0.0, 10.13]\nz = [0.0, 0.103]\n'
                                       '[[fluid]]\nx = [10.0, 10.13]\nz = [0.0, 0.17]\n')
             m.attrs["particle_steps"], m.attrs["wall_time_s"] = 1.5e9, 12.5
             m.attrs["n_particles"], m.attrs["devices"] = 12345, "cuda:0"
@@ -301,7 +301,7 @@ def test_an_earlier_summary_joins_the_cross_run_figures(tmp_path):
     rec = synthetic.soliton_record(amplitude=0.045, amplitude_end=0.031, delta=0.01, dx=0.0039)
     _write_run(tmp_path / "old", rec, meta=True)
     (old,) = report.analyze_runs(tmp_path / "old", tmp_path / "first")
-    assert len(old["track"]["t_s"]) == rec["time"].size
+    assert len(old["track"]["t_s"]) == rec["time"].size and old["scheme"] == {"physics.mach": 0.05}
     slow = synthetic.soliton_record(amplitude=0.045, amplitude_end=0.031, delta=0.01, dx=0.0039, speed="c1")
     _write_run(tmp_path / "new", slow, meta=True)
     summary_file = tmp_path / "first" / "summary_old.json"
@@ -330,6 +330,23 @@ def test_an_earlier_summary_joins_the_cross_run_figures(tmp_path):
     bad.write_text(json.dumps({"name": "x", "sigma_II": 0.1}))
     with pytest.raises(ValueError, match="bad.json: not a distsph analysis summary .no delta, column_height"):
         report.analyze_runs([tmp_path / "new", bad], tmp_path / "fifth")
+
+
+def test_fig5_draws_one_series_per_column_and_scheme():
+    """Runs that differ in more than delta are not joined into one line of Fig. 5."""
+    def run(name, delta, sigma, mach=None, h=0.17):
+        scheme = None if mach is None else {"physics.mach": mach, "resolution.neighbours": 60}
+        return {"name": name, "delta": delta, "sigma_II": sigma, "column_height": h, "scheme": scheme}
+
+    runs = [run("a", 0.017, 0.0030, 0.05), run("b", 0.0087, 0.0029, 0.05), run("c", 0.017, 0.0026, 0.025),
+            run("d", 0.013, 0.0032, None), run("e", 0.017, 0.006, 0.05, h=0.24)]
+    series = figures._series(runs)
+    assert series == {"H' = 0.17 m, mach 0.025": [(17.0, 0.0026)],
+                      "H' = 0.17 m, mach 0.05": [(8.7, 0.0029), (17.0, 0.0030)],
+                      "H' = 0.17 m, scheme not recorded": [(13.0, 0.0032)],
+                      "H' = 0.24 m": [(17.0, 0.006)]}
+    assert list(figures._series(runs[:2])) == ["all runs"]
+    assert len(figures._fig5(runs).axes[0].lines) == 4
 
 
 def test_analyze_one_run_defaults_to_its_analysis_folder(tmp_path):

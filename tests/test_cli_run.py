@@ -21,6 +21,7 @@ def test_run_writes_outputs_and_refuses_to_overwrite(tmp_path):
     proc = _run(args)
     assert proc.returncode == 0, proc.stderr
     assert (out / "config.toml").is_file() and (out / "vtk" / "run.pvd").is_file()
+    assert "filled levels 0.1017 m (-1.27 %), 0.2425 m (+1.04 %)" in proc.stdout + proc.stderr  # 13 and 31 layers
     with h5py.File(out / "run.h5") as f:
         assert f["surface/height"].shape[1] == f["surface/x"].shape[0]
         assert f["snapshots/times"].shape[0] >= 2

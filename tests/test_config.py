@@ -75,6 +75,26 @@ def test_info_paper_case_e_matches_table_1():
     assert abs(n / 1.38e6 - 1) < 0.015
 
 
+def test_whole_layer_deltas_fill_the_depth_the_rounded_lattice_misses():
+    """delta = 12.99 mm (2D, N = 60) rounds H = 0.103 m up to 35 layers, 0.1040 m; the delta it offers fills 0.103 m."""
+    from distsph.cli import info_lines
+    from distsph.geometry import fill_report, whole_layer_deltas
+
+    case = ROOT / "cases" / "solitary_e_2d_wide.toml"
+    cfg = load_case(case, ["resolution.delta=0.0129904"])
+    (top, depth), (column, filled) = fill_report(cfg)
+    assert (top, column) == (0.103, 0.17) and depth == pytest.approx(35 * cfg.dx, rel=1e-12)
+    assert abs(depth / top - 1) > 0.01 and filled < column
+    (d35, n35), (d34, n34) = whole_layer_deltas(cfg)
+    assert (n35, n34) == (35, 34) and d35 < 0.0129904 < d34
+    for d, n in ((d35, n35), (d34, n34)):
+        exact = load_case(case, [f"resolution.delta={d!r}"])
+        assert fill_report(exact)[0][1] == pytest.approx(0.103, rel=1e-9)
+        assert whole_layer_deltas(exact) == [(pytest.approx(d, rel=1e-9), n)]
+    assert any("+1.01 %" in ln for ln in info_lines(cfg))
+    assert any("35 layers at delta = 12.861 mm" in ln for ln in info_lines(cfg))
+
+
 def test_readme_lists_every_case_key():
     """The README's case-file reference is the schema's own description (no key undocumented)."""
     from conftest import ROOT

@@ -7,6 +7,7 @@ import pytest
 
 from distsph.analysis import report, sgn
 from distsph.analysis.reference import write_reference
+from conftest import ROOT
 from helpers import tank
 
 H = 0.103
@@ -78,3 +79,18 @@ def test_a_case_soliton_is_the_sgn_solitary_wave(tmp_path):
     assert np.max(run["height"][-1]) - H == pytest.approx(0.3 * H, rel=1e-2)
     travelled = run["x"][np.argmax(run["height"][0])] - run["x"][np.argmax(run["height"][-1])]
     assert travelled / run["time"][-1] == pytest.approx(np.sqrt(sgn.GRAVITY * 1.3 * H), rel=5e-3)
+
+
+def test_lattice_overrides_start_the_reference_from_the_filled_levels():
+    """--lattice: the 2.97 mm lattice fills H = 0.103 m to 35 layers, so the reference starts at 0.10404 m."""
+    from distsph.analysis.reference import fluid_blocks, lattice_overrides
+    from distsph.config import load_case
+    from distsph.geometry import fill_report
+
+    case = ROOT / "cases" / "solitary_e_2d_wide.toml"
+    cfg = load_case(case, ["resolution.delta=0.0129904"])
+    filled = [level for _, level in fill_report(cfg)]
+    ref = load_case(case, ["resolution.delta=0.0129904"] + lattice_overrides(cfg))
+    assert [top for _, _, top in fluid_blocks(ref)] == filled and filled[0] == pytest.approx(35 * cfg.dx)
+    assert ref.physics.depth == filled[0] and [b.x for b in ref.fluid] == [b.x for b in cfg.fluid]
+    assert [top for _, _, top in fluid_blocks(cfg)] == [0.103, 0.17]

@@ -8,6 +8,7 @@ Units SI on every axis.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -147,18 +148,44 @@ def _fig4(measured: list, summaries: list):
     return fig
 
 
-def _fig5(summaries: list):
-    """sigma_II against delta [mm], one series per column height H' (paper Fig. 5)."""
-    fig, ax = _axes()
-    series = {}
+def _series(summaries: list) -> dict:
+    """{label: [(delta [mm], sigma_II)]}: one series per column height H' and scheme (``summary["scheme"]``).
+
+    Runs that differ in more than delta (the Mach number, the kernel, the
+    walls...) are separate series; a label names H' and, where one column
+    has several series, the scheme keys that tell them apart. A summary
+    written before the scheme was kept joins its column's "scheme not recorded".
+    """
+    groups = {}
     for s in summaries:
         if s["sigma_II"] is not None and s["delta"] is not None and _is_sph(s):
-            key = None if s["column_height"] is None else round(s["column_height"], 4)
-            series.setdefault(key, []).append((1e3 * s["delta"], s["sigma_II"]))
-    for key, points in sorted(series.items(), key=lambda kv: (kv[0] is None, kv[0] or 0.0)):
-        d, sig = np.array(sorted(points)).T
-        unknown = "all runs" if len(series) == 1 else "H' unknown"
-        ax.plot(d, sig, "o-", label=unknown if key is None else f"H' = {key:g} m")
+            h = None if s["column_height"] is None else round(s["column_height"], 4)
+            scheme = s.get("scheme")
+            key = (h, None if scheme is None else json.dumps(scheme, sort_keys=True))
+            groups.setdefault(key, []).append((1e3 * s["delta"], s["sigma_II"]))
+    out = {}
+    for (h, scheme), points in sorted(groups.items(), key=lambda kv: (kv[0][0] is None, kv[0][0] or 0.0,
+                                                                      kv[0][1] or "")):
+        label = "all runs" if len(groups) == 1 else ("H' unknown" if h is None else f"H' = {h:g} m")
+        peers = [json.loads(k[1]) for k in groups if k[0] == h and k[1] is not None]
+        if len(peers) + any(k[0] == h and k[1] is None for k in groups) > 1:
+            if scheme is None:
+                label += ", scheme not recorded"
+            else:
+                mine = json.loads(scheme)
+                differ = sorted(k for k in mine if any(p.get(k) != mine[k] for p in peers)) or ["physics.mach"]
+                label += ", " + ", ".join(f"{k.split('.')[-1]} {mine[k]}" for k in differ)
+        out[label] = sorted(points)
+    return out
+
+
+def _fig5(summaries: list):
+    """sigma_II against delta [mm], one series per column height H' and scheme (paper Fig. 5)."""
+    fig, ax = _axes()
+    series = _series(summaries)
+    for label, points in series.items():
+        d, sig = np.array(points).T
+        ax.plot(d, sig, "o-", label=label)
     if not series:
         ax.text(0.5, 0.5, "no SPH run has wave speeds in the window", ha="center", transform=ax.transAxes)
     else:

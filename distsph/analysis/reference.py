@@ -12,7 +12,9 @@ shift, and ``depth_filled`` is the ambient depth ``physics.depth``),
 the wall time, ``devices = "numpy (SGN)"``, ``model = "SGN"``, which the
 summaries carry and Fig. 5 leaves out). The still level is then the
 ambient depth itself, and the SGN record can stand beside SPH runs in
-Figs. 4 to 7 and the sigma_II table.
+Figs. 4 to 7 and the sigma_II table. ``--lattice`` (:func:`lattice_overrides`)
+starts it from the levels an SPH lattice of the case fills instead of the
+nominal ones, the reference of that run's own experiment.
 """
 
 from __future__ import annotations
@@ -38,6 +40,24 @@ def solitons(cfg) -> list[tuple[float, float, float]]:
         if "soliton" in spec:
             out.append((spec["soliton"][0], spec["soliton"][1], (spec.get("level") or b.z[1]) - b.z[0]))
     return out
+
+
+def lattice_overrides(cfg) -> list[str]:
+    """``--set`` items that move each block's top, and ``physics.depth``, to where the case's lattice fills them.
+
+    An SPH lattice rounds a top to whole layers (geometry.py); with these the
+    SGN reference is the dam break of that lattice's experiment, not the
+    nominal one (``distsph reference --lattice``). A block with ``level``
+    keeps it (the SGN already starts from it).
+    """
+    from ..geometry import fill_report
+
+    items, levels = [], []
+    for b, (block, (_, level)) in enumerate(zip(cfg.fluid, fill_report(cfg))):
+        levels.append(level)
+        if "level" not in block.as_dict():
+            items.append(f"fluid.{b}.z=[{block.z[0]!r}, {level!r}]")
+    return items + [f"physics.depth={min(levels)!r}"]
 
 
 def write_reference(cfg, out: Path, *, cell: float = 0.005, smooth: float | None = None,

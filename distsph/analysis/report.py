@@ -224,11 +224,30 @@ def summarize(run: dict, m: dict) -> dict:
            "shape_fit": m["shape"]._asdict(), "t_end_s": float(run["time"][-1]) if run["time"].size else None,
            "track": {"t_s": m["t"].tolist(), "x_p_m": m["x_p"].tolist(), "A_m": m["A"].tolist()},
            "peak_tracking": m["peak"], "message": _speed_message(run, m),
-           "model": run["meta"].get("model", "SPH")}
+           "model": run["meta"].get("model", "SPH"), "scheme": scheme_of(run["config"])}
     out.update({k: p[k] for k in ("delta", "dx", "length", "t_s", "depth_nominal", "depth_filled",
                                   "column_height")})
     out.update({k: run["meta"].get(k) for k in COST_FIELDS})
     return _clean(out)
+
+
+SCHEME_KEYS = {"physics": None, "walls": None, "resolution": ("neighbours", "support"),
+               "time": ("cfl", "closing_softening", "dt_min_ratio"), "domain": ("dimension",),
+               "numerics": ("precision",)}
+"""What a resolution series holds fixed: these config sections (None: all of the section's keys)."""
+
+
+def scheme_of(config: dict) -> dict | None:
+    """The run's SCHEME_KEYS as flat {"physics.mach": 0.025, ...}; None for a run without a config."""
+    if not config:
+        return None
+    out = {}
+    for section, keys in SCHEME_KEYS.items():
+        table = config.get(section, {})
+        for key in keys or sorted(table):
+            if key in table:
+                out[f"{section}.{key}"] = table[key]
+    return out
 
 
 def _speed_fields(s, depth: float, c0: float) -> dict:
