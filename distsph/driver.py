@@ -343,7 +343,6 @@ def _hms(seconds: float) -> str:
     return f"{seconds // 3600:d}:{seconds // 60 % 60:02d}:{seconds % 60:02d}"
 
 
-
 def _log_fill(cfg) -> None:
     """Log how the lattice rounded each block's top (geometry.py) and the deltas that fill H exactly."""
     levels = ", ".join(f"{lv:.4f} m ({100 * (lv / top - 1.0):+.2f} %)" for top, lv in fill_report(cfg))

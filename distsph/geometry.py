@@ -133,8 +133,8 @@ def filled_levels(cfg) -> list[float]:
 
 
 def fill_report(cfg) -> list[tuple[float, float]]:
-    """(asked top z1, filled level) [m] of each fluid block (the lattice rounds a top to whole layers)."""
-    return [(block.z[1], lat.level) for block, lat in zip(cfg.fluid, block_lattices(cfg))]
+    """(asked top z1, filled top k1 dx) [m] of each fluid block (the lattice rounds a top to whole layers)."""
+    return [(block.z[1], lat.k1 * lat.dx) for block, lat in zip(cfg.fluid, block_lattices(cfg))]
 
 
 def whole_layer_deltas(cfg) -> list[tuple[float, int]]:

@@ -174,7 +174,7 @@ def _series(summaries: list) -> dict:
             else:
                 mine = json.loads(scheme)
                 differ = sorted(k for k in mine if any(p.get(k) != mine[k] for p in peers)) or ["physics.mach"]
-                label += ", " + ", ".join(f"{k.split('.')[-1]} {mine[k]}" for k in differ)
+                label += ", " + ", ".join(f"{k.split('.')[-1]} {mine.get(k)}" for k in differ)
         out[label] = sorted(points)
     return out
 

@@ -53,10 +53,11 @@ def lattice_overrides(cfg) -> list[str]:
     from ..geometry import fill_report
 
     items, levels = [], []
-    for b, (block, (_, level)) in enumerate(zip(cfg.fluid, fill_report(cfg))):
-        levels.append(level)
-        if "level" not in block.as_dict():
-            items.append(f"fluid.{b}.z=[{block.z[0]!r}, {level!r}]")
+    for b, (block, (_, filled)) in enumerate(zip(cfg.fluid, fill_report(cfg))):
+        level = block.as_dict().get("level")
+        if level is None:
+            items.append(f"fluid.{b}.z=[{block.z[0]!r}, {filled!r}]")
+        levels.append(filled if level is None else level)
     return items + [f"physics.depth={min(levels)!r}"]
 
 
