@@ -132,9 +132,10 @@ def cmd_info(args) -> int:
 
 def info_lines(cfg) -> list[str]:
     """What ``distsph info`` prints: counts, memory, step and cost estimates."""
-    from .geometry import count_particles, fill_report, whole_layer_deltas
+    from .geometry import count_particles, fill_text
 
     n = count_particles(cfg)
+    levels, layers = fill_text(cfg)
     dt = cfg.still_water_dt  # SCHEME.md cost model: dt ~ 0.2 h / c_s
     steps = math.ceil(cfg.time.end / dt)
     # float32: shared fields (x 24, v 12, drho 4, mass 4, gid 4, G 12), cell-list keys/values (16) and
@@ -148,10 +149,8 @@ def info_lines(cfg) -> list[str]:
         f"delta           {cfg.resolution.delta * 1e3:.4g} mm   dx = {cfg.dx * 1e3:.4g} mm   h = {cfg.h * 1e3:.4g} mm",
         f"tank            L = {cfg.domain.length:.4g} m, W_y = {cfg.width * 1e3:.4g} mm (n_y = {cfg.domain.n_y})",
         f"depth           H = {cfg.physics.depth:.4g} m (H/dx = {cfg.physics.depth / cfg.dx:.4g})",
-        "filled levels   " + ", ".join(f"{lv:.4f} m (asked {top:.4g}, {100 * (lv / top - 1):+.2f} %)"
-                                       for top, lv in fill_report(cfg)),
-        "whole layers    H fills " + " or ".join(f"{n} layers at delta = {d * 1e3:.5g} mm"
-                                               for d, n in whole_layer_deltas(cfg)),
+        f"filled levels   {levels}",
+        f"whole layers    H fills {layers}",
         f"sound speed     c_s = {cfg.sound_speed:.4g} m/s",
         f"particles       {n:,d}",
         f"memory          ~{per * n / 2**20:.1f} MiB on the device (~{per:.0f} B/particle, "

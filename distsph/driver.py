@@ -24,7 +24,7 @@ import numpy as np
 from . import __version__
 from .config import Config
 from .decomp.layout import SlabLayout
-from .geometry import fill_report, filled_levels, whole_layer_deltas
+from .geometry import fill_text, filled_levels
 from .sampling import SurfaceSampler
 from .solver import ParticleLost, Solver
 from .state import HALO
@@ -345,7 +345,5 @@ def _hms(seconds: float) -> str:
 
 def _log_fill(cfg) -> None:
     """Log how the lattice rounded each block's top (geometry.py) and the deltas that fill H exactly."""
-    levels = ", ".join(f"{lv:.4f} m ({100 * (lv / top - 1.0):+.2f} %)" for top, lv in fill_report(cfg))
-    fits = " or ".join(f"{d * 1e3:.5g} mm" for d, _ in whole_layer_deltas(cfg))
-    log.info("filled levels %s of the asked block tops; resolution.delta = %s fills H = %.4g m exactly",
-             levels, fits, cfg.physics.depth)
+    levels, layers = fill_text(cfg)
+    log.info("filled levels %s; H = %.4g m fills %s", levels, cfg.physics.depth, layers)

@@ -149,6 +149,15 @@ def whole_layer_deltas(cfg) -> list[tuple[float, int]]:
     return [(cfg.resolution.delta * ratio / n, n) for n in counts]
 
 
+def fill_text(cfg) -> tuple[str, str]:
+    """(the filled tops against the asked ones, the whole-layer deltas) as text (distsph info, the run log)."""
+    report = fill_report(cfg)
+    levels = (", ".join(f"{lv:.4f} m ({100 * (lv / top - 1.0):+.2f} %)" for top, lv in report)
+              + " of the asked " + ", ".join(f"{top:.4g}" for top, _ in report) + " m")
+    layers = " or ".join(f"{n} layers at delta = {d * 1e3:.5g} mm" for d, n in whole_layer_deltas(cfg))
+    return levels, layers
+
+
 def build_particles(cfg, x_lo: float = -np.inf, x_hi: float = np.inf) -> dict[str, np.ndarray]:
     """Particles with lo <= x < hi: position, velocity, drho, mass, gid (host arrays)."""
     dx, ny = cfg.dx, cfg.domain.n_y

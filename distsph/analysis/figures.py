@@ -156,25 +156,24 @@ def _series(summaries: list) -> dict:
     has several series, the scheme keys that tell them apart. A summary
     written before the scheme was kept joins its column's "scheme not recorded".
     """
-    groups = {}
+    groups = {}  # (H', scheme as JSON) -> (scheme, points)
     for s in summaries:
         if s["sigma_II"] is not None and s["delta"] is not None and _is_sph(s):
             h = None if s["column_height"] is None else round(s["column_height"], 4)
             scheme = s.get("scheme")
-            key = (h, None if scheme is None else json.dumps(scheme, sort_keys=True))
-            groups.setdefault(key, []).append((1e3 * s["delta"], s["sigma_II"]))
+            key = (h, "" if scheme is None else json.dumps(scheme, sort_keys=True))
+            groups.setdefault(key, (scheme, []))[1].append((1e3 * s["delta"], s["sigma_II"]))
     out = {}
-    for (h, scheme), points in sorted(groups.items(), key=lambda kv: (kv[0][0] is None, kv[0][0] or 0.0,
-                                                                      kv[0][1] or "")):
+    for (h, _), (scheme, points) in sorted(groups.items(), key=lambda kv: (kv[0][0] is None, kv[0][0] or 0.0,
+                                                                            kv[0][1])):
         label = "all runs" if len(groups) == 1 else ("H' unknown" if h is None else f"H' = {h:g} m")
-        peers = [json.loads(k[1]) for k in groups if k[0] == h and k[1] is not None]
-        if len(peers) + any(k[0] == h and k[1] is None for k in groups) > 1:
-            if scheme is None:
-                label += ", scheme not recorded"
-            else:
-                mine = json.loads(scheme)
-                differ = sorted(k for k in mine if any(p.get(k) != mine[k] for p in peers)) or ["physics.mach"]
-                label += ", " + ", ".join(f"{k.split('.')[-1]} {mine.get(k)}" for k in differ)
+        column = [other for (oh, _), (other, _) in groups.items() if oh == h]
+        if len(column) > 1 and scheme is None:
+            label += ", scheme not recorded"
+        elif len(column) > 1:
+            peers = [p for p in column if p is not None]
+            differ = sorted(k for k in scheme if any(p.get(k) != scheme[k] for p in peers)) or ["physics.mach"]
+            label += ", " + ", ".join(f"{k.split('.')[-1]} {scheme.get(k)}" for k in differ)
         out[label] = sorted(points)
     return out
 
