@@ -135,7 +135,7 @@ def info_lines(cfg) -> list[str]:
     from .geometry import count_particles, fill_text
 
     n = count_particles(cfg)
-    levels, layers = fill_text(cfg)
+    levels, widths, layers = fill_text(cfg)
     dt = cfg.still_water_dt  # SCHEME.md cost model: dt ~ 0.2 h / c_s
     steps = math.ceil(cfg.time.end / dt)
     # float32: shared fields (x 24, v 12, drho 4, mass 4, gid 4, G 12), cell-list keys/values (16) and
@@ -150,6 +150,7 @@ def info_lines(cfg) -> list[str]:
         f"tank            L = {cfg.domain.length:.4g} m, W_y = {cfg.width * 1e3:.4g} mm (n_y = {cfg.domain.n_y})",
         f"depth           H = {cfg.physics.depth:.4g} m (H/dx = {cfg.physics.depth / cfg.dx:.4g})",
         f"filled levels   {levels}",
+        f"filled widths   {widths}",
         f"whole layers    H fills {layers}",
         f"sound speed     c_s = {cfg.sound_speed:.4g} m/s",
         f"particles       {n:,d}",

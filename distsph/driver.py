@@ -344,6 +344,6 @@ def _hms(seconds: float) -> str:
 
 
 def _log_fill(cfg) -> None:
-    """Log how the lattice rounded each block's top (geometry.py) and the deltas that fill H exactly."""
-    levels, layers = fill_text(cfg)
-    log.info("filled levels %s; H = %.4g m fills %s", levels, cfg.physics.depth, layers)
+    """Log how the lattice rounded each block's top and width (geometry.py) and the deltas that fill H exactly."""
+    levels, widths, layers = fill_text(cfg)
+    log.info("filled levels %s; widths %s; H = %.4g m fills %s", levels, widths, cfg.physics.depth, layers)

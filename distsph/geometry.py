@@ -16,6 +16,8 @@ Decisions (SCHEME.md asks to decide and document them):
   0.1030 m and 0.1704 m; M = 0.025 on the GPU).
   ``distsph info`` prints each block's rounding and ``whole_layer_deltas``,
   the nearest deltas that fill H exactly (docs/results/wide_kernel/, section 9).
+  x is rounded the same way (``width_report``); the 0.13 m column fills
+  0.1308 m at dx 3.96, 2.97, 2.78 and 1.98 mm alike.
 - Hydrostatic start: each block's still-water level is ``level`` if given,
   else the top of its filled lattice (n_z dx); p = rho_0 g (level - z) and
   rho = rho_0 + p / c_s^2 (the EOS), at rest.
@@ -137,6 +139,12 @@ def fill_report(cfg) -> list[tuple[float, float]]:
     return [(block.z[1], lat.k1 * lat.dx) for block, lat in zip(cfg.fluid, block_lattices(cfg))]
 
 
+def width_report(cfg) -> list[tuple[float, float]]:
+    """(asked width x1 - x0, filled width (i1 - i0) dx) [m] of each fluid block (x is rounded like z)."""
+    return [(block.x[1] - block.x[0], (lat.i1 - lat.i0) * lat.dx)
+            for block, lat in zip(cfg.fluid, block_lattices(cfg))]
+
+
 def whole_layer_deltas(cfg) -> list[tuple[float, int]]:
     """(delta [m], layers) nearest ``resolution.delta`` at which the depth H fills whole layers.
 
@@ -149,13 +157,17 @@ def whole_layer_deltas(cfg) -> list[tuple[float, int]]:
     return [(cfg.resolution.delta * ratio / n, n) for n in counts]
 
 
-def fill_text(cfg) -> tuple[str, str]:
-    """(the filled tops against the asked ones, the whole-layer deltas) as text (distsph info, the run log)."""
-    report = fill_report(cfg)
-    levels = (", ".join(f"{lv:.4f} m ({100 * (lv / top - 1.0):+.2f} %)" for top, lv in report)
-              + " of the asked " + ", ".join(f"{top:.4g}" for top, _ in report) + " m")
+def fill_text(cfg) -> tuple[str, str, str]:
+    """(filled tops, filled widths, whole-layer deltas) as text (distsph info, the run log).
+
+    Tops and widths are each given against the asked ones, in per cent.
+    """
+    def against(report) -> str:
+        return (", ".join(f"{got:.4f} m ({100 * (got / asked - 1.0):+.2f} %)" for asked, got in report)
+                + " of the asked " + ", ".join(f"{asked:.4g}" for asked, _ in report) + " m")
+
     layers = " or ".join(f"{n} layers at delta = {d * 1e3:.5g} mm" for d, n in whole_layer_deltas(cfg))
-    return levels, layers
+    return against(fill_report(cfg)), against(width_report(cfg)), layers
 
 
 def build_particles(cfg, x_lo: float = -np.inf, x_hi: float = np.inf) -> dict[str, np.ndarray]:

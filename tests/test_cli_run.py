@@ -22,6 +22,7 @@ def test_run_writes_outputs_and_refuses_to_overwrite(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert (out / "config.toml").is_file() and (out / "vtk" / "run.pvd").is_file()
     assert "filled levels 0.1017 m (-1.27 %), 0.2425 m (+1.04 %)" in proc.stdout + proc.stderr  # 13 and 31 layers
+    assert "0.1330 m (+2.30 %) of the asked 1.87, 0.13 m" in proc.stdout + proc.stderr  # 17 lattice columns
     with h5py.File(out / "run.h5") as f:
         assert f["surface/height"].shape[1] == f["surface/x"].shape[0]
         assert f["snapshots/times"].shape[0] >= 2

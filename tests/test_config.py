@@ -95,6 +95,19 @@ def test_whole_layer_deltas_fill_the_depth_the_rounded_lattice_misses():
     assert any("35 layers at delta = 12.861 mm" in ln for ln in info_lines(cfg))
 
 
+def test_width_report_gives_the_blocks_rounded_x_extent():
+    """The 0.13 m column takes 44 lattice columns of dx = 2.97 mm, 0.1308 m; distsph info says so."""
+    from distsph.cli import info_lines
+    from distsph.geometry import width_report
+
+    cfg = load_case(ROOT / "cases" / "solitary_e_2d_wide.toml", ["resolution.delta=0.0129904"])
+    (channel, channel_filled), (column, filled) = width_report(cfg)
+    assert (channel, column) == (10.0, pytest.approx(0.13, rel=1e-12))
+    assert filled == pytest.approx(44 * cfg.dx, rel=1e-12) and filled > column
+    assert abs(channel_filled - channel) <= cfg.dx
+    assert any(ln.startswith("filled widths") and "0.1308 m (+0.61 %)" in ln for ln in info_lines(cfg))
+
+
 def test_readme_lists_every_case_key():
     """The README's case-file reference is the schema's own description (no key undocumented)."""
     from conftest import ROOT
