@@ -357,6 +357,26 @@ def test_analyze_one_run_defaults_to_its_analysis_folder(tmp_path):
     assert summary["n_speeds"] == 0 and summary["particle_steps"] is None
 
 
+def test_a_record_at_the_euler_speed_has_no_soliton_error_and_sigma_II_of_its_offset(tmp_path):
+    """A KdV-shaped record moving at c_E(A), A/H = 0.49: rms_soliton near zero, sigma_II the c_E - c2 gap.
+
+    The gap is 0.31 % of c0; the analysis measures each speed to about 0.03 %.
+    """
+    H, A = 0.103, 0.05
+    c0 = wave.c0(wave.GRAVITY, H)
+    c_e = float(wave.c_euler(A / H, c0))
+    _write_run(tmp_path / "run", synthetic.soliton_record(amplitude=A, speed=c_e, depth=H), meta=False)
+    run = report.load_run(tmp_path / "run")
+    s = report.summarize(run, report.measure_run(run))
+    gap = (c_e - float(wave.c2(A / H, c0))) / c0
+    assert s["soliton_law"] == "Euler" and s["n_speeds"] >= 5
+    assert s["rms_soliton"] < 0.2 * gap
+    assert s["sigma_II"] == pytest.approx(gap, rel=0.05)
+    assert max(abs(d) for d in s["speeds"]["c_minus_cs_over_cs"]) < 0.25 * gap
+    sgn = report.summarize(dict(run, meta={"model": "SGN"}), report.measure_run(run))
+    assert sgn["soliton_law"] == "SGN" and sgn["rms_soliton"] > 2 * gap  # SGN's law is faster still
+
+
 def test_the_analysis_stretch_is_chosen_and_checked(tmp_path):
     rec = synthetic.soliton_record(amplitude=0.045, amplitude_end=0.031, delta=0.01, dx=0.0039)
     _write_run(tmp_path / "run", rec, meta=False)

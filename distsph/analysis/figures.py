@@ -133,7 +133,11 @@ def _amplitude(measured: list, summaries: list):
 
 
 def _fig4(measured: list, summaries: list):
-    """c/c0 against A/H per run with the c1 (dashed) and c2 (solid) curves (paper Fig. 4)."""
+    """c/c0 against A/H per run with the c1 (dashed) and c2 (solid) curves (paper Fig. 4).
+
+    Beyond the paper: the exact Euler solitary wave's law (dotted, to A/H = 0.78;
+    euler_soliton.py), which c1 and c2 truncate.
+    """
     fig, ax = _axes()
     top = 0.6
     for m, s in zip(measured, summaries):
@@ -143,6 +147,8 @@ def _fig4(measured: list, summaries: list):
     a = np.linspace(0.0, top, 200)
     ax.plot(a, wave.c1(a, 1.0), "k--", lw=1.0, label="c1 (KdV)")
     ax.plot(a, wave.c2(a, 1.0), "k-", lw=1.0, label="c2 (2nd order)")
+    exact = np.linspace(0.01, min(top, 0.78), 24)
+    ax.plot(exact, wave.c_euler(exact, 1.0), "k:", lw=1.2, label="exact Euler solitary wave")
     ax.set(xlabel="A/H", ylabel="c/c0", title="wave speed against amplitude")
     ax.legend(fontsize=7)
     return fig

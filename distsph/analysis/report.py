@@ -2,9 +2,14 @@
 
 Reads ``RUN_DIR/run.h5`` (docs/run_layout.md) and reproduces the paper's
 analysis (SCHEME.md, "Wave analysis"; Toth 2017 sec. 7): Fig. 4 (c/c0
-against A/H with the c1 and c2 curves), Fig. 5 (sigma_II against delta),
+against A/H with the c1 and c2 curves, and the exact Euler law they
+truncate), Fig. 5 (sigma_II against delta),
 Fig. 6 (space-time surface), Fig. 7 (shape against KdV at t = 6.6 s), a gauge
 record at x = L - 4 m, a JSON summary per run and ``report.md``. Units SI.
+Beyond the paper, each summary also measures the speeds against the
+solitary-wave law of the run's own equations (``rms_soliton``: the exact
+Euler wave for SPH, euler_soliton.py; sqrt(g (H + A)) for an SGN record),
+which separates a wave still settling from the truncation of c2.
 This module reads and measures and writes the JSON and Markdown; the
 figures are drawn by :mod:`figures`.
 """
@@ -83,9 +88,13 @@ def load_summary(path) -> dict:
     if missing:
         raise ValueError(f"{path}: not a distsph analysis summary (no {', '.join(missing)})")
     sp = s["speeds"]
+    c, A, depth, c0 = np.asarray(sp["c_m_s"], float), np.asarray(sp["A_m"], float), s["depth_used_m"], s["c0_m_s"]
     if "c_minus_c2_over_c2" not in sp:  # summaries written before the per-sample deviations
-        sp["c_minus_c2_over_c2"] = _clean(wave.deviation_from_c2(
-            np.asarray(sp["c_m_s"], float), np.asarray(sp["A_m"], float), s["depth_used_m"], s["c0_m_s"]).tolist())
+        sp["c_minus_c2_over_c2"] = _clean(wave.deviation_from_c2(c, A, depth, c0).tolist())
+    if "c_minus_cs_over_cs" not in sp:  # ... and before the solitary-wave laws
+        sp["c_minus_cs_over_cs"] = _clean(wave.deviation_from_soliton(c, A, depth, c0, s.get("model")).tolist())
+        s.update(_clean({"soliton_law": wave.soliton_law(s.get("model"))[0],
+                         "rms_soliton": wave.rms_soliton(c, A, depth, c0, s.get("model"))}))
     return dict(s, figures=None, summary_file=str(path))
 
 
@@ -217,14 +226,15 @@ def _x_range(length: float, stretch) -> tuple[float, float]:
 def summarize(run: dict, m: dict) -> dict:
     """The JSON summary of one run (plain floats, NaN as None), with its peak track (``track``)."""
     p, c0 = m["params"], m["c0"]
-    out = {"name": run["name"], "run_dir": run["dir"], **_speed_fields(m["speeds"], p["depth"], c0),
+    model = run["meta"].get("model", "SPH")
+    out = {"name": run["name"], "run_dir": run["dir"], **_speed_fields(m["speeds"], p["depth"], c0, model),
            "window_samples": m["window"], "x_range_m": list(m["x_range"]),
            "depth_used_m": p["depth"], "depth_source": p["depth_source"], "still_level_m": m["level"],
            "level_minus_depth_m": m["level"] - p["depth"], "c0_m_s": c0,
            "shape_fit": m["shape"]._asdict(), "t_end_s": float(run["time"][-1]) if run["time"].size else None,
            "track": {"t_s": m["t"].tolist(), "x_p_m": m["x_p"].tolist(), "A_m": m["A"].tolist()},
            "peak_tracking": m["peak"], "message": _speed_message(run, m),
-           "model": run["meta"].get("model", "SPH"), "scheme": scheme_of(run["config"])}
+           "model": model, "scheme": scheme_of(run["config"])}
     out.update({k: p[k] for k in ("delta", "dx", "length", "t_s", "depth_nominal", "depth_filled",
                                   "column_height")})
     out.update({k: run["meta"].get(k) for k in COST_FIELDS})
@@ -250,16 +260,23 @@ def scheme_of(config: dict) -> dict | None:
     return out
 
 
-def _speed_fields(s, depth: float, c0: float) -> dict:
-    """The summary's fields that come from a speed series ``s`` (wave.SpeedSeries); ``depth`` [m], ``c0`` [m/s]."""
+def _speed_fields(s, depth: float, c0: float, model: str | None) -> dict:
+    """The summary's fields that come from a speed series ``s`` (wave.SpeedSeries).
+
+    ``depth`` [m], ``c0`` [m/s]; ``model`` (SPH, SGN) picks the solitary-wave law
+    of ``rms_soliton`` (wave.soliton_law).
+    """
     a_h = s.A / depth
     return {"n_speeds": int(s.t.size), "resample": s.resample,
             "sigma_II": wave.sigma_II(s.c, s.A, depth, c0), "rms_c1": wave.rms_c1(s.c, s.A, depth, c0),
+            "soliton_law": wave.soliton_law(model)[0],
+            "rms_soliton": wave.rms_soliton(s.c, s.A, depth, c0, model),
             "mean_A_over_H": _mean(a_h), "A_over_H_range": _range(a_h),
             "speed_range_m_s": _range(s.c), "c_over_c0_range": _range(s.c / c0),
             "mean_abs_c1_minus_c2_over_c0": _mean(np.abs(wave.c1(a_h, c0) - wave.c2(a_h, c0)) / c0),
             "speeds": {"t_s": s.t.tolist(), "c_m_s": s.c.tolist(), "A_m": s.A.tolist(),
-                       "c_minus_c2_over_c2": wave.deviation_from_c2(s.c, s.A, depth, c0).tolist()}}
+                       "c_minus_c2_over_c2": wave.deviation_from_c2(s.c, s.A, depth, c0).tolist(),
+                       "c_minus_cs_over_cs": wave.deviation_from_soliton(s.c, s.A, depth, c0, model).tolist()}}
 
 
 def remeasure_summary(s: dict, *, window: int, resample: str, stretch) -> tuple[dict, dict]:
@@ -272,7 +289,7 @@ def remeasure_summary(s: dict, *, window: int, resample: str, stretch) -> tuple[
     x_range = _x_range(s["length"], stretch)
     sp = wave.wave_speed(t, x_p, A, t_s=s["t_s"], window=window, resample=resample, x_range=x_range)
     message = "" if sp.t.size else f"no wave speed in x = [{x_range[0]:.3f}, {x_range[1]:.3f}] m"
-    out = dict(s, **_clean(_speed_fields(sp, s["depth_used_m"], s["c0_m_s"])), window_samples=window,
+    out = dict(s, **_clean(_speed_fields(sp, s["depth_used_m"], s["c0_m_s"], s.get("model"))), window_samples=window,
                x_range_m=list(x_range), message=message)
     return out, _summary_view(s, sp, t, A, window)
 
@@ -383,17 +400,23 @@ def _stretch_words(summaries: list) -> str:
 
 
 def _per_sample_lines(summaries: list) -> list:
-    """One line per run with speeds: the sample times and (c - c2)/c2 [%] at each."""
+    """One line per run with speeds: the sample times, (c - c2)/c2 and (c - c_s)/c_s [%] at each."""
     rows = [s for s in summaries if s["n_speeds"]]
     if not rows:
         return []
-    lines = ["", "Per-sample speeds against c2 (the samples sigma_II pools), (c - c2)/c2 [%]:", ""]
+    lines = ["", "Per-sample speeds against c2 (the samples sigma_II pools), (c - c2)/c2 [%], and against "
+             "the solitary-wave law of the run's own equations (Euler for SPH, SGN for SGN), (c - c_s)/c_s [%]:",
+             ""]
     for s in rows:
         sp = s["speeds"]
         times = ", ".join(f"{t:.2f}" for t in sp["t_s"])
-        devs = ", ".join("-" if d is None else f"{100 * d:+.2f}" for d in sp["c_minus_c2_over_c2"])
-        lines.append(f"- **{s['name']}**: t = {times} s: {devs}")
+        lines.append(f"- **{s['name']}**: t = {times} s: {_percents(sp['c_minus_c2_over_c2'])}; "
+                     f"against {s['soliton_law']}: {_percents(sp['c_minus_cs_over_cs'])}")
     return lines
+
+
+def _percents(values) -> str:
+    return ", ".join("-" if d is None else f"{100 * d:+.2f}" for d in values)
 
 
 def report_markdown(summaries: list, study: dict) -> str:
@@ -403,9 +426,9 @@ def report_markdown(summaries: list, study: dict) -> str:
              f"c0 = sqrt(g H) with the depth H listed; speeds from peaks inside {_stretch_words(summaries)}; "
              f"peak tracking: {_peak_words(summaries)}.", "",
              "| run | delta [mm] | H' [m] | depth H [m] (source) | still level [m] | n speeds (resample) "
-             "| mean A/H | c/c0 range | sigma_II | rms vs c1 | mean abs(c1-c2)/c0 | shape rms/A "
-             "| particle-steps | wall [s] | devices |",
-             "|" + " --- |" * 15]
+             "| mean A/H | c/c0 range | sigma_II | rms vs c1 | rms vs own soliton (law) | mean abs(c1-c2)/c0 "
+             "| shape rms/A | particle-steps | wall [s] | devices |",
+             "|" + " --- |" * 16]
     for s in summaries:
         delta = None if s["delta"] is None else 1e3 * s["delta"]
         lo, hi = s["c_over_c0_range"]
@@ -414,6 +437,7 @@ def report_markdown(summaries: list, study: dict) -> str:
             f"({s['depth_source']}) | {_fmt(s['still_level_m'], '.5f')} | {s['n_speeds']} ({s['resample']}) "
             f"| {_fmt(s['mean_A_over_H'], '.3f')} | {_fmt(lo, '.4f')} to {_fmt(hi, '.4f')} "
             f"| {_fmt(s['sigma_II'], '.3e')} | {_fmt(s['rms_c1'], '.3e')} "
+            f"| {_fmt(s['rms_soliton'], '.3e')} ({s['soliton_law']}) "
             f"| {_fmt(s['mean_abs_c1_minus_c2_over_c0'], '.3e')} | {_fmt(s['shape_fit']['rms_over_A'], '.3f')} "
             f"| {_fmt(s['particle_steps'], '.3g')} | {_fmt(s['wall_time_s'], '.4g')} | {s['devices'] or '-'} |")
     lines += [""] + [f"- **{s['name']}**: {s['message']}" for s in summaries if s["message"]]

@@ -1,7 +1,8 @@
 """Solitary-wave theory and measurements on the sampled surface (pure numpy).
 
 Implements SCHEME.md, "Wave analysis" (Toth 2017, sections 2, 6 and 7):
-the wave speeds c0, c1, c2 (paper eqs. 1, 5, 6), the KdV soliton shape
+the wave speeds c0, c1, c2 (paper eqs. 1, 5, 6) and the laws they truncate
+(the exact Euler solitary wave, euler_soliton.py; SGN's), the KdV soliton shape
 (eqs. 3, 4), peak tracking on the delta-sized surface grid, the smoothed wave
 speed, the RMS error sigma_II (eq. 22), the still-water level and the shape
 fit at t = 6.6 s (Fig. 7). Units are SI (m, s) throughout. The wave travels
@@ -44,6 +45,30 @@ def c2(A_over_H, c0: float):
     """Second-order speed c2 = c0 (1 + A/(2H) - 3A^2/(20H^2)) [m/s] (paper eq. 6, Halasz 2009)."""
     a = np.asarray(A_over_H, dtype=float)
     return c0 * (1.0 + 0.5 * a - 0.15 * a * a)
+
+
+def c_euler(A_over_H, c0: float):
+    """Speed [m/s] of the exact Euler solitary wave of each A/H (euler_soliton.py; NaN beyond 0.79).
+
+    The law the SPH scheme's equations have; c1 and c2 are its first two truncations.
+    """
+    from . import euler_soliton
+
+    return euler_soliton.speed(A_over_H, c0)
+
+
+def c_sgn(A_over_H, c0: float):
+    """SGN's solitary-wave speed c0 sqrt(1 + A/H) [m/s], exact for the SGN equations (sgn.py)."""
+    return c0 * np.sqrt(1.0 + np.asarray(A_over_H, dtype=float))
+
+
+SOLITON_LAWS = {"SGN": ("SGN", c_sgn)}
+"""The solitary-wave speed law of a record's own equations, by its ``model``; any other model: Euler."""
+
+
+def soliton_law(model: str | None):
+    """(name, speed function) of the steady solitary wave of the equations ``model`` solves."""
+    return SOLITON_LAWS.get(model or "SPH", ("Euler", c_euler))
 
 
 def kdv_wavenumber(A, H: float):
@@ -291,6 +316,22 @@ def deviation_from_c2(c_k, A_k, H: float, c0: float):
     """
     c_theory = c2(np.asarray(A_k, dtype=float) / H, c0)
     return (np.asarray(c_k, dtype=float) - c_theory) / c_theory
+
+
+def deviation_from_soliton(c_k, A_k, H: float, c0: float, model: str | None):
+    """Per-sample (c_k - c_s) / c_s [-], c_s the steady solitary wave's speed under ``model``'s own law.
+
+    A dam-break wave still settling towards its solitary wave shows here alone:
+    what is left is neither a truncation of theory (c1, c2) nor the SGN/Euler
+    difference. ``c_k`` [m/s], ``A_k`` [m], ``H`` [m], ``c0`` [m/s].
+    """
+    c_theory = soliton_law(model)[1](np.asarray(A_k, dtype=float) / H, c0)
+    return (np.asarray(c_k, dtype=float) - c_theory) / c_theory
+
+
+def rms_soliton(c_k, A_k, H: float, c0: float, model: str | None) -> float:
+    """The RMS of :func:`sigma_II` against the model's own solitary-wave law (:func:`soliton_law`)."""
+    return _rms_rel(c_k, soliton_law(model)[1](np.asarray(A_k, dtype=float) / H, c0), c0)
 
 
 def _rms_rel(c_k, c_theory, c0: float) -> float:
