@@ -9,7 +9,9 @@ record at x = L - 4 m, a JSON summary per run and ``report.md``. Units SI.
 Beyond the paper, each summary also measures the speeds against the
 solitary-wave law of the run's own equations (``rms_soliton``: the exact
 Euler wave for SPH, euler_soliton.py; sqrt(g (H + A)) for an SGN record),
-which separates a wave still settling from the truncation of c2.
+which separates a wave still settling from the truncation of c2; with the
+SGN reference of the same dam break among the runs, an SPH summary's
+``vs_sgn`` is its deviation less the SGN's, the scheme's own error (settling.py).
 This module reads and measures and writes the JSON and Markdown; the
 figures are drawn by :mod:`figures`.
 """
@@ -27,6 +29,7 @@ import numpy as np
 
 from . import wave
 from .figures import run_figures, study_figures
+from .settling import pair_with_sgn
 
 log = logging.getLogger(__name__)
 
@@ -361,12 +364,14 @@ def analyze_runs(run_dirs, out_dir=None, *, window: int = 20, resample: str = "f
                             stretch=stretch)
             summary = summarize(run, m)
             summary["figures"] = run_figures(run, m, out)
-        if m["A"] is not None:  # measured here: a track-less summary is only quoted
-            (out / f"summary_{summary['name']}.json").write_text(json.dumps(summary, indent=2))
         log.info("%s: sigma_II = %s over %d speeds (%s)", summary["name"], summary["sigma_II"],
                  summary["n_speeds"], summary["resample"])
         measured.append(m)
         summaries.append(summary)
+    pair_with_sgn(summaries)
+    for summary, m in zip(summaries, measured):
+        if m["A"] is not None:  # measured here: a track-less summary is only quoted
+            (out / f"summary_{summary['name']}.json").write_text(json.dumps(summary, indent=2))
     study = study_figures(measured, summaries, out)
     (out / "report.md").write_text(report_markdown(summaries, study))
     return summaries
@@ -410,8 +415,13 @@ def _per_sample_lines(summaries: list) -> list:
     for s in rows:
         sp = s["speeds"]
         times = ", ".join(f"{t:.2f}" for t in sp["t_s"])
-        lines.append(f"- **{s['name']}**: t = {times} s: {_percents(sp['c_minus_c2_over_c2'])}; "
-                     f"against {s['soliton_law']}: {_percents(sp['c_minus_cs_over_cs'])}")
+        line = (f"- **{s['name']}**: t = {times} s: {_percents(sp['c_minus_c2_over_c2'])}; "
+                f"against {s['soliton_law']}: {_percents(sp['c_minus_cs_over_cs'])}")
+        paired = s.get("vs_sgn")
+        if paired:
+            line += (f"; less the settling of its SGN reference {paired['reference']} (the scheme's own "
+                     f"error, settling.py): {_percents(paired['per_sample'])}, RMS {100 * paired['rms']:.3f} %")
+        lines.append(line)
     return lines
 
 

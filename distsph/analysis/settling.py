@@ -1,0 +1,65 @@
+"""The scheme's own speed error: an SPH run's settling set beside the SGN reference of its experiment.
+
+A dam-break wave is still forming in the paper's stretch: even a converged
+solution's speeds lie under the steady solitary wave's law, by 0.5 % at the
+stretch's start in the smaller column (docs/results/wide_kernel/, section
+10). sigma_II against c2 pools that settling with c2's truncation and with
+the scheme's error, so it stops falling with delta once the scheme's error
+is the smallest of the three. This module takes the other two out:
+
+    e_k = (c_k - c_E(A_k)) / c_E(A_k)  -  (c'_k - c_SGN(A'_k)) / c_SGN(A'_k)
+
+per sample k, where c_E is the exact Euler law (the SPH run's own
+equations, euler_soliton.py) and the primed record is the SGN reference of
+the same dam break (``distsph reference CASE --lattice``: the levels the
+SPH lattice fills) against its own law sqrt(g (H + A)). What the two
+records share, the wave's approach to its steady form, cancels as far as
+the SGN equations settle like the Euler ones; e_k is what the SPH scheme
+adds. Its RMS falls as dx falls (0.071, 0.051, 0.033 % at dx 3.96, 2.97,
+1.98 mm in the smaller column, M = 0.025): the convergence that sigma_II
+hides. Pure: plain summaries (dicts) in and out.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+DEPTH_TOL = 1e-4
+"""Largest relative difference of the depths H of the two records: the same lattice level (lattices
+that fill H = 0.103 m in whole layers differ by 3.5e-4: 0.103046 m at dx 3.96 mm, 0.103010 m at 2.78 mm)."""
+COLUMN_TOL = 0.01
+"""Largest relative difference of their column heights H' (a nominal 0.17 m beside a filled 0.1704 m)."""
+
+
+def pair_with_sgn(summaries: list) -> None:
+    """Set ``vs_sgn`` on each SPH summary that has an SGN reference of its experiment among ``summaries``.
+
+    The reference is the SGN summary with the same sample times whose depth and
+    column height agree within DEPTH_TOL and COLUMN_TOL, the nearest in depth.
+    ``vs_sgn`` = {reference, mean, rms, per_sample} (fractions; None where
+    unpaired). Changes the summaries in place.
+    """
+    references = [s for s in summaries if s.get("model") == "SGN" and s["n_speeds"]]
+    for s in summaries:
+        if s.get("model", "SPH") == "SGN" or not s["n_speeds"]:
+            continue
+        match = [r for r in references if _same_experiment(s, r)]
+        if not match:
+            s["vs_sgn"] = None
+            continue
+        ref = min(match, key=lambda r: abs(r["depth_used_m"] / s["depth_used_m"] - 1.0))
+        diff = (np.asarray(s["speeds"]["c_minus_cs_over_cs"], float)
+                - np.asarray(ref["speeds"]["c_minus_cs_over_cs"], float))
+        s["vs_sgn"] = {"reference": ref["name"], "mean": float(np.mean(diff)),
+                       "rms": float(np.sqrt(np.mean(diff**2))), "per_sample": diff.tolist()}
+
+
+def _same_experiment(s: dict, ref: dict) -> bool:
+    """Same sample times, the same depth and column height within the tolerances."""
+    t, t_ref = s["speeds"]["t_s"], ref["speeds"]["t_s"]
+    if len(t) != len(t_ref) or not np.allclose(t, t_ref, atol=1e-6):
+        return False
+    if None in (s.get("column_height"), ref.get("column_height")):
+        return False
+    return (abs(ref["depth_used_m"] / s["depth_used_m"] - 1.0) <= DEPTH_TOL
+            and abs(ref["column_height"] / s["column_height"] - 1.0) <= COLUMN_TOL)

@@ -1,0 +1,40 @@
+"""An SPH run's settling beside its SGN reference's (distsph/analysis/settling.py)."""
+
+import numpy as np
+import pytest
+
+from distsph.analysis.settling import pair_with_sgn
+
+T = [3.96, 4.62, 5.28]
+
+
+def _summary(name, model, depth, column, devs, times=T):
+    return {"name": name, "model": model, "depth_used_m": depth, "column_height": column,
+            "n_speeds": len(times), "speeds": {"t_s": list(times), "c_minus_cs_over_cs": list(devs)}}
+
+
+def test_a_run_is_paired_with_the_sgn_reference_of_its_own_lattice():
+    """The reference filling the same depth is taken; one 3.5e-4 off (another lattice) is not."""
+    sph = _summary("q10", "SPH", 0.103046, 0.17, [-0.0050, -0.0039, -0.0029])
+    same = _summary("sgn_l396", "SGN", 0.103046, 0.1704, [-0.0053, -0.0038, -0.0027])
+    other = _summary("sgn_l278", "SGN", 0.103010, 0.1698, [-0.0050, -0.0039, -0.0029])
+    pair_with_sgn([other, sph, same])
+    paired = sph["vs_sgn"]
+    diff = np.array([0.0003, -0.0001, -0.0002])
+    assert paired["reference"] == "sgn_l396"
+    assert paired["per_sample"] == pytest.approx(diff.tolist(), abs=1e-12)
+    assert paired["rms"] == pytest.approx(float(np.sqrt(np.mean(diff**2))))
+    assert paired["mean"] == pytest.approx(float(diff.mean()))
+    assert "vs_sgn" not in same and "vs_sgn" not in other
+
+
+def test_no_reference_of_the_same_experiment_leaves_the_run_unpaired():
+    """Another column, other sample times or no SGN record at all: vs_sgn is None."""
+    sph = _summary("q10", "SPH", 0.103046, 0.17, [-0.005, -0.004, -0.003])
+    taller = _summary("sgn_h24", "SGN", 0.103046, 0.2418, [0.0, 0.0, 0.0])
+    later = _summary("sgn_late", "SGN", 0.103046, 0.1704, [0.0, 0.0, 0.0], times=[4.62, 5.28, 5.94])
+    pair_with_sgn([sph, taller, later])
+    assert sph["vs_sgn"] is None
+    alone = _summary("q05", "SPH", 0.103046, 0.17, [-0.005])
+    pair_with_sgn([alone])
+    assert alone["vs_sgn"] is None
