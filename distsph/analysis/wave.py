@@ -16,6 +16,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from . import euler_soliton
+
 log = logging.getLogger(__name__)
 
 GRAVITY = 9.81
@@ -52,8 +54,6 @@ def c_euler(A_over_H, c0: float):
 
     The law the SPH scheme's equations have; c1 and c2 are its first two truncations.
     """
-    from . import euler_soliton
-
     return euler_soliton.speed(A_over_H, c0)
 
 
