@@ -347,6 +347,10 @@ def test_fig5_draws_one_series_per_column_and_scheme():
                       "H' = 0.24 m": [(17.0, 0.006)]}
     assert list(figures._series(runs[:2])) == ["all runs"]
     assert len(figures._fig5(runs).axes[0].lines) == 4
+    runs[0]["vs_sgn"], runs[1]["vs_sgn"] = {"rms": 0.0007}, {"rms": 0.0003}  # paired with an SGN reference
+    assert figures._series(runs, figures._scheme_error) == {"H' = 0.17 m, mach 0.05": [(8.7, 0.0003), (17.0, 0.0007)]}
+    ax = figures._fig5(runs).axes[0]
+    assert len(ax.lines) == 5 and ax.lines[-1].get_linestyle() == "--"
 
 
 def test_analyze_one_run_defaults_to_its_analysis_folder(tmp_path):

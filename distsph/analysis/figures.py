@@ -154,8 +154,19 @@ def _fig4(measured: list, summaries: list):
     return fig
 
 
-def _series(summaries: list) -> dict:
-    """{label: [(delta [mm], sigma_II)]}: one series per column height H' and scheme (``summary["scheme"]``).
+def _sigma_II(summary: dict):
+    return summary["sigma_II"]
+
+
+def _scheme_error(summary: dict):
+    """The RMS of an SPH run's settling less its SGN reference's (settling.py), or None unpaired."""
+    return (summary.get("vs_sgn") or {}).get("rms")
+
+
+def _series(summaries: list, value=_sigma_II) -> dict:
+    """{label: [(delta [mm], value)]}: one series per column height H' and scheme (``summary["scheme"]``).
+
+    ``value`` (summary -> float or None) defaults to sigma_II.
 
     Runs that differ in more than delta (the Mach number, the kernel, the
     walls...) are separate series; a label names H' and, where one column
@@ -163,12 +174,14 @@ def _series(summaries: list) -> dict:
     written before the scheme was kept joins its column's "scheme not recorded".
     """
     groups = {}  # (H', scheme as JSON) -> (scheme, points)
-    for s in summaries:
+    for s in summaries:  # grouped as sigma_II is, so that every value's labels match Fig. 5's series
         if s["sigma_II"] is not None and s["delta"] is not None and _is_sph(s):
             h = None if s["column_height"] is None else round(s["column_height"], 4)
             scheme = s.get("scheme")
             key = (h, "" if scheme is None else json.dumps(scheme, sort_keys=True))
-            groups.setdefault(key, (scheme, []))[1].append((1e3 * s["delta"], s["sigma_II"]))
+            points = groups.setdefault(key, (scheme, []))[1]
+            if value(s) is not None:
+                points.append((1e3 * s["delta"], value(s)))
     out = {}
     for (h, _), (scheme, points) in sorted(groups.items(), key=lambda kv: (kv[0][0] is None, kv[0][0] or 0.0,
                                                                             kv[0][1])):
@@ -180,20 +193,30 @@ def _series(summaries: list) -> dict:
             peers = [p for p in column if p is not None]
             differ = sorted(k for k in scheme if any(p.get(k) != scheme[k] for p in peers)) or ["physics.mach"]
             label += ", " + ", ".join(f"{k.split('.')[-1]} {scheme.get(k)}" for k in differ)
-        out[label] = sorted(points)
+        if points:
+            out[label] = sorted(points)
     return out
 
 
 def _fig5(summaries: list):
-    """sigma_II against delta [mm], one series per column height H' and scheme (paper Fig. 5)."""
-    fig, ax = _axes()
+    """sigma_II against delta [mm], one series per column height H' and scheme (paper Fig. 5).
+
+    Beyond the paper, dashed with open markers where runs are paired with their
+    SGN reference: the scheme's own error, the RMS of ``vs_sgn`` (settling.py).
+    """
+    fig, ax = _axes(6.0, 4.0)
     series = _series(summaries)
     for label, points in series.items():
         d, sig = np.array(points).T
         ax.plot(d, sig, "o-", label=label)
+    errors = _series(summaries, _scheme_error)
+    for label, points in errors.items():
+        d, err = np.array(points).T
+        ax.plot(d, err, "o--", mfc="none", label=f"{label}: own error")
     if not series:
         ax.text(0.5, 0.5, "no SPH run has wave speeds in the window", ha="center", transform=ax.transAxes)
     else:
-        ax.legend(fontsize=8)
-    ax.set(xlabel="delta [mm]", ylabel="sigma_II", title="RMS deviation from c2")
+        ax.legend(fontsize=7)
+    title = "RMS deviation from c2" + (" (solid), own error vs SGN (dashed)" if errors else "")
+    ax.set(xlabel="delta [mm]", ylabel="sigma_II" + (", own error" if errors else ""), title=title)
     return fig
