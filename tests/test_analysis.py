@@ -246,7 +246,7 @@ def test_synthetic_record_sampling():
 # --------------------------------------------------------------------------- report
 
 
-def _write_run(run_dir: Path, rec: dict, *, meta: bool, t_max: float | None = None):
+def _write_run(run_dir: Path, rec: dict, *, meta: bool, t_max: float | None = None, model: str | None = None):
     import h5py
 
     keep = slice(None) if t_max is None else rec["time"] <= t_max
@@ -262,6 +262,8 @@ def _write_run(run_dir: Path, rec: dict, *, meta: bool, t_max: float | None = No
                                       '[[fluid]]\nx = [10.0, 10.13]\nz = [0.0, 0.17]\n')
             m.attrs["particle_steps"], m.attrs["wall_time_s"] = 1.5e9, 12.5
             m.attrs["n_particles"], m.attrs["devices"] = 12345, "cuda:0"
+            if model:
+                m.attrs["model"] = model
             i = int(np.argmin(np.abs(rec["x"] - (L - 4.0))))
             f["gauges/x"] = [rec["x"][i]]
             f["gauges/height"] = rec["height"][keep][:, i:i + 1]
@@ -379,6 +381,21 @@ def test_a_record_at_the_euler_speed_has_no_soliton_error_and_sigma_II_of_its_of
     assert max(abs(d) for d in s["speeds"]["c_minus_cs_over_cs"]) < 0.25 * gap
     sgn = report.summarize(dict(run, meta={"model": "SGN"}), report.measure_run(run))
     assert sgn["soliton_law"] == "SGN" and sgn["rms_soliton"] > 2 * gap  # SGN's law is faster still
+
+
+def test_a_run_and_its_sgn_reference_settling_alike_leave_no_scheme_error(tmp_path):
+    """Both 0.2 % under their own laws (Euler, SGN): each rms_soliton shows it, vs_sgn cancels it."""
+    H, A = 0.103, 0.05
+    c0 = wave.c0(wave.GRAVITY, H)
+    for name, model, law in (("sph", None, wave.c_euler), ("sgn", "SGN", wave.c_sgn)):
+        speed = 0.998 * float(law(A / H, c0))
+        _write_run(tmp_path / name, synthetic.soliton_record(amplitude=A, speed=speed, depth=H), meta=True,
+                   model=model)
+    sph, sgn = report.analyze_runs([tmp_path / "sph", tmp_path / "sgn"], tmp_path / "out")
+    assert (sph["soliton_law"], sgn["soliton_law"]) == ("Euler", "SGN")
+    assert sph["rms_soliton"] > 0.0015 and sgn["rms_soliton"] > 0.0015
+    assert sph["vs_sgn"]["reference"] == "sgn" and sph["vs_sgn"]["rms"] < 0.0006
+    assert "less the settling of its SGN reference sgn" in (tmp_path / "out" / "report.md").read_text()
 
 
 def test_the_analysis_stretch_is_chosen_and_checked(tmp_path):
