@@ -36,5 +36,15 @@ def test_no_reference_of_the_same_experiment_leaves_the_run_unpaired():
     pair_with_sgn([sph, taller, later])
     assert sph["vs_sgn"] is None
     alone = _summary("q05", "SPH", 0.103046, 0.17, [-0.005])
+    alone["vs_sgn"] = {"reference": "from an earlier analysis", "rms": 0.001}
     pair_with_sgn([alone])
     assert alone["vs_sgn"] is None
+
+
+def test_a_sample_without_a_law_speed_is_none_not_nan():
+    """An amplitude past the Euler law's range has no deviation (None): the RMS is None, not NaN."""
+    sph = _summary("big", "SPH", 0.103046, 0.24, [None, -0.004, -0.003])
+    ref = _summary("sgn", "SGN", 0.103046, 0.2418, [0.0, 0.0, 0.0])
+    pair_with_sgn([sph, ref])
+    assert sph["vs_sgn"]["per_sample"][0] is None and sph["vs_sgn"]["rms"] is None
+    assert sph["vs_sgn"]["per_sample"][1:] == pytest.approx([-0.004, -0.003])

@@ -420,7 +420,8 @@ def _per_sample_lines(summaries: list) -> list:
         paired = s.get("vs_sgn")
         if paired:
             line += (f"; less the settling of its SGN reference {paired['reference']} (the scheme's own "
-                     f"error, settling.py): {_percents(paired['per_sample'])}, RMS {100 * paired['rms']:.3f} %")
+                     f"error, settling.py): {_percents(paired['per_sample'])}, RMS "
+                     + ("-" if paired["rms"] is None else f"{100 * paired['rms']:.3f} %"))
         lines.append(line)
     return lines
 

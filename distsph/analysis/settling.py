@@ -41,17 +41,25 @@ def pair_with_sgn(summaries: list) -> None:
     """
     references = [s for s in summaries if s.get("model") == "SGN" and s["n_speeds"]]
     for s in summaries:
-        if s.get("model", "SPH") == "SGN" or not s["n_speeds"]:
-            continue
-        match = [r for r in references if _same_experiment(s, r)]
-        if not match:
-            s["vs_sgn"] = None
-            continue
-        ref = min(match, key=lambda r: abs(r["depth_used_m"] / s["depth_used_m"] - 1.0))
-        diff = (np.asarray(s["speeds"]["c_minus_cs_over_cs"], float)
-                - np.asarray(ref["speeds"]["c_minus_cs_over_cs"], float))
-        s["vs_sgn"] = {"reference": ref["name"], "mean": float(np.mean(diff)),
-                       "rms": float(np.sqrt(np.mean(diff**2))), "per_sample": diff.tolist()}
+        if s.get("model", "SPH") != "SGN":  # a summary read back may carry an earlier pairing: replaced
+            s["vs_sgn"] = _paired(s, references)
+
+
+def _paired(s: dict, references: list) -> dict | None:
+    """``vs_sgn`` of one run against the nearest reference of its experiment (None: none, or no speeds)."""
+    match = [r for r in references if s["n_speeds"] and _same_experiment(s, r)]
+    if not match:
+        return None
+    ref = min(match, key=lambda r: abs(r["depth_used_m"] / s["depth_used_m"] - 1.0))
+    diff = (np.asarray(s["speeds"]["c_minus_cs_over_cs"], float)  # None (an amplitude past 0.79) -> NaN
+            - np.asarray(ref["speeds"]["c_minus_cs_over_cs"], float))
+    return {"reference": ref["name"], "mean": _finite(np.mean(diff)), "rms": _finite(np.sqrt(np.mean(diff**2))),
+            "per_sample": [_finite(d) for d in diff]}
+
+
+def _finite(value) -> float | None:
+    """A plain float, None where not finite (the summaries' JSON has no NaN)."""
+    return float(value) if np.isfinite(value) else None
 
 
 def _same_experiment(s: dict, ref: dict) -> bool:
