@@ -24,8 +24,9 @@ Babenko's equation must fall under ``RESIDUAL_TOL``, else ValueError.
 
 Checks (tests/test_euler_soliton.py): small waves follow Grimshaw's
 third-order law F^2 = 1 + a - a^2/20 - 3 a^3/70 (a = A/H) with an error
-that scales as a^4, and F approaches the highest wave's 1.294 near
-a = 0.79 (Longuet-Higgins & Fenton 1974). At a = 0.25, F = 1.116258, 0.06 %
+that scales as a^4, and F reaches the family's largest Froude number,
+1.294, near a = 0.79 (Longuet-Higgins & Fenton 1974; the highest wave,
+a = 0.833, is a little slower). At a = 0.25, F = 1.116258, 0.06 %
 above c2 and 0.16 % under SGN's sqrt(1 + a); at a = 0.55, F = 1.233391,
 0.31 % above c2 and 0.21 % under the third-order law.
 """
