@@ -1,0 +1,89 @@
+"""The Markdown report of ``distsph analyze``: one table row per run, the per-sample speeds, the figures.
+
+Reads only the plain summaries :mod:`report` writes (and the figure names of
+:mod:`figures`); it measures nothing.
+"""
+
+from __future__ import annotations
+
+
+def _fmt(value, spec: str = ".4g") -> str:
+    return "-" if value is None else format(value, spec)
+
+
+def _peak_words(summaries: list) -> str:
+    kinds = {(s.get("peak_tracking") or {}).get("refine") for s in summaries}
+    follows = {(s.get("peak_tracking") or {}).get("follow_m") for s in summaries}
+    follow = ", ".join("global maximum" if f is None else f"within {f} m of the previous peak" for f in follows)
+    return f"sub-cell estimate {', '.join(map(str, kinds))}, {follow}"
+
+
+def _stretch_words(summaries: list) -> str:
+    spans = sorted({(s["length"] - s["x_range_m"][0], s["length"] - s["x_range_m"][1]) for s in summaries
+                    if s.get("length") is not None})
+    return ", ".join(f"{far:g} to {near:g} m from x = L" for far, near in spans) or "the stretch"
+
+
+def _per_sample_lines(summaries: list) -> list:
+    """One line per run with speeds: the sample times, (c - c2)/c2 and (c - c_s)/c_s [%] at each."""
+    rows = [s for s in summaries if s["n_speeds"]]
+    if not rows:
+        return []
+    lines = ["", "Per-sample speeds against c2 (the samples sigma_II pools), (c - c2)/c2 [%], and against "
+             "the solitary-wave law of the run's own equations (Euler for SPH, SGN for SGN), (c - c_s)/c_s [%]:",
+             ""]
+    for s in rows:
+        sp = s["speeds"]
+        times = ", ".join(f"{t:.2f}" for t in sp["t_s"])
+        line = (f"- **{s['name']}**: t = {times} s: {_percents(sp['c_minus_c2_over_c2'])}; "
+                f"against {s['soliton_law']}: {_percents(sp['c_minus_cs_over_cs'])}")
+        paired = s.get("vs_sgn")
+        if paired:
+            line += (f"; less the settling of its SGN reference {paired['reference']} (the scheme's own "
+                     f"error, settling.py): {_percents(paired['per_sample'])}, RMS "
+                     + ("-" if paired["rms"] is None else f"{100 * paired['rms']:.3f} %"))
+        lines.append(line)
+    return lines
+
+
+def _percents(values) -> str:
+    return ", ".join("-" if d is None else f"{100 * d:+.2f}" for d in values)
+
+
+def report_markdown(summaries: list, study: dict) -> str:
+    """The Markdown report: one table row per run, messages, then the figures."""
+    lines = ["# Solitary-wave analysis", "",
+             "SCHEME.md, wave analysis (Toth 2017 sec. 7). eta = surface height - still level; "
+             f"c0 = sqrt(g H) with the depth H listed; speeds from peaks inside {_stretch_words(summaries)}; "
+             f"peak tracking: {_peak_words(summaries)}.", "",
+             "| run | delta [mm] | H' [m] | depth H [m] (source) | still level [m] | n speeds (resample) "
+             "| mean A/H | c/c0 range | sigma_II | rms vs c1 | rms vs own soliton (law) | mean abs(c1-c2)/c0 "
+             "| shape rms/A | particle-steps | wall [s] | devices |",
+             "|" + " --- |" * 16]
+    for s in summaries:
+        delta = None if s["delta"] is None else 1e3 * s["delta"]
+        lo, hi = s["c_over_c0_range"]
+        lines.append(
+            f"| {s['name']} | {_fmt(delta)} | {_fmt(s['column_height'])} | {_fmt(s['depth_used_m'], '.5f')} "
+            f"({s['depth_source']}) | {_fmt(s['still_level_m'], '.5f')} | {s['n_speeds']} ({s['resample']}) "
+            f"| {_fmt(s['mean_A_over_H'], '.3f')} | {_fmt(lo, '.4f')} to {_fmt(hi, '.4f')} "
+            f"| {_fmt(s['sigma_II'], '.3e')} | {_fmt(s['rms_c1'], '.3e')} "
+            f"| {_fmt(s['rms_soliton'], '.3e')} ({s['soliton_law']}) "
+            f"| {_fmt(s['mean_abs_c1_minus_c2_over_c0'], '.3e')} | {_fmt(s['shape_fit']['rms_over_A'], '.3f')} "
+            f"| {_fmt(s['particle_steps'], '.3g')} | {_fmt(s['wall_time_s'], '.4g')} | {s['devices'] or '-'} |")
+    lines += [""] + [f"- **{s['name']}**: {s['message']}" for s in summaries if s["message"]]
+    lines += [f"- **{s['name']}**: from `{s['summary_file']}` (an earlier analysis), "
+              + ("its speeds re-measured from its peak track" if s.get("track") else "as it was measured")
+              for s in summaries if s.get("summary_file")]
+    lines += _per_sample_lines(summaries)
+    lines += ["", "## Figures", "", f"![Fig. 4]({study['fig4']})", "", f"![Fig. 5]({study['fig5']})", "",
+              f"![crest amplitude]({study['amplitude']})", ""]
+    for s in summaries:
+        f = s["figures"]
+        if f is None:
+            lines += [f"### {s['name']}", "", f"From the earlier analysis `{s['summary_file']}`: its Fig. 6, Fig. 7 "
+                      "and gauge plot are drawn there.", ""]
+            continue
+        lines += [f"### {s['name']}", "", f"![Fig. 6]({f['fig6']})", "", f"![Fig. 7]({f['fig7']})", "",
+                  f"![gauge]({f['gauge']})", ""]
+    return "\n".join(lines)
