@@ -65,7 +65,7 @@ def _parser() -> argparse.ArgumentParser:
     ref.add_argument("--out", type=Path, required=True, help="run directory to write (run.h5, config.toml)")
     ref.add_argument("--cell", type=float, default=0.005, metavar="M", help="SGN cell width [m] (default 0.005)")
     ref.add_argument("--lattice", action="store_true",
-                     help="start from the levels the case's SPH lattice fills (distsph info), not the nominal ones")
+                     help="start from the levels and x ranges the case's SPH lattice fills (distsph info), not the nominal ones")
     ref.set_defaults(func=cmd_reference)
     ren = sub.add_parser("render", help="PNG of a snapshot coloured by speed")
     ren.add_argument("run_dir", type=Path)

@@ -22,7 +22,7 @@ def test_small_waves_follow_the_third_order_law_with_a_fourth_order_error():
     assert all(e < 0 for e in err.values())  # the fourth-order term is negative
 
 
-def test_large_waves_approach_the_highest_waves_froude_number():
+def test_large_waves_reach_the_familys_largest_froude_number():
     """F rises with A/H to 1.294 near A/H = 0.79 (Longuet-Higgins & Fenton 1974), under SGN's sqrt(1 + a).
 
     It lies above c2 at the amplitudes of the study (to 0.55) and under it at 0.79.

@@ -92,5 +92,38 @@ def test_lattice_overrides_start_the_reference_from_the_filled_levels():
     filled = [level for _, level in fill_report(cfg)]
     ref = load_case(case, ["resolution.delta=0.0129904"] + lattice_overrides(cfg))
     assert [top for _, _, top in fluid_blocks(ref)] == filled and filled[0] == pytest.approx(35 * cfg.dx)
-    assert ref.physics.depth == filled[0] and [b.x for b in ref.fluid] == [b.x for b in cfg.fluid]
+    assert ref.physics.depth == filled[0]
     assert [top for _, _, top in fluid_blocks(cfg)] == [0.103, 0.17]
+
+
+def test_lattice_overrides_give_the_reference_the_lattices_column_volume():
+    """--lattice at dx = 3.96 mm: the 0.13 m column fills 33 cells, 0.1308 m, reaching 0.27 mm past the wall.
+
+    The reference's column keeps that width against the wall, and the SGN
+    cell its edge falls in is filled in part: the volume above the still
+    water is the lattice's to 1e-12, where the nominal column's is 0.6 % less.
+    """
+    from distsph.analysis.reference import fluid_blocks, lattice_overrides
+    from distsph.config import load_case
+    from distsph.geometry import fill_report, width_report
+
+    case, over = ROOT / "cases" / "solitary_e_2d_wide.toml", ["resolution.delta=0.0173205"]
+    cfg = load_case(case, over)
+    ref = load_case(case, over + lattice_overrides(cfg))
+    (_, width), (_, top) = width_report(cfg)[1], fill_report(cfg)[1]
+    assert width == pytest.approx(33 * cfg.dx) and ref.fluid[1].x[1] == cfg.domain.length
+    assert ref.fluid[1].x[1] - ref.fluid[1].x[0] == pytest.approx(width, abs=1e-12)
+    depth, length, n = ref.physics.depth, ref.domain.length, 2026
+    h = sgn.cell_means(fluid_blocks(ref), length, n)
+    assert (h - depth).sum() * length / n == pytest.approx(width * (top - depth), abs=1e-12)
+    nominal = sgn.cell_means(fluid_blocks(cfg), length, n)
+    assert (nominal - 0.103).sum() * length / n == pytest.approx(0.13 * 0.067, rel=1e-9)
+
+
+def test_cell_means_fill_a_cell_an_edge_cuts_in_part():
+    """Edges on cell faces give the cell-centre depths; an edge inside a cell gives the covered fraction's mean."""
+    assert np.allclose(sgn.cell_means([(0.0, 0.6, 0.1), (0.6, 1.0, 0.3)], 1.0, 5), [0.1, 0.1, 0.1, 0.3, 0.3])
+    mixed = sgn.cell_means([(0.0, 0.65, 0.1), (0.65, 1.0, 0.3)], 1.0, 5)
+    assert np.allclose(mixed, [0.1, 0.1, 0.1, 0.25, 0.3])
+    # overlapping blocks: the higher top wins where both hold a point
+    assert np.allclose(sgn.cell_means([(0.0, 1.0, 0.1), (0.5, 1.0, 0.3)], 1.0, 4), [0.1, 0.1, 0.3, 0.3])

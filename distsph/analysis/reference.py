@@ -14,7 +14,8 @@ summaries carry and Fig. 5 leaves out). The still level is then the
 ambient depth itself, and the SGN record can stand beside SPH runs in
 Figs. 4 to 7 and the sigma_II table. ``--lattice`` (:func:`lattice_overrides`)
 starts it from the levels an SPH lattice of the case fills instead of the
-nominal ones, the reference of that run's own experiment.
+nominal ones and the x ranges it fills, the reference of that run's own
+experiment.
 """
 
 from __future__ import annotations
@@ -43,21 +44,32 @@ def solitons(cfg) -> list[tuple[float, float, float]]:
 
 
 def lattice_overrides(cfg) -> list[str]:
-    """``--set`` items that move each block's top, and ``physics.depth``, to where the case's lattice fills them.
+    """``--set`` items that move each block's x range and top, and ``physics.depth``, to what the lattice fills.
 
-    An SPH lattice rounds a top to whole layers (geometry.py); with these the
-    SGN reference is the dam break of that lattice's experiment, not the
-    nominal one (``distsph reference --lattice``). A block with ``level``
-    keeps it (the SGN already starts from it).
+    An SPH lattice rounds a block's edges to whole particle cells of dx
+    (geometry.py: the 0.13 m column fills 0.1308 m at dx = 3.96 mm); with
+    these the SGN reference is the dam break of that lattice's experiment,
+    not the nominal one (``distsph reference --lattice``), and the SGN cell
+    an edge falls in is filled in part (:func:`sgn.cell_means`), so a block
+    holds the lattice's volume. The lattice's last cell may reach up to dx/2
+    past the right-hand wall; such a range is moved inward by that much,
+    keeping its width, and overlaps the block before it, whose top is lower
+    (the higher top wins there): the column keeps the volume that launches
+    the wave, the ambient water loses a sliver (0.27 mm of its 10 m at dx =
+    3.96 mm). A block with ``level`` keeps it (the SGN already starts from it).
     """
-    from ..geometry import fill_report
+    from ..geometry import block_lattices
 
     items, levels = [], []
-    for b, (block, (_, filled)) in enumerate(zip(cfg.fluid, fill_report(cfg))):
+    length = cfg.domain.length
+    for b, (block, lat) in enumerate(zip(cfg.fluid, block_lattices(cfg))):
+        past = max(0.0, lat.i1 * lat.dx - length)
+        x0, x1 = max(0.0, lat.i0 * lat.dx - past), lat.i1 * lat.dx - past
+        items.append(f"fluid.{b}.x=[{x0!r}, {x1!r}]")
         level = block.as_dict().get("level")
         if level is None:
-            items.append(f"fluid.{b}.z=[{block.z[0]!r}, {filled!r}]")
-        levels.append(filled if level is None else level)
+            items.append(f"fluid.{b}.z=[{block.z[0]!r}, {lat.k1 * lat.dx!r}]")
+        levels.append(lat.k1 * lat.dx if level is None else level)
     return items + [f"physics.depth={min(levels)!r}"]
 
 

@@ -165,8 +165,10 @@ def dam_break(blocks, length: float, dx: float, t_end: float, t_s: float, *, smo
               solitons=(), cfl: float = 0.3, g: float = GRAVITY):
     """The case's fluid released at t = 0: (x (n,), time (nt,), height (nt, n)) [m, s, m].
 
-    ``blocks``: [(x0, x1, top)] [m]; each cell takes the highest top among
-    the blocks holding its centre, at rest. ``smooth`` [m] (default: one cell)
+    ``blocks``: [(x0, x1, top)] [m]; the depth is the highest top among the
+    blocks holding each point, at rest, and each cell takes its mean over the
+    cell (:func:`cell_means`: a block edge inside a cell fills that cell in
+    part, so the volume is the blocks' own). ``smooth`` [m] (default: one cell)
     is the standard deviation of a Gaussian that rounds the steps of that
     initial depth (reflected at the walls, so the volume is kept): the SGN
     equations have no solution for a sharp step. ``solitons``: [(x0, A, H)]
@@ -176,9 +178,7 @@ def dam_break(blocks, length: float, dx: float, t_end: float, t_s: float, *, smo
     n = int(round(length / dx))
     dx = length / n
     x = (np.arange(n) + 0.5) * dx
-    h = np.zeros(n)
-    for x0, x1, top in blocks:
-        h = np.where((x >= x0) & (x < x1), np.maximum(h, top), h)
+    h = cell_means(blocks, length, n)
     if np.min(h) <= 0.0:
         raise ValueError("SGN dam break: the fluid blocks must cover the whole bottom (no dry cells)")
     h = _gaussian_smooth(h, (smooth if smooth is not None else dx) / dx)
@@ -189,6 +189,22 @@ def dam_break(blocks, length: float, dx: float, t_end: float, t_s: float, *, smo
         h = h + hs - depth
     times, height = run_record(h, u, dx, t_end, t_s, cfl, g)
     return x, times, height
+
+
+def cell_means(blocks, length: float, n: int) -> np.ndarray:
+    """Mean over each of n equal cells of [0, length] of the highest block top at x [m].
+
+    The depth is piecewise constant between the blocks' edges, so its running
+    integral is exact at those edges and linear between them; the cell means
+    are that integral's differences at the cell edges.
+    """
+    cuts = np.unique(np.clip([0.0, length] + [e for b in blocks for e in b[:2]], 0.0, length))
+    mids = 0.5 * (cuts[:-1] + cuts[1:])
+    tops = np.zeros(mids.size)
+    for x0, x1, top in blocks:
+        tops = np.where((mids >= x0) & (mids < x1), np.maximum(tops, top), tops)
+    integral = np.concatenate(([0.0], np.cumsum(tops * np.diff(cuts))))
+    return np.diff(np.interp(np.linspace(0.0, length, n + 1), cuts, integral)) * n / length
 
 
 def _gaussian_smooth(h, sigma_cells: float):
