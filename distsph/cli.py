@@ -181,6 +181,10 @@ def cmd_reference(args) -> int:
         raise ConfigError(f"--cell {args.cell!r}: the SGN cell width must be in (0, 0.1] m")
     cfg = load_case(args.case, args.set)
     if args.lattice:
+        from .geometry import fill_text
+
+        levels, widths, _ = fill_text(cfg)
+        print(f"--lattice: the blocks as dx = {cfg.dx * 1e3:.4g} mm fills them: levels {levels}; widths {widths}")
         cfg = load_case(args.case, args.set + lattice_overrides(cfg))
     write_reference(cfg, args.out, cell=args.cell)
     return 0

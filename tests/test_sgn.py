@@ -127,3 +127,18 @@ def test_cell_means_fill_a_cell_an_edge_cuts_in_part():
     assert np.allclose(mixed, [0.1, 0.1, 0.1, 0.25, 0.3])
     # overlapping blocks: the higher top wins where both hold a point
     assert np.allclose(sgn.cell_means([(0.0, 1.0, 0.1), (0.5, 1.0, 0.3)], 1.0, 4), [0.1, 0.1, 0.3, 0.3])
+
+
+def test_reference_command_says_what_the_lattice_fills_and_writes_that_experiment(tmp_path, capsys):
+    from distsph import cli
+    from distsph.config import load_case
+
+    case = str(ROOT / "cases" / "solitary_e_2d_wide.toml")
+    args = ["reference", case, "--set", "resolution.delta=0.0173205", "--set", "time.end=0.1", "--cell", "0.01"]
+    assert cli.main(args + ["--lattice", "--out", str(tmp_path / "ref")]) == 0
+    out = capsys.readouterr().out
+    assert "widths 9.9995 m (-0.01 %), 0.1308 m (+0.61 %) of the asked 10, 0.13 m" in out
+    written = load_case(tmp_path / "ref" / "config.toml", [])
+    assert written.fluid[1].x[1] - written.fluid[1].x[0] == pytest.approx(33 * written.dx, abs=1e-12)
+    assert cli.main(args[:-2] + ["--cell", "0.5", "--out", str(tmp_path / "bad")]) == 2
+    assert "--cell 0.5" in capsys.readouterr().err and not (tmp_path / "bad").exists()
