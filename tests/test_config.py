@@ -108,6 +108,20 @@ def test_width_report_gives_the_blocks_rounded_x_extent():
     assert any(ln.startswith("filled widths") and "0.1308 m (+0.61 %)" in ln for ln in info_lines(cfg))
 
 
+@pytest.mark.parametrize("case", ["solitary_e_2d_wide.toml", "solitary_e_2d_long.toml"])
+def test_the_whole_layer_lattices_fill_one_dam_break_in_either_channel(case):
+    """At dx 3.96 and 1.98 mm the depth and column fill the same levels and widths (a resolution series of one
+    experiment); the long channel's 19.999 m of ambient water keeps the column at 33 cells of 3.96 mm."""
+    from distsph.geometry import fill_report, width_report
+
+    fills, coarse = [], load_case(ROOT / "cases" / case, ["resolution.delta=0.0173205"])
+    for delta in ("0.0173205", "0.00866025"):
+        cfg = load_case(ROOT / "cases" / case, [f"resolution.delta={delta}"])
+        fills.append([got for _, got in fill_report(cfg)] + [width_report(cfg)[1][1]])
+    assert fills[0] == pytest.approx(fills[1], abs=1e-9)
+    assert fills[0][2] == pytest.approx(33 * coarse.dx, rel=1e-12)
+
+
 def test_readme_lists_every_case_key():
     """The README's case-file reference is the schema's own description (no key undocumented)."""
     from conftest import ROOT
