@@ -108,7 +108,7 @@ def test_width_report_gives_the_blocks_rounded_x_extent():
     assert any(ln.startswith("filled widths") and "0.1308 m (+0.61 %)" in ln for ln in info_lines(cfg))
 
 
-@pytest.mark.parametrize("case", ["solitary_e_2d_wide.toml", "solitary_e_2d_long.toml"])
+@pytest.mark.parametrize("case", ["solitary_e_2d_wide.toml", "solitary_e_2d_wide_long.toml"])
 def test_the_whole_layer_lattices_fill_one_dam_break_in_either_channel(case):
     """At dx 3.96 and 1.98 mm the depth and column fill the same levels and widths (a resolution series of one
     experiment); the long channel's 19.999 m of ambient water keeps the column at 33 cells of 3.96 mm."""
