@@ -66,10 +66,10 @@ def lattice_overrides(cfg) -> list[str]:
         past = max(0.0, lat.i1 * lat.dx - length)
         x0, x1 = max(0.0, lat.i0 * lat.dx - past), lat.i1 * lat.dx - past
         items.append(f"fluid.{b}.x=[{x0!r}, {x1!r}]")
-        level = block.as_dict().get("level")
+        level, top = block.as_dict().get("level"), lat.k1 * lat.dx
         if level is None:
-            items.append(f"fluid.{b}.z=[{block.z[0]!r}, {lat.k1 * lat.dx!r}]")
-        levels.append(lat.k1 * lat.dx if level is None else level)
+            items.append(f"fluid.{b}.z=[{block.z[0]!r}, {top!r}]")
+        levels.append(top if level is None else level)
     return items + [f"physics.depth={min(levels)!r}"]
 
 
