@@ -65,8 +65,10 @@ def test_the_reference_run_is_read_by_the_analysis(tmp_path):
 
 
 def test_dry_cells_are_refused():
-    with pytest.raises(ValueError, match="whole bottom"):
+    with pytest.raises(ValueError, match=r"x in \[1, 2\] m; .*whole bottom"):
         sgn.dam_break([(0.0, 1.0, H)], 2.0, 0.01, 0.1, 0.05)
+    with pytest.raises(ValueError, match=r"x in \[1, 1.004\] m"):  # a gap narrower than one 10 mm cell
+        sgn.cell_means([(0.0, 1.0, H), (1.004, 2.0, H)], 2.0, 200)
 
 
 def test_a_case_soliton_is_the_sgn_solitary_wave(tmp_path):

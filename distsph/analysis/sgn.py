@@ -179,8 +179,6 @@ def dam_break(blocks, length: float, dx: float, t_end: float, t_s: float, *, smo
     dx = length / n
     x = (np.arange(n) + 0.5) * dx
     h = cell_means(blocks, length, n)
-    if np.min(h) <= 0.0:
-        raise ValueError("SGN dam break: the fluid blocks must cover the whole bottom (no dry cells)")
     h = _gaussian_smooth(h, (smooth if smooth is not None else dx) / dx)
     u = np.zeros(n)
     for x0, amp, depth in solitons:
@@ -196,13 +194,20 @@ def cell_means(blocks, length: float, n: int) -> np.ndarray:
 
     The depth is piecewise constant between the blocks' edges, so its running
     integral is exact at those edges and linear between them; the cell means
-    are that integral's differences at the cell edges.
+    are that integral's differences at the cell edges. A stretch of the bottom
+    that no block covers is refused, however narrow: SGN has no dry bed, and a
+    gap inside one cell would otherwise pass as a shallower cell.
     """
     cuts = np.unique(np.clip([0.0, length] + [e for b in blocks for e in b[:2]], 0.0, length))
     mids = 0.5 * (cuts[:-1] + cuts[1:])
     tops = np.zeros(mids.size)
     for x0, x1, top in blocks:
         tops = np.where((mids >= x0) & (mids < x1), np.maximum(tops, top), tops)
+    dry = np.flatnonzero(tops <= 0.0)
+    if dry.size:
+        i = dry[0]
+        raise ValueError(f"SGN dam break: no fluid block covers x in [{cuts[i]:.6g}, {cuts[i + 1]:.6g}] m; "
+                         "the fluid blocks must cover the whole bottom (no dry bed)")
     integral = np.concatenate(([0.0], np.cumsum(tops * np.diff(cuts))))
     return np.diff(np.interp(np.linspace(0.0, length, n + 1), cuts, integral)) * n / length
 
