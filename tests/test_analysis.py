@@ -342,15 +342,15 @@ def test_fig5_draws_one_series_per_column_and_scheme():
 
     runs = [run("a", 0.017, 0.0030, 0.05), run("b", 0.0087, 0.0029, 0.05), run("c", 0.017, 0.0026, 0.025),
             run("d", 0.013, 0.0032, None), run("e", 0.017, 0.006, 0.05, h=0.24)]
-    series = figures._series(runs)
+    series = figures.series(runs)
     assert series == {"H' = 0.17 m, mach 0.025": [(17.0, 0.0026)],
                       "H' = 0.17 m, mach 0.05": [(8.7, 0.0029), (17.0, 0.0030)],
                       "H' = 0.17 m, scheme not recorded": [(13.0, 0.0032)],
                       "H' = 0.24 m": [(17.0, 0.006)]}
-    assert list(figures._series(runs[:2])) == ["all runs"]
+    assert list(figures.series(runs[:2])) == ["all runs"]
     assert len(figures._fig5(runs).axes[0].lines) == 4
     runs[0]["vs_sgn"], runs[1]["vs_sgn"] = {"rms": 0.0007}, {"rms": 0.0003}  # paired with an SGN reference
-    assert figures._series(runs, figures._scheme_error) == {"H' = 0.17 m, mach 0.05": [(8.7, 0.0003), (17.0, 0.0007)]}
+    assert figures.series(runs, figures._scheme_error) == {"H' = 0.17 m, mach 0.05": [(8.7, 0.0003), (17.0, 0.0007)]}
     ax = figures._fig5(runs).axes[0]
     assert len(ax.lines) == 5 and ax.lines[-1].get_linestyle() == "--"
 

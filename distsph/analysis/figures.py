@@ -163,7 +163,7 @@ def _scheme_error(summary: dict):
     return (summary.get("vs_sgn") or {}).get("rms")
 
 
-def _series(summaries: list, value=_sigma_II) -> dict:
+def series(summaries: list, value=_sigma_II) -> dict:
     """{label: [(delta [mm], value)]}: one series per column height H' and scheme (``summary["scheme"]``).
 
     ``value`` (summary -> float or None) defaults to sigma_II.
@@ -205,15 +205,15 @@ def _fig5(summaries: list):
     SGN reference: the scheme's own error, the RMS of ``vs_sgn`` (settling.py).
     """
     fig, ax = _axes(6.0, 4.0)
-    series = _series(summaries)
-    for label, points in series.items():
+    drawn = series(summaries)
+    for label, points in drawn.items():
         d, sig = np.array(points).T
         ax.plot(d, sig, "o-", label=label)
-    errors = _series(summaries, _scheme_error)
+    errors = series(summaries, _scheme_error)
     for label, points in errors.items():
         d, err = np.array(points).T
         ax.plot(d, err, "o--", mfc="none", label=f"{label}: own error")
-    if not series:
+    if not drawn:
         ax.text(0.5, 0.5, "no SPH run has wave speeds in the window", ha="center", transform=ax.transAxes)
     else:
         ax.legend(fontsize=7)

@@ -1,10 +1,12 @@
 """The Markdown report of ``distsph analyze``: one table row per run, the per-sample speeds, the figures.
 
 Reads only the plain summaries :mod:`report` writes (and the figure names of
-:mod:`figures`); it measures nothing.
+:mod:`figures`; the series checks of :mod:`acceptance`); it measures nothing.
 """
 
 from __future__ import annotations
+
+from . import acceptance
 
 
 def _fmt(value, spec: str = ".4g") -> str:
@@ -75,6 +77,7 @@ def report_markdown(summaries: list, study: dict) -> str:
     lines += [f"- **{s['name']}**: from `{s['summary_file']}` (an earlier analysis), "
               + ("its speeds re-measured from its peak track" if s.get("track") else "as it was measured")
               for s in summaries if s.get("summary_file")]
+    lines += acceptance.markdown_lines(summaries)
     lines += _per_sample_lines(summaries)
     lines += ["", "## Figures", "", f"![Fig. 4]({study['fig4']})", "", f"![Fig. 5]({study['fig5']})", "",
               f"![crest amplitude]({study['amplitude']})", ""]

@@ -1,0 +1,73 @@
+"""Do a resolution series' speeds separate c1 from c2? The three checks of the study, per series.
+
+Toth 2017 sec. 7 (Fig. 5) argues from sigma_II, the RMS of (c - c2)/c0 over the
+stretch (SCHEME.md, wave analysis). A series is the SPH runs of one column height
+and one scheme, as Fig. 5 draws them (:func:`figures.series`). For each:
+
+1. every run's sigma_II is under its RMS against c1 (the speeds lie nearer c2);
+2. sigma_II falls at every step to a smaller delta (the error converges);
+3. at the series' smallest delta, sigma_II is under half the mean |c1 - c2| / c0
+   over that run's amplitudes (the data tell the two theories apart).
+
+Reads only the summaries (:mod:`report`); it measures nothing.
+"""
+
+from __future__ import annotations
+
+from .figures import series
+
+
+def _fields(summary: dict):
+    return (summary["sigma_II"], summary["rms_c1"], summary["mean_abs_c1_minus_c2_over_c0"], summary["name"])
+
+
+def checks(summaries: list) -> list[dict]:
+    """[{series, runs, sigma_II, nearer_c1, falls, separates, half_gap}] per series.
+
+    ``runs``: the names from the largest delta to the smallest, ``sigma_II`` theirs;
+    ``nearer_c1``: the names whose sigma_II is not under their RMS against c1 (empty:
+    check 1 holds); ``falls``: check 2 (None with fewer than two deltas, or a delta
+    run twice); ``separates``: check 3, against ``half_gap`` (None without amplitudes).
+    """
+    out = []
+    for label, points in series(summaries, _fields).items():
+        points = sorted(points, key=lambda p: -p[0])  # coarse to fine
+        sig = [p[1][0] for p in points]
+        deltas = [p[0] for p in points]
+        finest = points[-1][1]
+        gap = finest[2]
+        out.append({
+            "series": label,
+            "runs": [p[1][3] for p in points],
+            "sigma_II": sig,
+            "nearer_c1": [p[1][3] for p in points if p[1][1] is None or not p[1][0] < p[1][1]],
+            "falls": (None if len(set(deltas)) < 2 or len(set(deltas)) < len(deltas)
+                      else all(b < a for a, b in zip(sig, sig[1:]))),
+            "separates": None if gap is None else finest[0] < 0.5 * gap,
+            "half_gap": None if gap is None else 0.5 * gap,
+        })
+    return out
+
+
+def _yes(value) -> str:
+    return "n/a" if value is None else ("yes" if value else "**no**")
+
+
+def markdown_lines(summaries: list) -> list:
+    """The report's section: one row per series."""
+    rows = checks(summaries)
+    if not rows:
+        return []
+    lines = ["", "## Do the speeds separate c1 from c2?", "",
+             "Per series (one column height and scheme, as Fig. 5): (1) sigma_II under the RMS against c1 in "
+             "every run, (2) sigma_II falling at each smaller delta, (3) at the smallest delta, sigma_II under "
+             "half the mean abs(c1 - c2)/c0 of its amplitudes.", "",
+             "| series | runs, coarse to fine | sigma_II | (1) nearer c2 in every run | (2) falls with delta "
+             "| (3) finest under half the gap |", "|" + " --- |" * 6]
+    for r in rows:
+        sig = ", ".join("-" if v is None else f"{v:.2g}" for v in r["sigma_II"])
+        one = "yes" if not r["nearer_c1"] else "**no**: " + ", ".join(r["nearer_c1"])
+        half = "" if r["half_gap"] is None else f" ({r['sigma_II'][-1]:.2g} against {r['half_gap']:.2g})"
+        lines.append(f"| {r['series']} | {', '.join(r['runs'])} | {sig} | {one} | {_yes(r['falls'])} "
+                     f"| {_yes(r['separates'])}{half} |")
+    return lines

@@ -1,0 +1,45 @@
+"""The report's three checks per resolution series (distsph/analysis/acceptance.py), on made-up summaries."""
+
+from distsph.analysis import acceptance
+
+
+def _run(name, delta, sigma, rms_c1, gap, h=0.17, mach=0.025):
+    return {"name": name, "delta": delta, "sigma_II": sigma, "rms_c1": rms_c1, "column_height": h,
+            "mean_abs_c1_minus_c2_over_c0": gap, "scheme": {"physics.mach": mach}}
+
+
+def test_a_converging_series_that_separates_the_theories_passes_all_three():
+    runs = [_run("fine", 0.0087, 0.0010, 0.011, 0.0092), _run("coarse", 0.0173, 0.0030, 0.011, 0.0092),
+            _run("mid", 0.0122, 0.0020, 0.011, 0.0092)]
+    (row,) = acceptance.checks(runs)
+    assert row["runs"] == ["coarse", "mid", "fine"] and row["sigma_II"] == [0.0030, 0.0020, 0.0010]
+    assert (row["nearer_c1"], row["falls"], row["separates"]) == ([], True, True)
+    assert row["half_gap"] == 0.0046
+
+
+def test_each_check_fails_on_its_own():
+    flat = [_run("a", 0.0173, 0.0026, 0.011, 0.0092), _run("b", 0.0122, 0.0032, 0.011, 0.0092),
+            _run("c", 0.0087, 0.0026, 0.011, 0.0092)]
+    (row,) = acceptance.checks(flat)
+    assert (row["nearer_c1"], row["falls"], row["separates"]) == ([], False, True)  # sigma_II 0.0026, 0.0032, 0.0026
+    (row,) = acceptance.checks([_run("a", 0.02, 0.040, 0.030, 0.05), _run("b", 0.01, 0.02, 0.03, 0.01)])
+    assert (row["nearer_c1"], row["falls"], row["separates"]) == (["a"], True, False)
+
+
+def test_series_are_fig5s_and_one_delta_cannot_fall():
+    runs = [_run("h17", 0.0173, 0.0026, 0.011, 0.0092), _run("h24", 0.0173, 0.0045, 0.047, 0.044, h=0.24),
+            _run("h24m", 0.0087, 0.003, 0.047, 0.044, h=0.24, mach=0.05),
+            {**_run("sgn", None, 0.0018, 0.009, 0.008), "model": "SGN"}]
+    rows = {r["series"]: r for r in acceptance.checks(runs)}
+    assert set(rows) == {"H' = 0.17 m", "H' = 0.24 m, mach 0.025", "H' = 0.24 m, mach 0.05"}
+    assert all(r["falls"] is None for r in rows.values())
+    twice = acceptance.checks([_run("a", 0.0173, 0.003, 0.01, 0.01), _run("b", 0.0173, 0.002, 0.01, 0.01)])
+    assert twice[0]["falls"] is None  # the same delta twice: no order to judge
+
+
+def test_the_report_section_names_what_failed():
+    runs = [_run("a", 0.0173, 0.0026, 0.011, 0.0092), _run("b", 0.0087, 0.0030, 0.002, 0.0092)]
+    text = "\n".join(acceptance.markdown_lines(runs))
+    assert "## Do the speeds separate c1 from c2?" in text
+    assert "| all runs | a, b | 0.0026, 0.003 | **no**: b | **no** | yes (0.003 against 0.0046) |" in text
+    assert acceptance.markdown_lines([]) == []
