@@ -30,10 +30,21 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def run_cmd(root: Path, spec: str, device: str, resume: bool) -> tuple[str, list[str]]:
-    """(name, the distsph command) of one spec; with ``resume`` a run that has a checkpoint restarts."""
+def parse_spec(spec: str) -> tuple[str, str, list[str]]:
+    """(name, case file, ["KEY=VALUE", ...]) of one spec NAME=CASE@KEY=VALUE@..."""
     name, _, rest = spec.partition("=")
     case, *sets = rest.split("@")
+    return name, case, sets
+
+
+def read_specs(path: Path) -> list[str]:
+    """The specs of a runs file: its lines less blank ones and # comments."""
+    return [ln.strip() for ln in path.read_text().splitlines() if ln.strip() and not ln.strip().startswith("#")]
+
+
+def run_cmd(root: Path, spec: str, device: str, resume: bool) -> tuple[str, list[str]]:
+    """(name, the distsph command) of one spec; with ``resume`` a run that has a checkpoint restarts."""
+    name, case, sets = parse_spec(spec)
     if resume and (root / name / "checkpoints").is_dir():
         cmd = [sys.executable, "-m", "distsph.cli", "run", "--restart", str(root / name), "--device", device]
     else:
@@ -154,7 +165,7 @@ def main() -> int:
     args = ap.parse_args()
     specs = list(args.specs)
     if args.runs:
-        specs += [ln.strip() for ln in args.runs.read_text().splitlines() if ln.strip() and ln[0] != "#"]
+        specs += read_specs(args.runs)
     if args.only:
         by_name = {spec.partition("=")[0]: spec for spec in specs}
         unknown = [n for n in args.only.split(",") if n not in by_name]

@@ -5,7 +5,7 @@ machine's start and its device time before the run refuses it; here the whole li
 validated the way ``distsph run CASE --set KEY=VALUE`` does, on CPU, without running anything.
 """
 
-from pathlib import Path
+import importlib.util
 
 import pytest
 
@@ -15,26 +15,27 @@ from distsph.config import load_case
 RUNS_FILES = sorted((ROOT / "benchmarks").glob("*.runs"))
 
 
-def _specs(path: Path) -> list[tuple[str, str, list[str]]]:
-    out = []
-    for line in path.read_text().splitlines():
-        line = line.strip()
-        if line and not line.startswith("#"):
-            name, _, rest = line.partition("=")
-            case, *sets = rest.split("@")
-            out.append((name, case, sets))
-    return out
+def _batch():
+    """benchmarks/solitary_batch.py, the script that reads these files (benchmarks/ is no package)."""
+    spec = importlib.util.spec_from_file_location("solitary_batch", ROOT / "benchmarks" / "solitary_batch.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 @pytest.mark.parametrize("path", RUNS_FILES, ids=lambda p: p.name)
 def test_every_run_line_loads_and_validates(path):
-    specs = _specs(path)
+    batch = _batch()
+    specs = [batch.parse_spec(line) for line in batch.read_specs(path)]
     assert specs, f"{path.name} lists no runs"
     names = [name for name, _, _ in specs]
     assert len(set(names)) == len(names), f"{path.name}: a run name repeats"
     for name, case, sets in specs:
         cfg = load_case(ROOT / case, sets)
         assert cfg.dx > 0, name
+    line = batch.read_specs(path)[0]
+    name, cmd = batch.run_cmd(ROOT / "runs", line, "cpu", resume=False)
+    assert cmd[cmd.index("run") + 1] == specs[0][1] and cmd.count("--set") == len(specs[0][2])
 
 
 def test_the_larger_columns_long_channel_fills_the_same_depth_and_column_width():
