@@ -122,6 +122,21 @@ def test_the_whole_layer_lattices_fill_one_dam_break_in_either_channel(case):
     assert fills[0][2] == pytest.approx(33 * coarse.dx, rel=1e-12)
 
 
+def test_the_larger_columns_long_channel_fills_the_same_depth_and_column_width():
+    """cases/solitary_f_2d_soft_long.toml at dx 3.96, 2.78 and 1.98 mm: H = 0.103 m and the 0.1308 m column
+    (33 cells of 3.96 mm) in every lattice; only the 0.24 m column height is rounded to a different layer."""
+    from distsph.geometry import fill_report, width_report
+
+    got = []
+    for delta in ("0.0173205", "0.01216567", "0.00866025"):
+        cfg = load_case(ROOT / "cases" / "solitary_f_2d_soft_long.toml", [f"resolution.delta={delta}"])
+        (_, depth), (_, column) = fill_report(cfg)
+        got.append((depth, width_report(cfg)[1][1], column))
+    assert [g[0] for g in got] == pytest.approx([0.103] * 3, rel=6e-4)
+    assert [g[1] for g in got] == pytest.approx([got[0][1]] * 3, rel=4e-4)
+    assert [g[2] for g in got] == pytest.approx([0.2418, 0.2394, 0.2398], abs=1e-4)  # the runs file's comment
+
+
 def test_readme_lists_every_case_key():
     """The README's case-file reference is the schema's own description (no key undocumented)."""
     from conftest import ROOT

@@ -17,10 +17,6 @@ from __future__ import annotations
 from .figures import series
 
 
-def _fields(summary: dict):
-    return (summary["sigma_II"], summary["rms_c1"], summary["mean_abs_c1_minus_c2_over_c0"], summary["name"])
-
-
 def checks(summaries: list) -> list[dict]:
     """[{series, runs, sigma_II, nearer_c1, falls, separates, half_gap}] per series.
 
@@ -29,21 +25,21 @@ def checks(summaries: list) -> list[dict]:
     check 1 holds); ``falls``: check 2 (None with fewer than two deltas, or a delta
     run twice); ``separates``: check 3, against ``half_gap`` (None without amplitudes).
     """
+    by_name = {s["name"]: s for s in summaries}  # analyze gives every run its own name
     out = []
-    for label, points in series(summaries, _fields).items():
-        points = sorted(points, key=lambda p: -p[0])  # coarse to fine
-        sig = [p[1][0] for p in points]
-        deltas = [p[0] for p in points]
-        finest = points[-1][1]
-        gap = finest[2]
+    for label, points in series(summaries, lambda s: s["name"]).items():
+        deltas = [d for d, _ in points][::-1]  # coarse to fine
+        runs = [by_name[name] for _, name in points][::-1]
+        sig = [r["sigma_II"] for r in runs]
+        gap = runs[-1]["mean_abs_c1_minus_c2_over_c0"]
         out.append({
             "series": label,
-            "runs": [p[1][3] for p in points],
+            "runs": [r["name"] for r in runs],
             "sigma_II": sig,
-            "nearer_c1": [p[1][3] for p in points if p[1][1] is None or not p[1][0] < p[1][1]],
-            "falls": (None if len(set(deltas)) < 2 or len(set(deltas)) < len(deltas)
+            "nearer_c1": [r["name"] for r in runs if r["rms_c1"] is None or not r["sigma_II"] < r["rms_c1"]],
+            "falls": (None if len(deltas) < 2 or len(set(deltas)) < len(deltas)
                       else all(b < a for a, b in zip(sig, sig[1:]))),
-            "separates": None if gap is None else finest[0] < 0.5 * gap,
+            "separates": None if gap is None else sig[-1] < 0.5 * gap,
             "half_gap": None if gap is None else 0.5 * gap,
         })
     return out
