@@ -20,7 +20,6 @@ fixed reference point for the card.
 import argparse
 import gc
 import math
-import os
 import platform
 import subprocess
 import sys
@@ -38,6 +37,7 @@ wp = init_warp()
 from distsph.config import load_case  # noqa: E402
 from distsph.decomp.distributor import Distributor  # noqa: E402
 from distsph.solver import Solver  # noqa: E402
+from distsph.provenance import card_name, commit_id  # noqa: E402
 
 
 def channel_case(n_target: float, precision: str, extra):
@@ -209,13 +209,12 @@ def warp_example_sph(n_target: float, device: str, frames: int = 2) -> dict:
 def card(device: str) -> str:
     if device == "cpu":
         return f"CPU ({platform.processor() or platform.machine()}, 1 core per process)"
-    d = wp.get_device(device)
     try:
         drv = subprocess.run(["nvidia-smi", "--query-gpu=driver_version", "--format=csv,noheader"],
                              capture_output=True, text=True).stdout.strip()
     except OSError:
         drv = "?"
-    return f"{d.name}, driver {drv}"
+    return f"{card_name(device)}, driver {drv}"
 
 
 def main():
@@ -250,17 +249,6 @@ def main():
     print(text)
     if args.out:
         Path(args.out).write_text(text)
-
-
-def commit_id() -> str:
-    """This tree's short commit: DISTSPH_COMMIT (the GPU machine's copy of the tree has no usable git), git, or ?."""
-    commit = os.environ.get("DISTSPH_COMMIT", "")
-    try:
-        commit = commit or subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                                          cwd=ROOT).stdout.strip()
-    except OSError:
-        commit = ""
-    return commit or "?"
 
 
 def table(rows, ref, args) -> str:

@@ -25,6 +25,7 @@ from . import __version__
 from .config import Config
 from .decomp.layout import SlabLayout
 from .geometry import fill_text, filled_levels
+from .provenance import card_name, commit_id
 from .sampling import SurfaceSampler
 from .solver import ParticleLost, Solver
 from .state import HALO
@@ -90,6 +91,7 @@ class Run:
     def __init__(self, cfg: Config, dist, device: str, out: Path, *, restart: bool = False):
         self.cfg, self.dist, self.out = cfg, dist, Path(out)
         self.devices = dist.allgather(device)
+        self.cards = dist.allgather(card_name(device))
         self.stats = RunStats()
         self.checkpoint = None
         self.snapshot_step = -1    # step of the newest snapshot (-1: none yet)
@@ -157,7 +159,8 @@ class Run:
         self.h5 = None
         if cfg.output.hdf5:
             meta = {"config_toml": cfg.to_toml(), "version": __version__, "n_ranks": self.dist.size,
-                    "devices": ",".join(self.devices), "n_particles": self.solver.n_global}
+                    "devices": ",".join(self.devices), "cards": ",".join(self.cards), "commit": commit_id(),
+                    "n_particles": self.solver.n_global}
             surface = {"depth_nominal": cfg.physics.depth, "depth_filled": min(filled_levels(cfg)),
                        "dx": cfg.dx, "delta": cfg.resolution.delta, "length": cfg.domain.length,
                        "sample_interval": cfg.output.sample_interval}

@@ -262,6 +262,7 @@ def _write_run(run_dir: Path, rec: dict, *, meta: bool, t_max: float | None = No
                                       '[[fluid]]\nx = [10.0, 10.13]\nz = [0.0, 0.17]\n')
             m.attrs["particle_steps"], m.attrs["wall_time_s"] = 1.5e9, 12.5
             m.attrs["n_particles"], m.attrs["devices"] = 12345, "cuda:0"
+            m.attrs["cards"], m.attrs["commit"] = "NVIDIA H100 80GB HBM3, then NVIDIA H200", "abc1234"
             if model:
                 m.attrs["model"] = model
             i = int(np.argmin(np.abs(rec["x"] - (L - 4.0))))
@@ -294,6 +295,9 @@ def test_analyze_runs_writes_figures_json_and_report(tmp_path):
     assert short["n_speeds"] == 0 and short["sigma_II"] is None and "no wave speed" in short["message"]
     text = (out / "report.md").read_text()
     assert "| full |" in text and "no wave speed" in text and "fig7_full.png" in text
+    assert full["cards"] == "NVIDIA H100 80GB HBM3, then NVIDIA H200" and full["commit"] == "abc1234"
+    assert "| cuda:0 (NVIDIA H100 80GB HBM3, NVIDIA H200) | abc1234 |" in text
+    assert short["cards"] is None and short["commit"] is None
     assert "(c - c2)/c2 [%]" in text and "- **full**: t = " in text and "- **short**: t =" not in text
     assert "speeds from peaks inside 9 to 4 m from x = L" in text and "amplitude_time.png" in text
     assert [s["name"] for s in summaries] == ["full", "short"]

@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, run_mpi
+from distsph import provenance
 from distsph.config import load_case
 from distsph.geometry import count_particles
 from distsph.io.checkpoint import latest_checkpoint, read_checkpoint, read_manifest
@@ -131,11 +132,15 @@ def assert_outputs_listed_once(run_dir: Path) -> None:
 def runs64(tmp_path_factory):
     """float64: 2T in one go; T alone (kept); T then --restart to 2T."""
     base = tmp_path_factory.mktemp("runs64")
-    full = fresh_run(base / "full", "float64", 2 * T)
-    half = fresh_run(base / "half", "float64", T)
-    split = base / "split"
-    shutil.copytree(half, split)
-    restart(split, "--set", f"time.end={2 * T}")
+    with pytest.MonkeyPatch.context() as env:
+        env.delenv("DISTSPH_COMMIT", raising=False)
+        full = fresh_run(base / "full", "float64", 2 * T)
+        env.setenv("DISTSPH_COMMIT", "leg1")
+        half = fresh_run(base / "half", "float64", T)
+        split = base / "split"
+        shutil.copytree(half, split)
+        env.setenv("DISTSPH_COMMIT", "leg2")
+        restart(split, "--set", f"time.end={2 * T}")
     return {"full": full, "half": half, "split": split}
 
 
@@ -175,6 +180,8 @@ def test_two_rank_run_vtk_and_hdf5_layout(runs64):
     with h5py.File(run / "run.h5", "r") as f:
         assert f["meta"].attrs["n_particles"] == n and f["meta"].attrs["n_ranks"] == 2
         assert f["meta"].attrs["io_time_s"] > 0 and f["meta"].attrs["wall_time_s"] > f["meta"].attrs["io_time_s"]
+        assert f["meta"].attrs["cards"] == "CPU,CPU"  # one card name per rank (provenance.card_name)
+        assert f["meta"].attrs["commit"] == provenance.commit_id()  # git's, DISTSPH_COMMIT unset
         assert np.array_equal(f["snapshots/times"][:], [t for t, _ in entries])
         for step in f["snapshots/steps"][:]:
             group = f[f"snapshots/{step:08d}"]
@@ -221,6 +228,8 @@ def test_restart_continues_bit_for_bit(request, precision):
         assert np.allclose(fa["gauges/height"][:], fb["gauges/height"][:], rtol=0, atol=TOL[precision],
                            equal_nan=True)
         io_total, wall_total = fb["meta"].attrs["io_time_s"], fb["meta"].attrs["wall_time_s"]
+        if precision == "float64":  # runs64 ran its legs under DISTSPH_COMMIT leg1, then leg2
+            assert fb["meta"].attrs["commit"] == "leg1, then leg2" and fb["meta"].attrs["cards"] == "CPU,CPU"
     # wall and output time accumulate over both sessions (the first session's are in ckpt 17)
     first = read_manifest(split / "checkpoints" / "ckpt_00000017")["scalars"]
     assert 0 < first["io_time"] < io_total < wall_total and first["wall_time"] < wall_total

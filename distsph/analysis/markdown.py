@@ -13,6 +13,15 @@ def _fmt(value, spec: str = ".4g") -> str:
     return "-" if value is None else format(value, spec)
 
 
+def _devices(s: dict) -> str:
+    """The table's devices cell: "cuda:0 (NVIDIA H100 80GB HBM3)"; the cards once each, where the run kept them."""
+    devices, cards = s.get("devices") or "-", s.get("cards")
+    if not cards:
+        return devices
+    names = list(dict.fromkeys(c.strip() for c in cards.replace(", then ", ",").split(",")))
+    return f"{devices} ({', '.join(names)})"
+
+
 def _peak_words(summaries: list) -> str:
     kinds = {(s.get("peak_tracking") or {}).get("refine") for s in summaries}
     follows = {(s.get("peak_tracking") or {}).get("follow_m") for s in summaries}
@@ -60,8 +69,8 @@ def report_markdown(summaries: list, study: dict) -> str:
              f"peak tracking: {_peak_words(summaries)}.", "",
              "| run | delta [mm] | H' [m] | depth H [m] (source) | still level [m] | n speeds (resample) "
              "| mean A/H | c/c0 range | sigma_II | rms vs c1 | rms vs own soliton (law) | mean abs(c1-c2)/c0 "
-             "| shape rms/A | particle-steps | wall [s] | devices |",
-             "|" + " --- |" * 16]
+             "| shape rms/A | particle-steps | wall [s] | devices (cards) | commit |",
+             "|" + " --- |" * 17]
     for s in summaries:
         delta = None if s["delta"] is None else 1e3 * s["delta"]
         lo, hi = s["c_over_c0_range"]
@@ -72,7 +81,8 @@ def report_markdown(summaries: list, study: dict) -> str:
             f"| {_fmt(s['sigma_II'], '.3e')} | {_fmt(s['rms_c1'], '.3e')} "
             f"| {_fmt(s['rms_soliton'], '.3e')} ({s['soliton_law']}) "
             f"| {_fmt(s['mean_abs_c1_minus_c2_over_c0'], '.3e')} | {_fmt(s['shape_fit']['rms_over_A'], '.3f')} "
-            f"| {_fmt(s['particle_steps'], '.3g')} | {_fmt(s['wall_time_s'], '.4g')} | {s['devices'] or '-'} |")
+            f"| {_fmt(s['particle_steps'], '.3g')} | {_fmt(s['wall_time_s'], '.4g')} | {_devices(s)} "
+            f"| {s.get('commit') or '-'} |")
     lines += [""] + [f"- **{s['name']}**: {s['message']}" for s in summaries if s["message"]]
     lines += [f"- **{s['name']}**: from `{s['summary_file']}` (an earlier analysis), "
               + ("its speeds re-measured from its peak track" if s.get("track") else "as it was measured")

@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..provenance import commit_id
 from . import sgn
 
 
@@ -98,7 +99,7 @@ def write_reference(cfg, out: Path, *, cell: float = 0.005, smooth: float | None
             f["gauges/x"], f["gauges/height"] = x[cells], height[:, cells]
         m = f.create_group("meta")
         m.attrs.update({"config_toml": cfg.to_toml(), "devices": "numpy (SGN)", "wall_time_s": wall,
-                        "n_particles": 0, "model": "SGN",
+                        "commit": commit_id(), "n_particles": 0, "model": "SGN",
                         "sgn_cell_m": float(x[1] - x[0])})
     (out / "config.toml").write_text(cfg.to_toml())
     progress(f"SGN reference {cfg.case.name}: {x.size} cells of {x[1] - x[0]:.4g} m to t = {times[-1]:.3f} s "

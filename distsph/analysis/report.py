@@ -36,7 +36,7 @@ log = logging.getLogger(__name__)
 
 WINDOW_FROM_RIGHT = (9.0, 4.0)
 """The paper's analysis stretch: 9 m to 4 m measured from the right-hand end x = L [m]."""
-COST_FIELDS = ("particle_steps", "wall_time_s", "n_particles", "devices", "n_ranks")
+COST_FIELDS = ("particle_steps", "wall_time_s", "n_particles", "devices", "cards", "n_ranks", "commit")
 
 
 # --------------------------------------------------------------------------- reading

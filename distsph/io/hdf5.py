@@ -177,7 +177,8 @@ class HDF5RunWriter:
             _appendable(gauges, "height", len(gauge_x), np.float64)
 
     def _restart_master(self, f, restart_time: float, header: dict, *, write):
-        _set_attrs(f.require_group("meta"), header)
+        meta = f.require_group("meta")
+        _set_attrs(meta, _with_history(meta.attrs, header))
         dropped = _drop_snapshots_after(f, restart_time)
         keep = f["snapshots/times"][:] <= restart_time
         for name in ("times", "steps"):
@@ -315,6 +316,24 @@ class HDF5RunWriter:
 def _set_attrs(obj: h5py.HDFObject, attrs: dict) -> None:
     for key, value in attrs.items():
         obj.attrs[key] = value
+
+
+HISTORY_KEYS = ("cards", "commit")
+"""/meta attributes that keep every value a restarted run has had: "A, then B"."""
+
+
+def _with_history(old: h5py.AttributeManager, header: dict) -> dict:
+    """``header`` with each HISTORY_KEYS value appended to the run's earlier one when it changed on restart."""
+    out = dict(header)
+    for key in HISTORY_KEYS:
+        before = old.get(key)
+        if key in out and before is not None:
+            before = before.decode() if isinstance(before, bytes) else str(before)
+            if before.split(", then ")[-1] != out[key]:
+                out[key] = f"{before}, then {out[key]}"
+            else:
+                out[key] = before
+    return out
 
 
 def _set_meta(f: h5py.File, attrs: dict, *, write) -> None:

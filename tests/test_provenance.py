@@ -1,0 +1,28 @@
+"""Where a result came from (distsph.provenance): the commit a run records, and its fallbacks."""
+
+import shutil
+import subprocess
+
+import pytest
+
+from conftest import ROOT
+from distsph import provenance
+
+
+def test_commit_id_takes_DISTSPH_COMMIT_first(monkeypatch):
+    monkeypatch.setenv("DISTSPH_COMMIT", " 1a2b3c4 ")
+    assert provenance.commit_id() == "1a2b3c4"
+
+
+def test_commit_id_outside_a_checkout_is_a_question_mark(monkeypatch, tmp_path):
+    monkeypatch.delenv("DISTSPH_COMMIT", raising=False)
+    monkeypatch.setenv("GIT_CEILING_DIRECTORIES", str(tmp_path.parent))  # git must not find a repository above
+    assert provenance.commit_id(tmp_path) == "?"
+
+
+@pytest.mark.skipif(shutil.which("git") is None or not (ROOT / ".git").exists(), reason="needs a git checkout")
+def test_commit_id_of_the_checkout_is_gits(monkeypatch):
+    monkeypatch.delenv("DISTSPH_COMMIT", raising=False)
+    want = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                          cwd=ROOT).stdout.strip()
+    assert provenance.commit_id() == want and want
