@@ -185,13 +185,18 @@ class Run:
             for sig, handler in previous.items():
                 signal.signal(sig, handler)
 
+    def _device_words(self) -> str:
+        """Each rank's device and its card, "cuda:0 NVIDIA H100 80GB HBM3, cuda:1 ..."."""
+        return ", ".join(f"{d} {c}" for d, c in zip(self.devices, self.cards))
+
     def _on_signal(self, signum, frame) -> None:
         self.signalled = signal.Signals(signum).name
 
     def _loop(self) -> dict:
         s, cfg = self.solver, self.cfg
-        log.info("run %s: %d particles on %d rank(s) [%s], dx = %.4g m, c_s = %.4g m/s",
-                 cfg.case.name, s.n_global, self.dist.size, ", ".join(self.devices), cfg.dx, cfg.sound_speed)
+        log.info("run %s: %d particles on %d rank(s) [%s], dx = %.4g m, c_s = %.4g m/s; commit %s",
+                 cfg.case.name, s.n_global, self.dist.size, self._device_words(), cfg.dx, cfg.sound_speed,
+                 commit_id())
         if s.step_count == 0:
             _log_fill(cfg)
             self._events(force_snapshot=True)

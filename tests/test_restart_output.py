@@ -230,6 +230,8 @@ def test_restart_continues_bit_for_bit(request, precision):
         io_total, wall_total = fb["meta"].attrs["io_time_s"], fb["meta"].attrs["wall_time_s"]
         if precision == "float64":  # runs64 ran its legs under DISTSPH_COMMIT leg1, then leg2
             assert fb["meta"].attrs["commit"] == "leg1, then leg2" and fb["meta"].attrs["cards"] == "CPU,CPU"
+            assert "[cpu CPU, cpu CPU], dx = " in (split / "log.txt").read_text()
+            assert "; commit leg2" in (split / "log.txt").read_text()
     # wall and output time accumulate over both sessions (the first session's are in ckpt 17)
     first = read_manifest(split / "checkpoints" / "ckpt_00000017")["scalars"]
     assert 0 < first["io_time"] < io_total < wall_total and first["wall_time"] < wall_total
