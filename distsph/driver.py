@@ -92,6 +92,7 @@ class Run:
         self.cfg, self.dist, self.out = cfg, dist, Path(out)
         self.devices = dist.allgather(device)
         self.cards = dist.allgather(card_name(device))
+        self.commit = commit_id()  # once: run.h5's /meta and the log's start line
         self.stats = RunStats()
         self.checkpoint = None
         self.snapshot_step = -1    # step of the newest snapshot (-1: none yet)
@@ -159,7 +160,7 @@ class Run:
         self.h5 = None
         if cfg.output.hdf5:
             meta = {"config_toml": cfg.to_toml(), "version": __version__, "n_ranks": self.dist.size,
-                    "devices": ",".join(self.devices), "cards": ",".join(self.cards), "commit": commit_id(),
+                    "devices": ",".join(self.devices), "cards": ",".join(self.cards), "commit": self.commit,
                     "n_particles": self.solver.n_global}
             surface = {"depth_nominal": cfg.physics.depth, "depth_filled": min(filled_levels(cfg)),
                        "dx": cfg.dx, "delta": cfg.resolution.delta, "length": cfg.domain.length,
@@ -196,7 +197,7 @@ class Run:
         s, cfg = self.solver, self.cfg
         log.info("run %s: %d particles on %d rank(s) [%s], dx = %.4g m, c_s = %.4g m/s; commit %s",
                  cfg.case.name, s.n_global, self.dist.size, self._device_words(), cfg.dx, cfg.sound_speed,
-                 commit_id())
+                 self.commit)
         if s.step_count == 0:
             _log_fill(cfg)
             self._events(force_snapshot=True)

@@ -26,3 +26,10 @@ def test_commit_id_of_the_checkout_is_gits(monkeypatch):
     want = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
                           cwd=ROOT).stdout.strip()
     assert provenance.commit_id() == want and want
+
+
+def test_a_restart_elsewhere_appends_and_the_table_lists_each_card_once():
+    assert provenance.with_history(None, "a") == "a" and provenance.with_history("a", "a") == "a"
+    assert provenance.with_history("a", "b") == "a, then b" == provenance.with_history("a, then b", "b")
+    assert provenance.with_history("a, then b", "a") == "a, then b, then a"
+    assert provenance.distinct_cards("NVIDIA H100,NVIDIA H100, then NVIDIA H200") == ["NVIDIA H100", "NVIDIA H200"]

@@ -2,8 +2,7 @@
 # side by side; Nsight Compute last. CHECK=0 skips the GPU check, NCU=0 Nsight Compute, SIZES sets the new
 # tree's sizes [millions] (default 1.384,5.536).
 # TP_VARIANTS: "label=throughput.py args;label=args;..." e.g. "cap0=--set numerics.cuda_max_registers=0".
-: "${DISTSPH_COMMIT:?set DISTSPH_COMMIT=<commit of the tree sent>: the copied tree has a stale git (benchmarks/device/README.md)}"
-export WARP_CACHE_PATH=/tmp/wcache PYTHONUNBUFFERED=1
+. "$(dirname "$0")/env.sh"
 R=/tmp/r; rm -rf $R; mkdir -p $R
 nvidia-smi --query-gpu=name,driver_version,clocks.sm,clocks.max.sm --format=csv > $R/card.txt
 t0=$(date +%s); T() { echo "$1 $(( $(date +%s) - t0 )) s" | tee -a $R/times.txt; tar czf $OUT/check_throughput.tar.gz -C /tmp r; }

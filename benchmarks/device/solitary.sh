@@ -2,8 +2,7 @@
 # What comes back: $OUT/results.tar.gz (logs, run.h5, config.toml), ckpt_NAME.tar for each unfinished run
 # and wait.txt; a tar larger than 15 MiB comes in pieces (NAME.part-aa, -ab, ...; cat them to rebuild),
 # the device returning at most 16 MiB a file.
-: "${DISTSPH_COMMIT:?set DISTSPH_COMMIT=<commit of the tree sent>: the copied tree has a stale git (benchmarks/device/README.md)}"
-export WARP_CACHE_PATH=/tmp/wcache PYTHONUNBUFFERED=1
+. "$(dirname "$0")/env.sh"
 D=${1:-540}
 python3 benchmarks/solitary_batch.py start /tmp/sol --runs benchmarks/solitary_2d.runs --only $2 --device cuda --serial --deadline $D --resume > /tmp/start.txt
 python3 benchmarks/solitary_batch.py wait /tmp/sol --for $D --ckpt --out $OUT > $OUT/wait.txt 2>&1

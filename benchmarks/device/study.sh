@@ -1,7 +1,6 @@
 # study.sh SPEC LIMIT [OUTDIR]: distsph study SPEC into OUTDIR (default /tmp/study; resumable on the warm
 # machine), stopped after LIMIT [s]; the log and the study folder (no checkpoints, no VTK) come back.
-: "${DISTSPH_COMMIT:?set DISTSPH_COMMIT=<commit of the tree sent>: the copied tree has a stale git (benchmarks/device/README.md)}"
-export WARP_CACHE_PATH=/tmp/wcache PYTHONUNBUFFERED=1
+. "$(dirname "$0")/env.sh"
 O=${3:-/tmp/study}; N=$(basename $O)
 t0=$(date +%s)
 nvidia-smi --query-gpu=name,driver_version --format=csv > $OUT/card.txt

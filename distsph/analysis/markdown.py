@@ -6,6 +6,7 @@ Reads only the plain summaries :mod:`report` writes (and the figure names of
 
 from __future__ import annotations
 
+from ..provenance import distinct_cards
 from . import acceptance
 
 
@@ -16,10 +17,7 @@ def _fmt(value, spec: str = ".4g") -> str:
 def _devices(s: dict) -> str:
     """The table's devices cell: "cuda:0 (NVIDIA H100 80GB HBM3)"; the cards once each, where the run kept them."""
     devices, cards = s.get("devices") or "-", s.get("cards")
-    if not cards:
-        return devices
-    names = list(dict.fromkeys(c.strip() for c in cards.replace(", then ", ",").split(",")))
-    return f"{devices} ({', '.join(names)})"
+    return f"{devices} ({', '.join(distinct_cards(cards))})" if cards else devices
 
 
 def _peak_words(summaries: list) -> str:

@@ -31,6 +31,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from ..provenance import with_history
 from ._collective import agreed_spec, run_on_all, run_on_root
 
 logger = logging.getLogger(__name__)
@@ -319,20 +320,16 @@ def _set_attrs(obj: h5py.HDFObject, attrs: dict) -> None:
 
 
 HISTORY_KEYS = ("cards", "commit")
-"""/meta attributes that keep every value a restarted run has had: "A, then B"."""
+"""/meta attributes that keep every value a restarted run has had (provenance.with_history)."""
 
 
 def _with_history(old: h5py.AttributeManager, header: dict) -> dict:
-    """``header`` with each HISTORY_KEYS value appended to the run's earlier one when it changed on restart."""
+    """``header`` with each HISTORY_KEYS value joined to the run's earlier one (a restart)."""
     out = dict(header)
     for key in HISTORY_KEYS:
         before = old.get(key)
         if key in out and before is not None:
-            before = before.decode() if isinstance(before, bytes) else str(before)
-            if before.split(", then ")[-1] != out[key]:
-                out[key] = f"{before}, then {out[key]}"
-            else:
-                out[key] = before
+            out[key] = with_history(before.decode() if isinstance(before, bytes) else str(before), out[key])
     return out
 
 
