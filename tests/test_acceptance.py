@@ -43,3 +43,18 @@ def test_the_report_section_names_what_failed():
     assert "## Do the speeds separate c1 from c2?" in text
     assert "| all runs | a, b | 0.0026, 0.003 | **no**: b | **no** | yes (0.003 against 0.0046) |" in text
     assert acceptance.markdown_lines([]) == []
+
+
+def test_a_series_whose_lattices_fill_other_depths_is_named():
+    runs = [{**_run("a", 0.0173, 0.0026, 0.011, 0.0092), "depth_filled": 0.103046},
+            {**_run("b", 0.0130, 0.0032, 0.011, 0.0092), "depth_filled": 0.10404},
+            {**_run("c", 0.0087, 0.0026, 0.011, 0.0092), "depth_filled": 0.103046}]
+    (row,) = acceptance.checks(runs)
+    assert row["depth_filled"] == [0.103046, 0.10404, 0.103046] and row["one_depth"] is False
+    text = "\n".join(acceptance.markdown_lines(runs))
+    assert "fill different still-water depths (a 0.1030 m, b 0.1040 m, c 0.1030 m)" in text
+    same = [{**r, "depth_filled": 0.103046 * (1 + 5e-4 * i)} for i, r in enumerate(runs)]
+    (row,) = acceptance.checks(same)
+    assert row["one_depth"] is True and "still-water depths" not in "\n".join(acceptance.markdown_lines(same))
+    (row,) = acceptance.checks([_run("old", 0.0173, 0.003, 0.01, 0.01), runs[1]])
+    assert row["one_depth"] is None  # one recorded depth: nothing to compare

@@ -9,6 +9,12 @@ and one scheme, as Fig. 5 draws them (:func:`figures.series`). For each:
 3. at the series' smallest delta, sigma_II is under half the mean |c1 - c2| / c0
    over that run's amplitudes (the data tell the two theories apart).
 
+A lattice rounds each block to whole layers (``geometry.py``), so at some deltas
+the still water it fills is not the asked depth: another dam break, whose
+sigma_II need not follow the series' trend (docs/results/wide_kernel/ section 9:
+1 % more depth, 23 % more sigma_II). Each row keeps its runs' filled depths, and
+the report names a series whose depths differ by more than ``DEPTH_TOL``.
+
 Reads only the summaries (:mod:`report`); it measures nothing.
 """
 
@@ -16,14 +22,18 @@ from __future__ import annotations
 
 from .figures import series
 
+DEPTH_TOL = 1e-3  # relative spread of the filled depths [-] past which a series is not one experiment
+
 
 def checks(summaries: list) -> list[dict]:
-    """[{series, runs, sigma_II, nearer_c1, falls, separates, half_gap}] per series.
+    """[{series, runs, sigma_II, nearer_c1, falls, separates, half_gap, depth_filled, one_depth}] per series.
 
     ``runs``: the names from the largest delta to the smallest, ``sigma_II`` theirs;
     ``nearer_c1``: the names whose sigma_II is not under their RMS against c1 (empty:
     check 1 holds); ``falls``: check 2 (None with fewer than two deltas, or a delta
-    run twice); ``separates``: check 3, against ``half_gap`` (None without amplitudes).
+    run twice); ``separates``: check 3, against ``half_gap`` (None without amplitudes);
+    ``depth_filled``: each run's filled still-water depth [m] (None where not recorded);
+    ``one_depth``: whether the recorded ones agree within ``DEPTH_TOL`` (None with fewer than two).
     """
     by_name = {s["name"]: s for s in summaries}  # analyze gives every run its own name
     out = []
@@ -32,6 +42,8 @@ def checks(summaries: list) -> list[dict]:
         runs = [by_name[name] for _, name in points][::-1]
         sig = [r["sigma_II"] for r in runs]
         gap = runs[-1]["mean_abs_c1_minus_c2_over_c0"]
+        depths = [r.get("depth_filled") for r in runs]
+        known = [d for d in depths if d is not None]
         out.append({
             "series": label,
             "runs": [r["name"] for r in runs],
@@ -41,6 +53,8 @@ def checks(summaries: list) -> list[dict]:
                       else all(b < a for a, b in zip(sig, sig[1:]))),
             "separates": None if gap is None else sig[-1] < 0.5 * gap,
             "half_gap": None if gap is None else 0.5 * gap,
+            "depth_filled": depths,
+            "one_depth": None if len(known) < 2 else max(known) <= min(known) * (1.0 + DEPTH_TOL),
         })
     return out
 
@@ -66,4 +80,13 @@ def markdown_lines(summaries: list) -> list:
         half = "" if r["half_gap"] is None else f" ({r['sigma_II'][-1]:.2g} against {r['half_gap']:.2g})"
         lines.append(f"| {r['series']} | {', '.join(r['runs'])} | {sig} | {one} | {_yes(r['falls'])} "
                      f"| {_yes(r['separates'])}{half} |")
+    lines += [_depth_note(r) for r in rows if r["one_depth"] is False]
     return lines
+
+
+def _depth_note(row: dict) -> str:
+    """A line under the table: the series whose lattices fill different still-water depths."""
+    filled = ", ".join(f"{n} {d:.4f} m" for n, d in zip(row["runs"], row["depth_filled"]) if d is not None)
+    return (f"\n{row['series']}: the lattices fill different still-water depths ({filled}), so these runs are "
+            f"not one dam break and check 2 compares experiments as well as deltas; pick deltas at which the "
+            f"depth fills whole layers (`distsph info`).")
