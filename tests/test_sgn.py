@@ -122,6 +122,30 @@ def test_lattice_overrides_give_the_reference_the_lattices_column_volume():
     assert (nominal - 0.103).sum() * length / n == pytest.approx(0.13 * 0.067, rel=1e-9)
 
 
+def test_lattice_overrides_move_a_column_short_of_the_wall_out_to_it():
+    """--lattice at dx = 7.93 mm in the long channel: the column fills 16 cells, 0.1268 m, 3.2 mm short of the wall.
+
+    The SGN has no dry bed, so the column keeps its width against the wall and
+    the ambient block is extended to meet it: the volume above the still water
+    is still the lattice's, and every cell is covered.
+    """
+    from distsph.analysis.reference import fluid_blocks, lattice_overrides
+    from distsph.config import load_case
+    from distsph.geometry import fill_report, width_report
+
+    case, over = ROOT / "cases" / "solitary_e_2d_wide_long.toml", ["resolution.delta=0.034641"]
+    cfg = load_case(case, over)
+    ref = load_case(case, over + lattice_overrides(cfg))
+    (_, width), (_, top) = width_report(cfg)[1], fill_report(cfg)[1]
+    length = cfg.domain.length
+    assert width == pytest.approx(16 * cfg.dx) and length - 2539 * cfg.dx > 0.003  # short of the wall
+    assert ref.fluid[1].x == pytest.approx([length - width, length], abs=1e-12)
+    assert ref.fluid[0].x == pytest.approx([0.0, length - width], abs=1e-12)
+    depth, n = ref.physics.depth, 4026
+    h = sgn.cell_means(fluid_blocks(ref), length, n)
+    assert (h - depth).sum() * length / n == pytest.approx(width * (top - depth), abs=1e-12)
+
+
 def test_cell_means_fill_a_cell_an_edge_cuts_in_part():
     """Edges on cell faces give the cell-centre depths; an edge inside a cell gives the covered fraction's mean."""
     assert np.allclose(sgn.cell_means([(0.0, 0.6, 0.1), (0.6, 1.0, 0.3)], 1.0, 5), [0.1, 0.1, 0.1, 0.3, 0.3])

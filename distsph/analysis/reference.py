@@ -52,21 +52,32 @@ def lattice_overrides(cfg) -> list[str]:
     these the SGN reference is the dam break of that lattice's experiment,
     not the nominal one (``distsph reference --lattice``), and the SGN cell
     an edge falls in is filled in part (:func:`sgn.cell_means`), so a block
-    holds the lattice's volume. The lattice's last cell may reach up to dx/2
-    past the right-hand wall; such a range is moved inward by that much,
-    keeping its width, and overlaps the block before it, whose top is lower
-    (the higher top wins there): the column keeps the volume that launches
-    the wave, the ambient water loses a sliver (0.27 mm of its 10 m at dx =
-    3.96 mm). A block with ``level`` keeps it (the SGN already starts from it).
+    holds the lattice's volume. The lattice's last cell may end up to dx/2
+    past the right-hand wall or short of it; the range that reaches the wall
+    is moved to end on it, keeping its width: inward, it overlaps the block
+    before it, whose top is lower (the higher top wins there), and the
+    ambient water loses a sliver (0.27 mm of its 10 m at dx = 3.96 mm);
+    outward, the block before it is extended to meet it (3.2 mm at dx =
+    7.93 mm), as the SGN has no dry bed. Either way the column keeps the
+    volume that launches the wave. A block with ``level`` keeps it (the SGN
+    already starts from it).
     """
     from ..geometry import block_lattices
 
     items, levels = [], []
-    length = cfg.domain.length
-    for b, (block, lat) in enumerate(zip(cfg.fluid, block_lattices(cfg))):
-        past = max(0.0, lat.i1 * lat.dx - length)
-        x0, x1 = max(0.0, lat.i0 * lat.dx - past), lat.i1 * lat.dx - past
-        items.append(f"fluid.{b}.x=[{x0!r}, {x1!r}]")
+    lats, length = block_lattices(cfg), cfg.domain.length
+    ranges = [[lat.i0 * lat.dx, lat.i1 * lat.dx] for lat in lats]
+    for b, block in enumerate(cfg.fluid):
+        if block.x[1] < length:
+            continue  # does not reach the right-hand wall
+        start, shift = ranges[b][0], ranges[b][1] - length  # > 0: past the wall, < 0: short of it
+        ranges[b] = [max(0.0, start - shift), length]
+        if shift < 0:  # close the gap it leaves: the block that ended where it began meets it
+            for other in ranges[:b] + ranges[b + 1:]:
+                if abs(other[1] - start) <= 1e-12 * length:
+                    other[1] = ranges[b][0]
+    for b, (block, lat) in enumerate(zip(cfg.fluid, lats)):
+        items.append(f"fluid.{b}.x=[{ranges[b][0]!r}, {ranges[b][1]!r}]")
         level, top = block.as_dict().get("level"), lat.k1 * lat.dx
         if level is None:
             items.append(f"fluid.{b}.z=[{block.z[0]!r}, {top!r}]")
