@@ -34,7 +34,7 @@ def test_commit_id_marks_a_changed_code_or_case_dirty_and_not_a_changed_doc(monk
     for name in ("distsph/solver.py", "cases/a.toml", "docs/note.md"):
         (tmp_path / name).parent.mkdir(exist_ok=True)
         (tmp_path / name).write_text("x = 1\n")
-    git = ["git", "-c", "user.name=t", "-c", "user.email=t@t", "-C", str(tmp_path)]
+    git = ["git", "-c", "user.name=t", "-c", "user.email=t@t", "-c", "commit.gpgsign=false", "-C", str(tmp_path)]
     for args in (["init", "-q"], ["add", "."], ["commit", "-qm", "c"]):
         subprocess.run(git + args, check=True)
     head = subprocess.run(git + ["rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
