@@ -92,7 +92,7 @@ class Run:
         self.cfg, self.dist, self.out = cfg, dist, Path(out)
         self.devices = dist.allgather(device)
         self.cards = dist.allgather(card_name(device))
-        self.commit = commit_id()  # once: run.h5's /meta and the log's start line
+        self.commit = dist.bcast(commit_id() if dist.rank == 0 else None)  # rank 0 asks git, once a run
         self.stats = RunStats()
         self.checkpoint = None
         self.snapshot_step = -1    # step of the newest snapshot (-1: none yet)
