@@ -284,6 +284,7 @@ def test_analyze_runs_writes_figures_json_and_report(tmp_path):
     assert full["n_speeds"] >= 5 and full["resample"] == "filter"
     assert full["sigma_II"] < 5e-3 and full["particle_steps"] == 1.5e9 and full["devices"] == "cuda:0"
     assert full["column_height"] == pytest.approx(0.17)
+    assert full["column_filled"] is None  # the record's config is a fragment: no lattice to fill
     assert full["still_level_m"] == pytest.approx(H + 0.0039 / 2, abs=1e-9)
     assert full["depth_used_m"] == H and full["depth_source"] == "depth_filled"
     devs = np.array(full["speeds"]["c_minus_c2_over_c2"])
@@ -415,3 +416,23 @@ def test_the_analysis_stretch_is_chosen_and_checked(tmp_path):
     for bad in ((4.0, 9.0), (9.0, -1.0), (L + 1.0, 4.0)):
         with pytest.raises(ValueError, match="analysis stretch"):
             report.measure_run(run, stretch=bad)
+
+
+def test_a_run_records_the_column_its_lattice_fills():
+    """The analysis takes H' and the column's width as the run's lattice fills them (what pairs it
+    with its SGN reference, settling.py): at dx 7.93 mm the long channel's 0.17 m by 0.13 m column
+    fills 0.1665 m by 0.1268 m (distsph info); an SGN record's blocks are taken as they are."""
+    import tomllib
+
+    from distsph.config import load_case
+    case = Path(__file__).resolve().parents[1] / "cases" / "solitary_e_2d_wide_long.toml"
+    cfg = tomllib.loads(load_case(case, ["resolution.delta=0.034641"]).to_toml())
+    run = {"surface_attrs": {}, "config": cfg, "x": np.linspace(0.0, 20.0, 11), "time": np.arange(3) * 0.033,
+           "meta": {}}
+    p = report.run_parameters(run)
+    assert p["column_height"] == pytest.approx(0.17)
+    assert p["column_filled"] == pytest.approx(0.16646, abs=1e-5)
+    assert p["column_width_filled"] == pytest.approx(0.12683, abs=1e-5)
+    run["meta"]["model"] = "SGN"
+    p = report.run_parameters(run)
+    assert (p["column_filled"], p["column_width_filled"]) == pytest.approx((0.17, 0.13))

@@ -48,3 +48,19 @@ def test_a_sample_without_a_law_speed_is_none_not_nan():
     pair_with_sgn([sph, ref])
     assert sph["vs_sgn"]["per_sample"][0] is None and sph["vs_sgn"]["rms"] is None
     assert sph["vs_sgn"]["per_sample"][1:] == pytest.approx([-0.004, -0.003])
+
+
+def test_a_lattice_that_fills_another_column_pairs_by_its_filled_column():
+    """At dx 7.93 mm the 0.17 m column fills 0.1665 m by 0.1268 m, 2 % under the nominal H' (outside
+    COLUMN_TOL): the run pairs with its lattice's reference by the filled column, and with no other."""
+    sph = _summary("m20", "SPH", 0.103046, 0.17, [0.001, 0.002, 0.003])
+    sph["column_filled"], sph["column_width_filled"] = 0.16646, 0.12683
+    lattice = _summary("sgn_l793", "SGN", 0.103046, 0.16646, [0.0, 0.001, 0.001])
+    lattice["column_filled"], lattice["column_width_filled"] = 0.16646, 0.12683
+    finer = _summary("sgn_l396", "SGN", 0.103046, 0.17042, [0.0, 0.0, 0.0])  # the 3.96 mm lattice's column
+    pair_with_sgn([finer, sph, lattice])
+    assert sph["vs_sgn"]["reference"] == "sgn_l793"
+    assert sph["vs_sgn"]["per_sample"] == pytest.approx([0.001, 0.001, 0.002], abs=1e-12)
+    wider = dict(lattice, name="sgn_wider", column_width_filled=0.1308)  # same height, 3 % wider
+    pair_with_sgn([sph, wider, finer])
+    assert sph["vs_sgn"] is None

@@ -157,6 +157,30 @@ def _column(config: dict):
     return float(tall.get("level") or tall["z"][1]), width
 
 
+def _filled_column(config: dict, model: str):
+    """(height, width) [m] of the tallest block as the run's own lattice fills it, or (None, None).
+
+    An SPH lattice rounds each block to whole layers and columns of dx (at
+    dx 7.93 mm the 0.17 m column fills 0.1665 m by 0.1268 m); an SGN record's
+    blocks are already the filled ones (``distsph reference --lattice``).
+    ``settling.pair_with_sgn`` compares these, not the nominal H'.
+    """
+    if model == "SGN":
+        return _column(config)
+    from ..config import config_from_dict
+    from ..geometry import block_lattices
+    from ..schema import ConfigError
+    try:
+        lattices = block_lattices(config_from_dict(config))
+    except ConfigError as exc:  # a record of an older schema: the nominal column stands in
+        log.info("filled column not computed (%s)", exc)
+        return None, None
+    if not lattices:
+        return None, None
+    tall = max(lattices, key=lambda lat: lat.level)
+    return float(tall.level), float((tall.i1 - tall.i0) * tall.dx)
+
+
 # --------------------------------------------------------------------------- measuring
 
 
@@ -176,6 +200,8 @@ def run_parameters(run: dict) -> dict:
     below = height is not None and p["depth_nominal"] is not None and height <= p["depth_nominal"]
     p["column_height"] = None if below else height
     p["column_width"] = width if width and width < 0.5 * p["length"] else 0.13
+    p["column_filled"], p["column_width_filled"] = (
+        _filled_column(cfg, run["meta"].get("model", "SPH")) if p["column_height"] else (None, None))
     if p["depth_filled"] is not None:
         p["depth"], p["depth_source"] = p["depth_filled"], "depth_filled"
     else:
@@ -240,7 +266,7 @@ def summarize(run: dict, m: dict) -> dict:
            "peak_tracking": m["peak"], "message": _speed_message(run, m),
            "model": model, "scheme": scheme_of(run["config"])}
     out.update({k: p[k] for k in ("delta", "dx", "length", "t_s", "depth_nominal", "depth_filled",
-                                  "column_height")})
+                                  "column_height", "column_filled", "column_width_filled")})
     out.update({k: run["meta"].get(k) for k in COST_FIELDS})
     return _clean(out)
 

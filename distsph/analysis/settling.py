@@ -28,14 +28,17 @@ DEPTH_TOL = 1e-4
 """Largest relative difference of the depths H of the two records: the same lattice level (lattices
 that fill H = 0.103 m in whole layers differ by 3.5e-4: 0.103046 m at dx 3.96 mm, 0.103010 m at 2.78 mm)."""
 COLUMN_TOL = 0.01
-"""Largest relative difference of their column heights H' (a nominal 0.17 m beside a filled 0.1704 m)."""
+"""Largest relative difference of their columns' heights H' and widths: the filled ones where a summary
+records them (``column_filled``), else the nominal H' (a nominal 0.17 m beside a filled 0.1704 m). At
+dx 7.93 mm the lattice fills 0.1665 m, 2 % under the nominal: only the filled heights pair it."""
 
 
 def pair_with_sgn(summaries: list) -> None:
     """Set ``vs_sgn`` on each SPH summary that has an SGN reference of its experiment among ``summaries``.
 
     The reference is the SGN summary with the same sample times whose depth and
-    column height agree within DEPTH_TOL and COLUMN_TOL, the nearest in depth.
+    column (as filled, where recorded) agree within DEPTH_TOL and COLUMN_TOL, the
+    nearest in depth.
     ``vs_sgn`` = {reference, mean, rms, per_sample} (fractions; None where
     unpaired). Changes the summaries in place.
     """
@@ -63,11 +66,20 @@ def _finite(value) -> float | None:
 
 
 def _same_experiment(s: dict, ref: dict) -> bool:
-    """Same sample times, the same depth and column height within the tolerances."""
+    """Same sample times, the same depth and column (height; width where both know it) within the tolerances."""
     t, t_ref = s["speeds"]["t_s"], ref["speeds"]["t_s"]
     if len(t) != len(t_ref) or not np.allclose(t, t_ref, atol=1e-6):
         return False
-    if None in (s.get("column_height"), ref.get("column_height")):
+    height, height_ref = _column(s), _column(ref)
+    if None in (height[0], height_ref[0]):
         return False
+    same_width = None in (height[1], height_ref[1]) or abs(height_ref[1] / height[1] - 1.0) <= COLUMN_TOL
     return (abs(ref["depth_used_m"] / s["depth_used_m"] - 1.0) <= DEPTH_TOL
-            and abs(ref["column_height"] / s["column_height"] - 1.0) <= COLUMN_TOL)
+            and abs(height_ref[0] / height[0] - 1.0) <= COLUMN_TOL and same_width)
+
+
+def _column(summary: dict) -> tuple:
+    """(H', width) [m]: as the lattice filled it (``column_filled``, since 2026-12-18), else H' as asked."""
+    if summary.get("column_filled"):
+        return summary["column_filled"], summary.get("column_width_filled")
+    return summary.get("column_height"), None
