@@ -70,12 +70,12 @@ def _same_experiment(s: dict, ref: dict) -> bool:
     t, t_ref = s["speeds"]["t_s"], ref["speeds"]["t_s"]
     if len(t) != len(t_ref) or not np.allclose(t, t_ref, atol=1e-6):
         return False
-    height, height_ref = _column(s), _column(ref)
-    if None in (height[0], height_ref[0]):
+    (height, width), (height_ref, width_ref) = _column(s), _column(ref)
+    if None in (height, height_ref):
         return False
-    same_width = None in (height[1], height_ref[1]) or abs(height_ref[1] / height[1] - 1.0) <= COLUMN_TOL
+    same_width = None in (width, width_ref) or abs(width_ref / width - 1.0) <= COLUMN_TOL
     return (abs(ref["depth_used_m"] / s["depth_used_m"] - 1.0) <= DEPTH_TOL
-            and abs(height_ref[0] / height[0] - 1.0) <= COLUMN_TOL and same_width)
+            and abs(height_ref / height - 1.0) <= COLUMN_TOL and same_width)
 
 
 def _column(summary: dict) -> tuple:
