@@ -168,17 +168,18 @@ def _filled_column(config: dict, model: str):
     if model == "SGN":
         return _column(config)
     from ..config import config_from_dict
-    from ..geometry import block_lattices
+    from ..geometry import filled_levels, width_report
     from ..schema import ConfigError
     try:
-        lattices = block_lattices(config_from_dict(config))
+        cfg = config_from_dict(config)
     except ConfigError as exc:  # a record of an older schema: the nominal column stands in
         log.info("filled column not computed (%s)", exc)
         return None, None
-    if not lattices:
+    levels = filled_levels(cfg)
+    if not levels:
         return None, None
-    tall = max(lattices, key=lambda lat: lat.level)
-    return float(tall.level), float((tall.i1 - tall.i0) * tall.dx)
+    tall = int(np.argmax(levels))
+    return float(levels[tall]), float(width_report(cfg)[tall][1])
 
 
 # --------------------------------------------------------------------------- measuring
