@@ -157,16 +157,13 @@ def _column(config: dict):
     return float(tall.get("level") or tall["z"][1]), width
 
 
-def _filled_column(config: dict, model: str):
-    """(height, width) [m] of the tallest block as the run's own lattice fills it, or (None, None).
+def _filled_column(config: dict):
+    """(height, width) [m] of the tallest block as an SPH run's lattice fills it, or (None, None).
 
-    An SPH lattice rounds each block to whole layers and columns of dx (at
-    dx 7.93 mm the 0.17 m column fills 0.1665 m by 0.1268 m); an SGN record's
-    blocks are already the filled ones (``distsph reference --lattice``).
+    The lattice rounds each block to whole layers and columns of dx (at
+    dx 7.93 mm the 0.17 m column fills 0.1665 m by 0.1268 m).
     ``settling.pair_with_sgn`` compares these, not the nominal H'.
     """
-    if model == "SGN":
-        return _column(config)
     from ..config import config_from_dict
     from ..geometry import filled_levels, width_report
     from ..schema import ConfigError
@@ -201,8 +198,12 @@ def run_parameters(run: dict) -> dict:
     below = height is not None and p["depth_nominal"] is not None and height <= p["depth_nominal"]
     p["column_height"] = None if below else height
     p["column_width"] = width if width and width < 0.5 * p["length"] else 0.13
-    p["column_filled"], p["column_width_filled"] = (
-        _filled_column(cfg, run["meta"].get("model", "SPH")) if p["column_height"] else (None, None))
+    if not p["column_height"]:
+        p["column_filled"], p["column_width_filled"] = None, None
+    elif run["meta"].get("model", "SPH") == "SGN":  # its blocks are the filled ones (reference --lattice)
+        p["column_filled"], p["column_width_filled"] = height, width
+    else:
+        p["column_filled"], p["column_width_filled"] = _filled_column(cfg)
     if p["depth_filled"] is not None:
         p["depth"], p["depth_source"] = p["depth_filled"], "depth_filled"
     else:
