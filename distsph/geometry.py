@@ -17,7 +17,11 @@ Decisions (SCHEME.md asks to decide and document them):
   ``distsph info`` prints each block's rounding and ``whole_layer_deltas``,
   the nearest deltas that fill H exactly (docs/results/wide_kernel/, section 9).
   x is rounded the same way (``width_report``); the 0.13 m column fills
-  0.1308 m at dx 3.96, 2.97, 2.78 and 1.98 mm alike.
+  0.1308 m at dx 3.96, 2.97, 2.78 and 1.98 mm alike. Filling H exactly is
+  not enough: at dx 2.78 mm the 0.17 m column fills 0.1698 m where 3.96 and
+  1.98 mm fill 0.1704 m (section 17), so ``info`` also prints
+  ``same_fill_deltas``, the finer deltas at which every block fills its top
+  and width as at this delta: the lattices of one dam break.
 - Hydrostatic start: each block's still-water level is ``level`` if given,
   else the top of its filled lattice (n_z dx); p = rho_0 g (level - z) and
   rho = rho_0 + p / c_s^2 (the EOS), at rest.
@@ -99,8 +103,9 @@ def _index_range(lo: float, hi: float, dx: float) -> tuple[int, int]:
     return int(np.ceil(lo / dx - 0.5 - 1e-9)), int(np.ceil(hi / dx - 0.5 - 1e-9))
 
 
-def block_lattices(cfg) -> list[BlockLattice]:
-    dx = cfg.dx
+def block_lattices(cfg, dx: float | None = None) -> list[BlockLattice]:
+    """Each fluid block's index ranges at the case's dx, or at ``dx`` [m] where given."""
+    dx = cfg.dx if dx is None else dx
     out = []
     for block in cfg.fluid:
         i0, i1 = _index_range(*block.x, dx)
@@ -111,11 +116,11 @@ def block_lattices(cfg) -> list[BlockLattice]:
     return out
 
 
-def count_particles(cfg) -> int:
-    """Global particle count of a case, without building it."""
+def count_particles(cfg, dx: float | None = None) -> int:
+    """Global particle count of a case (at lattice spacing ``dx`` [m] where given), without building it."""
     ny = cfg.domain.n_y
     total = 0
-    lats = block_lattices(cfg)
+    lats = block_lattices(cfg, dx)
     for b, lat in enumerate(lats):
         i, k = lat.points()
         total += int(np.count_nonzero(_not_in_earlier(i, k, lats[:b]))) * ny
@@ -155,6 +160,44 @@ def whole_layer_deltas(cfg) -> list[tuple[float, int]]:
     ratio = cfg.physics.depth / cfg.dx  # within 1e-4 of a whole count (a delta given to 7 digits) is whole
     counts = sorted({max(1, math.floor(ratio + 1e-4)), max(1, math.ceil(ratio - 1e-4))}, reverse=True)
     return [(cfg.resolution.delta * ratio / n, n) for n in counts]
+
+
+FILL_TOL = 1e-3  # relative difference of a filled top or width [-] past which two lattices are two experiments
+# (distsph info's same fill, and the report's checks: analysis/acceptance.py)
+
+
+def filled_extents(cfg, dx: float | None = None) -> list[float]:
+    """Each fluid block's filled top and width [m], at the case's dx or at ``dx``: the experiment the lattice makes."""
+    return [v for lat in block_lattices(cfg, dx) for v in (lat.k1 * lat.dx, (lat.i1 - lat.i0) * lat.dx)]
+
+
+def same_fill_deltas(cfg, finest: float = 0.3) -> list[tuple[float, int, int]]:
+    """(delta [m], layers of H, particles) below ``resolution.delta`` and down to ``finest`` times it at
+    which every block fills the top and width it fills at this delta, within ``FILL_TOL``: the deltas of
+    a resolution series that keeps one dam break (docs/results/wide_kernel/, section 17).
+
+    Candidates fill this lattice's depth, n_0 layers of dx, in n > n_0 layers (dx_n = n_0 dx / n; delta
+    scales with dx). At dx 3.96 mm the 0.17 m column fills 0.1704 m; at 2.78 mm, which fills H in whole
+    layers, it fills 0.1698 m, another experiment; at 1.98 mm 0.1704 m again.
+    """
+    dx, n0 = cfg.dx, max(1, round(cfg.physics.depth / cfg.dx))
+    here = filled_extents(cfg)
+    out = []
+    for n in range(n0 + 1, math.floor(n0 / finest) + 1):
+        dx_n = n0 * dx / n
+        there = filled_extents(cfg, dx_n)
+        if all(abs(b - a) <= FILL_TOL * abs(a) for a, b in zip(here, there)):
+            out.append((cfg.resolution.delta * dx_n / dx, n, count_particles(cfg, dx_n)))
+    return out
+
+
+def same_fill_text(cfg, finest: float = 0.3) -> str:
+    """``same_fill_deltas`` as text (distsph info)."""
+    found = same_fill_deltas(cfg, finest)
+    if not found:
+        return (f"none between {finest:g} delta and delta fills every block as this lattice does "
+                f"(within {FILL_TOL:.1%})")
+    return ", ".join(f"{d * 1e3:.5g} mm ({n} layers, {p:,d} particles)" for d, n, p in found)
 
 
 def fill_text(cfg) -> tuple[str, str, str]:

@@ -50,11 +50,32 @@ def test_a_series_whose_lattices_fill_other_depths_is_named():
             {**_run("b", 0.0130, 0.0032, 0.011, 0.0092), "depth_filled": 0.10404},
             {**_run("c", 0.0087, 0.0026, 0.011, 0.0092), "depth_filled": 0.103046}]
     (row,) = acceptance.checks(runs)
-    assert row["depth_filled"] == [0.103046, 0.10404, 0.103046] and row["one_depth"] is False
+    assert row["filled"]["depth_filled"] == [0.103046, 0.10404, 0.103046] and row["agree"]["depth_filled"] is False
     text = "\n".join(acceptance.markdown_lines(runs))
     assert "fill different still-water depths (a 0.1030 m, b 0.1040 m, c 0.1030 m)" in text
     same = [{**r, "depth_filled": 0.103046 * (1 + 5e-4 * i)} for i, r in enumerate(runs)]
     (row,) = acceptance.checks(same)
-    assert row["one_depth"] is True and "still-water depths" not in "\n".join(acceptance.markdown_lines(same))
+    assert row["agree"]["depth_filled"] is True and "still-water depths" not in "\n".join(acceptance.markdown_lines(same))
     (row,) = acceptance.checks([_run("old", 0.0173, 0.003, 0.01, 0.01), runs[1]])
-    assert row["one_depth"] is None  # one recorded depth: nothing to compare
+    assert row["agree"]["depth_filled"] is None  # one recorded depth: nothing to compare
+
+
+def test_a_series_whose_lattices_fill_other_columns_is_named():
+    # section 17: at dx 2.78 mm the 0.17 m column fills 0.1698 m, at 3.96 and 1.98 mm 0.1704 m, one depth
+    runs = [{**_run(n, d, s, 0.011, 0.0092), "depth_filled": 0.1030, "column_filled": c}
+            for n, d, s, c in (("a", 0.0173, 0.0026, 0.17044), ("b", 0.0122, 0.0027, 0.16981),
+                               ("c", 0.0087, 0.0026, 0.17044))]
+    (row,) = acceptance.checks(runs)
+    assert row["agree"] == {"depth_filled": True, "column_filled": False, "column_width_filled": None}
+    text = "\n".join(acceptance.markdown_lines(runs))
+    assert "fill different column heights (a 0.1704 m, b 0.1698 m, c 0.1704 m), so" in text
+    assert "still-water depths" not in text
+    both = [{**r, "depth_filled": 0.1030 + 0.001 * (r["name"] == "b")} for r in runs]
+    assert "still-water depths (a 0.1030 m, b 0.1040 m, c 0.1030 m) and column heights" in \
+        "\n".join(acceptance.markdown_lines(both))
+    wide = [{**r, "column_width_filled": 0.1308 + 0.001 * (r["name"] == "c")} for r in runs]
+    assert "column heights (a 0.1704 m, b 0.1698 m, c 0.1704 m) and column widths (a 0.1308 m, b 0.1308 m, " \
+        "c 0.1318 m), so" in "\n".join(acceptance.markdown_lines(wide))
+    same = [{**r, "column_filled": 0.17044} for r in runs]
+    assert acceptance.checks(same)[0]["agree"]["column_filled"] is True
+    assert "column heights" not in "\n".join(acceptance.markdown_lines(same))

@@ -95,6 +95,29 @@ def test_whole_layer_deltas_fill_the_depth_the_rounded_lattice_misses():
     assert any("35 layers at delta = 12.861 mm" in ln for ln in info_lines(cfg))
 
 
+def test_same_fill_deltas_keep_every_block_as_this_lattice_fills_it():
+    """At dx 3.96 mm the 0.17 m column fills 0.1704 m; 2.78 mm fills H in whole layers but the column 0.1698 m,
+    so only dx / 2 and dx / 3 keep the dam break; the 0.24 m column at 3.96 mm (0.2418 m) keeps at neither."""
+    from distsph.cli import info_lines
+    from distsph.geometry import count_particles, filled_extents, same_fill_deltas
+
+    cfg = load_case(ROOT / "cases" / "solitary_e_2d_wide.toml", ["resolution.delta=0.0173205"])
+    found = same_fill_deltas(cfg)
+    assert [n for _, n, _ in found] == [52, 78]  # 26 layers of H at this delta
+    for d, n, p in found:
+        finer = load_case(ROOT / "cases" / "solitary_e_2d_wide.toml", [f"resolution.delta={d!r}"])
+        assert finer.dx == pytest.approx(cfg.dx * 26 / n, rel=1e-12) and count_particles(finer) == p
+        assert filled_extents(finer) == pytest.approx(filled_extents(cfg), rel=1e-3)
+    middle = load_case(ROOT / "cases" / "solitary_e_2d_wide.toml", ["resolution.delta=0.01216567"])
+    assert filled_extents(middle)[0] == pytest.approx(0.103, rel=1e-4)  # whole layers of H...
+    assert abs(filled_extents(middle)[2] / filled_extents(cfg)[2] - 1) > 3e-3  # ...another column
+    assert all(abs(d - 0.01216567) > 1e-6 for d, _, _ in found)
+    assert any("8.6602 mm (52 layers, 268,068 particles)" in ln for ln in info_lines(cfg))
+    tall = load_case(ROOT / "cases" / "solitary_f_2d_soft.toml", ["resolution.delta=0.0173205"])
+    assert same_fill_deltas(tall) == []
+    assert any(ln.startswith("same fill       none between 0.3 delta") for ln in info_lines(tall))
+
+
 def test_width_report_gives_the_blocks_rounded_x_extent():
     """The 0.13 m column takes 44 lattice columns of dx = 2.97 mm, 0.1308 m; distsph info says so."""
     from distsph.cli import info_lines

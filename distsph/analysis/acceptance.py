@@ -10,30 +10,43 @@ and one scheme, as Fig. 5 draws them (:func:`figures.series`). For each:
    over that run's amplitudes (the data tell the two theories apart).
 
 A lattice rounds each block to whole layers (``geometry.py``), so at some deltas
-the still water it fills is not the asked depth: another dam break, whose
-sigma_II need not follow the series' trend (docs/results/wide_kernel/ section 9:
-1 % more depth, 23 % more sigma_II). Each row keeps its runs' filled depths, and
-the report names a series whose depths differ by more than ``DEPTH_TOL``.
+the still water it fills is not the asked depth, or the column not the asked
+height: another dam break, whose sigma_II need not follow the series' trend
+(docs/results/wide_kernel/ section 9: 1 % more depth, 23 % more sigma_II;
+section 17: a column 0.35 % lower, 3 % more sigma_II in its SGN reference).
+Each row keeps its runs' filled depths and column heights and widths, and the
+report names a series whose depths or columns differ by more than ``FILL_TOL``
+(check 2 then compares experiments as well as deltas).
 
 Reads only the summaries (:mod:`report`); it measures nothing.
 """
 
 from __future__ import annotations
 
+from ..geometry import FILL_TOL  # relative spread of a filled extent [-] past which a series is not one experiment
 from .figures import series
 
-DEPTH_TOL = 1e-3  # relative spread of the filled depths [-] past which a series is not one experiment
+# What a lattice fills of the asked geometry, as the summaries record it [m], and the report's words for it.
+FILLED = (("depth_filled", "still-water depths"), ("column_filled", "column heights"),
+          ("column_width_filled", "column widths"))
+
+
+def _agree(values: list):
+    """Whether the recorded values [m] agree within ``FILL_TOL`` (None with fewer than two recorded)."""
+    known = [v for v in values if v is not None]
+    return None if len(known) < 2 else max(known) <= min(known) * (1.0 + FILL_TOL)
 
 
 def checks(summaries: list) -> list[dict]:
-    """[{series, runs, sigma_II, nearer_c1, falls, separates, half_gap, depth_filled, one_depth}] per series.
+    """[{series, runs, sigma_II, nearer_c1, falls, separates, half_gap, filled, agree}] per series.
 
     ``runs``: the names from the largest delta to the smallest, ``sigma_II`` theirs;
     ``nearer_c1``: the names whose sigma_II is not under their RMS against c1 (empty:
     check 1 holds); ``falls``: check 2 (None with fewer than two deltas, or a delta
     run twice); ``separates``: check 3, against ``half_gap`` (None without amplitudes);
-    ``depth_filled``: each run's filled still-water depth [m] (None where not recorded);
-    ``one_depth``: whether the recorded ones agree within ``DEPTH_TOL`` (None with fewer than two).
+    ``filled``: for each key of ``FILLED``, each run's value [m] (None where not recorded);
+    ``agree``: for each key, whether the recorded ones agree within ``FILL_TOL`` (None
+    with fewer than two). A series is one dam break where none is False.
     """
     by_name = {s["name"]: s for s in summaries}  # analyze gives every run its own name
     out = []
@@ -42,8 +55,7 @@ def checks(summaries: list) -> list[dict]:
         runs = [by_name[name] for _, name in points][::-1]
         sig = [r["sigma_II"] for r in runs]
         gap = runs[-1]["mean_abs_c1_minus_c2_over_c0"]
-        depths = [r.get("depth_filled") for r in runs]
-        known = [d for d in depths if d is not None]
+        filled = {key: [r.get(key) for r in runs] for key, _ in FILLED}
         out.append({
             "series": label,
             "runs": [r["name"] for r in runs],
@@ -53,8 +65,8 @@ def checks(summaries: list) -> list[dict]:
                       else all(b < a for a, b in zip(sig, sig[1:]))),
             "separates": None if gap is None else sig[-1] < 0.5 * gap,
             "half_gap": None if gap is None else 0.5 * gap,
-            "depth_filled": depths,
-            "one_depth": None if len(known) < 2 else max(known) <= min(known) * (1.0 + DEPTH_TOL),
+            "filled": filled,
+            "agree": {key: _agree(values) for key, values in filled.items()},
         })
     return out
 
@@ -80,13 +92,17 @@ def markdown_lines(summaries: list) -> list:
         half = "" if r["half_gap"] is None else f" ({r['sigma_II'][-1]:.2g} against {r['half_gap']:.2g})"
         lines.append(f"| {r['series']} | {', '.join(r['runs'])} | {sig} | {one} | {_yes(r['falls'])} "
                      f"| {_yes(r['separates'])}{half} |")
-    lines += [_depth_note(r) for r in rows if r["one_depth"] is False]
+    lines += [_depth_note(r) for r in rows if False in r["agree"].values()]
     return lines
 
 
 def _depth_note(row: dict) -> str:
-    """A line under the table: the series whose lattices fill different still-water depths."""
-    filled = ", ".join(f"{n} {d:.4f} m" for n, d in zip(row["runs"], row["depth_filled"]) if d is not None)
-    return (f"\n{row['series']}: the lattices fill different still-water depths ({filled}), so these runs are "
+    """A line under the table: the series whose lattices fill different depths or columns."""
+    differ = []
+    for key, what in FILLED:
+        if row["agree"][key] is False:
+            values = ", ".join(f"{n} {v:.4f} m" for n, v in zip(row["runs"], row["filled"][key]) if v is not None)
+            differ.append(f"{what} ({values})")
+    return (f"\n{row['series']}: the lattices fill different {' and '.join(differ)}, so these runs are "
             f"not one dam break and check 2 compares experiments as well as deltas; pick deltas at which the "
-            f"depth fills whole layers (`distsph info`).")
+            f"depth and the column fill whole layers (`distsph info`).")
