@@ -4,6 +4,15 @@
 # the device returning at most 16 MiB a file.
 . "$(dirname "$0")/env.sh"
 D=${1:-540}
+# A run an earlier session left unfinished comes back as results.tar.gz and ckpt_NAME.tar; unpacked into
+# .devrun/sol and carried (README.md here), it is copied into /tmp/sol where that lacks it, and --resume goes on.
+if [ -d .devrun/sol ]; then
+    mkdir -p /tmp/sol
+    for d in .devrun/sol/*/; do
+        n=$(basename "$d")
+        [ -e "/tmp/sol/$n" ] || { cp -r "$d" "/tmp/sol/$n" && cp ".devrun/sol/$n.log" /tmp/sol/ 2>/dev/null; echo "resuming $n from .devrun/sol"; }
+    done
+fi
 python3 benchmarks/solitary_batch.py start /tmp/sol --runs benchmarks/solitary_2d.runs --only $2 --device cuda --serial --deadline $D --resume > /tmp/start.txt
 python3 benchmarks/solitary_batch.py wait /tmp/sol --for $D --ckpt --out $OUT > $OUT/wait.txt 2>&1
 for f in $OUT/*.tar $OUT/*.tar.gz; do
