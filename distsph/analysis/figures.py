@@ -4,10 +4,17 @@ Each function takes the measured run (:func:`report.measure_run`) and returns
 a matplotlib figure; :func:`run_figures` and :func:`study_figures` save them
 as PNG at ``DPI`` and return their file names. Headless (the Agg backend).
 Units SI on every axis.
+
+The PNGs are written with 256 colours (:func:`compact_png`): a third of
+matplotlib's RGBA file (a Fig. 6 of 105 kB becomes 40 kB), each pixel's
+colour within 0.1 of 255 on average. The committed results stay small, and
+the tree that travels to the GPU machine with the Warp bundle stays under
+its 64 MiB (benchmarks/device/README.md).
 """
 
 from __future__ import annotations
 
+import io
 import json
 from pathlib import Path
 
@@ -30,9 +37,21 @@ def _axes(width: float = 5.0, height: float = 3.5):
     return fig, fig.add_subplot()
 
 
+def compact_png(src, path: Path) -> None:
+    """Write the image ``src`` (a file or a file-like PNG) to ``path`` as a 256-colour PNG (median cut, no dither)."""
+    from PIL import Image
+
+    with Image.open(src) as im:
+        rgb = im.convert("RGB")
+    rgb.quantize(256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE).save(path, optimize=True)
+
+
 def _save(fig, path: Path) -> str:
     fig.tight_layout()
-    fig.savefig(path, dpi=DPI)
+    buf = io.BytesIO()
+    fig.savefig(buf, dpi=DPI, format="png")
+    buf.seek(0)
+    compact_png(buf, path)
     return path.name
 
 
