@@ -5,7 +5,7 @@ a matplotlib figure; :func:`run_figures` and :func:`study_figures` save them
 as PNG at ``DPI`` and return their file names. Headless (the Agg backend).
 Units SI on every axis.
 
-The PNGs are written with 256 colours (:func:`compact_png`): a third of
+The PNGs are written with 256 colours (:func:`compact_png`): about 40 % of
 matplotlib's RGBA file (a Fig. 6 of 105 kB becomes 40 kB), each pixel's
 colour within 0.1 of 255 on average. The committed results stay small, and
 the tree that travels to the GPU machine with the Warp bundle stays under
