@@ -139,15 +139,17 @@ def filled_levels(cfg) -> list[float]:
     return [lat.level for lat in block_lattices(cfg)]
 
 
-def fill_report(cfg) -> list[tuple[float, float]]:
-    """(asked top z1, filled top k1 dx) [m] of each fluid block (the lattice rounds a top to whole layers)."""
-    return [(block.z[1], lat.k1 * lat.dx) for block, lat in zip(cfg.fluid, block_lattices(cfg))]
+def fill_report(cfg, dx: float | None = None) -> list[tuple[float, float]]:
+    """(asked top z1, filled top k1 dx) [m] of each fluid block (the lattice rounds a top to whole layers),
+    at the case's dx or at ``dx``."""
+    return [(block.z[1], lat.k1 * lat.dx) for block, lat in zip(cfg.fluid, block_lattices(cfg, dx))]
 
 
-def width_report(cfg) -> list[tuple[float, float]]:
-    """(asked width x1 - x0, filled width (i1 - i0) dx) [m] of each fluid block (x is rounded like z)."""
+def width_report(cfg, dx: float | None = None) -> list[tuple[float, float]]:
+    """(asked width x1 - x0, filled width (i1 - i0) dx) [m] of each fluid block (x is rounded like z),
+    at the case's dx or at ``dx``."""
     return [(block.x[1] - block.x[0], (lat.i1 - lat.i0) * lat.dx)
-            for block, lat in zip(cfg.fluid, block_lattices(cfg))]
+            for block, lat in zip(cfg.fluid, block_lattices(cfg, dx))]
 
 
 def whole_layer_deltas(cfg) -> list[tuple[float, int]]:
@@ -167,8 +169,9 @@ FILL_TOL = 1e-3  # relative difference of a filled top or width [-] past which t
 
 
 def filled_extents(cfg, dx: float | None = None) -> list[float]:
-    """Each fluid block's filled top and width [m], at the case's dx or at ``dx``: the experiment the lattice makes."""
-    return [v for lat in block_lattices(cfg, dx) for v in (lat.k1 * lat.dx, (lat.i1 - lat.i0) * lat.dx)]
+    """Each fluid block's filled top and width [m] (``fill_report``, ``width_report``), block by block, at
+    the case's dx or at ``dx``: the experiment the lattice makes."""
+    return [v for (_, top), (_, width) in zip(fill_report(cfg, dx), width_report(cfg, dx)) for v in (top, width)]
 
 
 def same_fill_deltas(cfg, finest: float = 0.3) -> list[tuple[float, int, int]]:

@@ -92,11 +92,11 @@ def markdown_lines(summaries: list) -> list:
         half = "" if r["half_gap"] is None else f" ({r['sigma_II'][-1]:.2g} against {r['half_gap']:.2g})"
         lines.append(f"| {r['series']} | {', '.join(r['runs'])} | {sig} | {one} | {_yes(r['falls'])} "
                      f"| {_yes(r['separates'])}{half} |")
-    lines += [_depth_note(r) for r in rows if False in r["agree"].values()]
+    lines += [_fill_note(r) for r in rows if False in r["agree"].values()]
     return lines
 
 
-def _depth_note(row: dict) -> str:
+def _fill_note(row: dict) -> str:
     """A line under the table: the series whose lattices fill different depths or columns."""
     differ = []
     for key, what in FILLED:
