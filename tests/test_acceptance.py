@@ -79,3 +79,23 @@ def test_a_series_whose_lattices_fill_other_columns_is_named():
     same = [{**r, "column_filled": 0.17044} for r in runs]
     assert acceptance.checks(same)[0]["agree"]["column_filled"] is True
     assert "column heights" not in "\n".join(acceptance.markdown_lines(same))
+
+
+def test_a_series_of_two_dam_breaks_is_judged_again_on_each():
+    # section 17's smaller column: 3.96 and 1.98 mm fill 0.1704 m, 2.78 mm 0.1698 m (sigma_II as measured)
+    runs = [{**_run(n, d, s, 0.011, 0.0092), "depth_filled": 0.10305, "column_filled": c,
+             "column_width_filled": 0.1308}
+            for n, d, s, c in (("q10", 0.0173, 0.002624, 0.17044), ("q07", 0.0122, 0.002736, 0.16981),
+                               ("q05", 0.0087, 0.002552, 0.17044))]
+    (row,) = acceptance.checks(runs)
+    assert row["falls"] is False
+    assert row["experiments"] == [{"runs": ["q10", "q05"], "sigma_II": [0.002624, 0.002552], "falls": True}]
+    text = "\n".join(acceptance.markdown_lines(runs))
+    assert "Of one dam break, q10, q05 (sigma_II 0.002624, 0.002552): (2) yes." in text
+    rising = [{**r, "sigma_II": 0.003} if r["name"] == "q05" else r for r in runs]
+    assert acceptance.checks(rising)[0]["experiments"][0]["falls"] is False
+    # one dam break: no split; a run that lacks an extent cannot be placed in one
+    same = [{**r, "column_filled": 0.17044} for r in runs]
+    assert acceptance.checks(same)[0]["experiments"] == []
+    unknown = [{**r, "column_width_filled": None} if r["name"] == "q05" else r for r in runs]
+    assert acceptance.checks(unknown)[0]["experiments"] == []

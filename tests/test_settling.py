@@ -64,3 +64,16 @@ def test_a_lattice_that_fills_another_column_pairs_by_its_filled_column():
     wider = dict(lattice, name="sgn_wider", column_width_filled=0.1308)  # same height, 3 % wider
     pair_with_sgn([sph, wider, finer])
     assert sph["vs_sgn"] is None
+
+
+def test_a_run_sampled_once_more_than_its_reference_pairs_on_the_shared_times():
+    """q07h24_2d's crest stays in the stretch to 7.26 s, its reference's to 6.60 s: 7 samples against 6.
+    The pair is made on the 6; records sampled at other times, or overlapping only in part, do not pair."""
+    sph = _summary("q07", "SPH", 0.103046, 0.24, [-0.010, -0.004, -0.003, -0.002], times=T + [5.94])
+    ref = _summary("sgn", "SGN", 0.103046, 0.2418, [-0.012, -0.003, -0.001])
+    pair_with_sgn([sph, ref])
+    assert sph["vs_sgn"]["t_s"] == T
+    assert sph["vs_sgn"]["per_sample"] == pytest.approx([0.002, -0.001, -0.002], abs=1e-12)
+    shifted = _summary("sgn", "SGN", 0.103046, 0.2418, [0.0, 0.0, 0.0], times=[4.62, 5.28, 5.94, 6.60])
+    pair_with_sgn([sph, shifted])  # 3 of the run's 4 times in a record of 4: neither holds the other
+    assert sph["vs_sgn"] is None

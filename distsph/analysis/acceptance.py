@@ -16,7 +16,9 @@ height: another dam break, whose sigma_II need not follow the series' trend
 section 17: a column 0.35 % lower, 3 % more sigma_II in its SGN reference).
 Each row keeps its runs' filled depths and column heights and widths, and the
 report names a series whose depths or columns differ by more than ``FILL_TOL``
-(check 2 then compares experiments as well as deltas).
+(check 2 then compares experiments as well as deltas). Such a series is then
+split into its dam breaks, the runs that fill every extent alike, and check 2 is
+judged again on each of them with two runs or more (``experiments``).
 
 Reads only the summaries (:mod:`report`); it measures nothing.
 """
@@ -38,7 +40,7 @@ def _agree(values: list):
 
 
 def checks(summaries: list) -> list[dict]:
-    """[{series, runs, sigma_II, nearer_c1, falls, separates, half_gap, filled, agree}] per series.
+    """[{series, runs, sigma_II, nearer_c1, falls, separates, half_gap, filled, agree, experiments}] per series.
 
     ``runs``: the names from the largest delta to the smallest, ``sigma_II`` theirs;
     ``nearer_c1``: the names whose sigma_II is not under their RMS against c1 (empty:
@@ -46,7 +48,9 @@ def checks(summaries: list) -> list[dict]:
     run twice); ``separates``: check 3, against ``half_gap`` (None without amplitudes);
     ``filled``: for each key of ``FILLED``, each run's value [m] (None where not recorded);
     ``agree``: for each key, whether the recorded ones agree within ``FILL_TOL`` (None
-    with fewer than two). A series is one dam break where none is False.
+    with fewer than two). A series is one dam break where none is False; where one is,
+    ``experiments`` lists its dam breaks of two runs or more (:func:`_experiments`),
+    each as {runs, sigma_II, falls}, and is empty otherwise.
     """
     by_name = {s["name"]: s for s in summaries}  # analyze gives every run its own name
     out = []
@@ -56,19 +60,50 @@ def checks(summaries: list) -> list[dict]:
         sig = [r["sigma_II"] for r in runs]
         gap = runs[-1]["mean_abs_c1_minus_c2_over_c0"]
         filled = {key: [r.get(key) for r in runs] for key, _ in FILLED}
+        agree = {key: _agree(values) for key, values in filled.items()}
         out.append({
             "series": label,
             "runs": [r["name"] for r in runs],
             "sigma_II": sig,
             "nearer_c1": [r["name"] for r in runs if r["rms_c1"] is None or not r["sigma_II"] < r["rms_c1"]],
-            "falls": (None if len(deltas) < 2 or len(set(deltas)) < len(deltas)
-                      else all(b < a for a, b in zip(sig, sig[1:]))),
+            "falls": _falls(deltas, sig),
             "separates": None if gap is None else sig[-1] < 0.5 * gap,
             "half_gap": None if gap is None else 0.5 * gap,
             "filled": filled,
-            "agree": {key: _agree(values) for key, values in filled.items()},
+            "agree": agree,
+            "experiments": _experiments(runs) if False in agree.values() else [],
         })
     return out
+
+
+def _falls(deltas: list, sig: list):
+    """Check 2 on values ordered coarse to fine: None with fewer than two deltas, or a delta twice."""
+    if len(deltas) < 2 or len(set(deltas)) < len(deltas):
+        return None
+    return all(b < a for a, b in zip(sig, sig[1:]))
+
+
+def _same_fill(a: dict, b: dict) -> bool:
+    """Whether two runs record every extent of ``FILLED`` and fill each alike within ``FILL_TOL``."""
+    return all(a.get(k) is not None and b.get(k) is not None and _agree([a[k], b[k]]) for k, _ in FILLED)
+
+
+def _experiments(runs: list) -> list[dict]:
+    """The dam breaks of two runs or more among ``runs`` (coarse to fine), as {runs, sigma_II, falls}.
+
+    A run joins the first group whose first run it fills alike (:func:`_same_fill`);
+    a run that lacks an extent joins none, since it cannot be placed.
+    """
+    groups = []
+    for run in runs:
+        home = next((g for g in groups if _same_fill(g[0], run)), None)
+        if home is not None:
+            home.append(run)
+        elif all(run.get(k) is not None for k, _ in FILLED):
+            groups.append([run])
+    return [{"runs": [r["name"] for r in g], "sigma_II": [r["sigma_II"] for r in g],
+             "falls": _falls([r["delta"] for r in g], [r["sigma_II"] for r in g])}
+            for g in groups if len(g) > 1]
 
 
 def _yes(value) -> str:
@@ -103,6 +138,10 @@ def _fill_note(row: dict) -> str:
         if row["agree"][key] is False:
             values = ", ".join(f"{n} {v:.4f} m" for n, v in zip(row["runs"], row["filled"][key]) if v is not None)
             differ.append(f"{what} ({values})")
-    return (f"\n{row['series']}: the lattices fill different {' and '.join(differ)}, so these runs are "
+    note = (f"\n{row['series']}: the lattices fill different {' and '.join(differ)}, so these runs are "
             f"not one dam break and check 2 compares experiments as well as deltas; pick deltas at which the "
             f"depth and the column fill whole layers (`distsph info`).")
+    for e in row["experiments"]:
+        sig = ", ".join(f"{v:.4g}" for v in e["sigma_II"])
+        note += f" Of one dam break, {', '.join(e['runs'])} (sigma_II {sig}): (2) {_yes(e['falls'])}."
+    return note

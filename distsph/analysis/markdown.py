@@ -48,7 +48,9 @@ def _per_sample_lines(summaries: list) -> list:
                 f"against {s['soliton_law']}: {_percents(sp['c_minus_cs_over_cs'])}")
         paired = s.get("vs_sgn")
         if paired:
-            line += (f"; less the settling of its SGN reference {paired['reference']} (the scheme's own "
+            shared = paired.get("t_s", sp["t_s"])
+            at = "" if len(shared) == len(sp["t_s"]) else f" at the {len(shared)} times they share, to {shared[-1]:.2f} s"
+            line += (f"; less the settling of its SGN reference {paired['reference']}{at} (the scheme's own "
                      f"error, settling.py): {_percents(paired['per_sample'])}, RMS "
                      + ("-" if paired["rms"] is None else f"{100 * paired['rms']:.3f} %"))
         lines.append(line)

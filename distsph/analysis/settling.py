@@ -36,11 +36,12 @@ dx 7.93 mm the lattice fills 0.1665 m, 2 % under the nominal: only the filled he
 def pair_with_sgn(summaries: list) -> None:
     """Set ``vs_sgn`` on each SPH summary that has an SGN reference of its experiment among ``summaries``.
 
-    The reference is the SGN summary with the same sample times whose depth and
-    column (as filled, where recorded) agree within DEPTH_TOL and COLUMN_TOL, the
-    nearest in depth.
-    ``vs_sgn`` = {reference, mean, rms, per_sample} (fractions; None where
-    unpaired). Changes the summaries in place.
+    The reference is the SGN summary whose depth and column (as filled, where
+    recorded) agree within DEPTH_TOL and COLUMN_TOL and whose sample times hold
+    the run's, or are held in them (:func:`_shared`), the nearest in depth.
+    ``vs_sgn`` = {reference, mean, rms, per_sample, t_s} (fractions, over the
+    shared sample times t_s [s]; None where unpaired). Changes the summaries in
+    place.
     """
     references = [s for s in summaries if s.get("model") == "SGN" and s["n_speeds"]]
     for s in summaries:
@@ -54,10 +55,27 @@ def _paired(s: dict, references: list) -> dict | None:
     if not match:
         return None
     ref = min(match, key=lambda r: abs(r["depth_used_m"] / s["depth_used_m"] - 1.0))
-    diff = (np.asarray(s["speeds"]["c_minus_cs_over_cs"], float)  # None (an amplitude past 0.79) -> NaN
-            - np.asarray(ref["speeds"]["c_minus_cs_over_cs"], float))
+    mine, theirs = _shared(s["speeds"]["t_s"], ref["speeds"]["t_s"])
+    diff = (np.asarray(s["speeds"]["c_minus_cs_over_cs"], float)[mine]  # None (past A/H 0.79) -> NaN
+            - np.asarray(ref["speeds"]["c_minus_cs_over_cs"], float)[theirs])
     return {"reference": ref["name"], "mean": _finite(np.mean(diff)), "rms": _finite(np.sqrt(np.mean(diff**2))),
-            "per_sample": [_finite(d) for d in diff]}
+            "per_sample": [_finite(d) for d in diff], "t_s": [float(t) for t in np.asarray(s["speeds"]["t_s"])[mine]]}
+
+
+def _shared(t: list, t_ref: list):
+    """Indices into t and t_ref [s] of their common sample times, or None.
+
+    None unless every time of the shorter record is in the longer (within 1 us):
+    a run whose crest stays one sample longer in the stretch than its reference's
+    (q07h24_2d: 7 samples, to 7.26 s, against 6) pairs on the 6, but records
+    sampled at other times do not pair.
+    """
+    t, t_ref = np.asarray(t, float), np.asarray(t_ref, float)
+    close = np.abs(t[:, None] - t_ref[None, :]) <= 1e-6
+    mine, theirs = np.nonzero(close)
+    if mine.size == 0 or mine.size != min(t.size, t_ref.size):
+        return None
+    return mine, theirs
 
 
 def _finite(value) -> float | None:
@@ -66,9 +84,8 @@ def _finite(value) -> float | None:
 
 
 def _same_experiment(s: dict, ref: dict) -> bool:
-    """Same sample times, the same depth and column (height; width where both know it) within the tolerances."""
-    t, t_ref = s["speeds"]["t_s"], ref["speeds"]["t_s"]
-    if len(t) != len(t_ref) or not np.allclose(t, t_ref, atol=1e-6):
+    """Shared sample times, the same depth and column (height; width where both know it) within the tolerances."""
+    if _shared(s["speeds"]["t_s"], ref["speeds"]["t_s"]) is None:
         return False
     (height, width), (height_ref, width_ref) = _column(s), _column(ref)
     if None in (height, height_ref):
