@@ -18,7 +18,7 @@ try:
 except ImportError:  # running from a checkout that is not installed
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from distsph.analysis import figures, report, synthetic, wave  # noqa: E402
+from distsph.analysis import acceptance, figures, report, synthetic, wave  # noqa: E402
 
 H, L, DELTA, DX, T_S, G = 0.103, 10.13, 0.005, 0.0019555, 0.033, 9.81
 C0 = np.sqrt(G * H)
@@ -436,3 +436,18 @@ def test_a_run_records_the_column_its_lattice_fills():
     run["meta"]["model"] = "SGN"
     p = report.run_parameters(run)
     assert (p["column_filled"], p["column_width_filled"]) == pytest.approx((0.17, 0.13))
+
+
+def test_fig5_marks_a_run_of_another_dam_break():
+    """At dx 2.78 mm the 0.17 m column fills 0.1698 m, the finest run's 0.1704 m: its point gets a cross."""
+    def run(name, delta, sigma, column):
+        return {"name": name, "delta": delta, "sigma_II": sigma, "column_height": 0.17, "column_filled": column,
+                "scheme": {"physics.mach": 0.025}}
+
+    runs = [run("q10", 0.0173, 0.00262, 0.17044), run("q07", 0.0122, 0.00274, 0.16981),
+            run("q05", 0.0087, 0.00255, 0.17044)]
+    assert acceptance.other_dam_breaks(runs) == {"q07"}
+    cross = figures._fig5(runs).axes[0].lines[-1]
+    assert cross.get_marker() == "x" and list(cross.get_xdata()) == pytest.approx([12.2])
+    runs[1]["column_filled"] = None  # not recorded: not marked
+    assert acceptance.other_dam_breaks(runs) == set() and len(figures._fig5(runs).axes[0].lines) == 1

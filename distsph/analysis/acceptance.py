@@ -76,6 +76,21 @@ def checks(summaries: list) -> list[dict]:
     return out
 
 
+def other_dam_breaks(summaries: list) -> set:
+    """Names of the SPH runs whose lattice fills another dam break than their series' finest run.
+
+    A run differs where an extent of ``FILLED`` is recorded for both and they disagree
+    beyond ``FILL_TOL``; one not recorded is not counted. Fig. 5 marks these points.
+    """
+    by_name = {s["name"]: s for s in summaries}
+    odd = set()
+    for points in series(summaries, lambda s: s["name"]).values():  # sorted by delta: the finest first
+        finest = by_name[points[0][1]]
+        odd |= {name for _, name in points
+                if any(_agree([by_name[name].get(k), finest.get(k)]) is False for k, _ in FILLED)}
+    return odd
+
+
 def _falls(deltas: list, sig: list):
     """Check 2 on values ordered coarse to fine: None with fewer than two deltas, or a delta twice."""
     if len(deltas) < 2 or len(set(deltas)) < len(deltas):

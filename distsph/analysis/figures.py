@@ -222,12 +222,21 @@ def _fig5(summaries: list):
 
     Beyond the paper, dashed with open markers where runs are paired with their
     SGN reference: the scheme's own error, the RMS of ``vs_sgn`` (settling.py).
+    A red cross over a point: its lattice fills another dam break than its
+    series' finest run (``acceptance.other_dam_breaks``), so its line joins two
+    experiments there.
     """
+    from .acceptance import other_dam_breaks  # acceptance reads this module's series
     fig, ax = _axes(6.0, 4.0)
     drawn = series(summaries)
     for label, points in drawn.items():
         d, sig = np.array(points).T
         ax.plot(d, sig, "o-", label=label)
+    odd = other_dam_breaks(summaries)
+    marked = [(1e3 * s["delta"], s["sigma_II"]) for s in summaries if s["name"] in odd]
+    if marked:
+        d, sig = np.array(marked).T
+        ax.plot(d, sig, "x", color="red", ms=10, ls="none", label="another dam break than the finest run")
     errors = series(summaries, _scheme_error)
     for label, points in errors.items():
         d, err = np.array(points).T
