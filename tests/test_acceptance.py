@@ -99,3 +99,6 @@ def test_a_series_of_two_dam_breaks_is_judged_again_on_each():
     assert acceptance.checks(same)[0]["experiments"] == []
     unknown = [{**r, "column_width_filled": None} if r["name"] == "q05" else r for r in runs]
     assert acceptance.checks(unknown)[0]["experiments"] == []
+    assert "In no dam break, since its summary lacks a filled extent (written before 2026-12-18): q05." \
+        in "\n".join(acceptance.markdown_lines(unknown))
+    assert "In no dam break" not in text

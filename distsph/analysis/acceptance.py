@@ -159,4 +159,8 @@ def _fill_note(row: dict) -> str:
     for e in row["experiments"]:
         sig = ", ".join(f"{v:.4g}" for v in e["sigma_II"])
         note += f" Of one dam break, {', '.join(e['runs'])} (sigma_II {sig}): (2) {_yes(e['falls'])}."
+    unplaced = [n for i, n in enumerate(row["runs"]) if any(row["filled"][k][i] is None for k, _ in FILLED)]
+    if unplaced:
+        note += (f" In no dam break, since its summary lacks a filled extent (written before 2026-12-18): "
+                 f"{', '.join(unplaced)}.")
     return note
