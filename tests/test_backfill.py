@@ -1,0 +1,39 @@
+"""benchmarks/backfill_filled.py: an old summary gains its lattice's column only when its runs line is surely it."""
+
+import importlib.util
+import json
+
+from conftest import ROOT
+
+
+def _backfill():
+    spec = importlib.util.spec_from_file_location("backfill_filled", ROOT / "benchmarks" / "backfill_filled.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _old(tmp_path, name, **fields):
+    """A summary as written before 2026-12-18: no column_filled."""
+    s = {"name": name, "model": "SPH", "delta": 0.00866025, "depth_filled": 0.10304646169230991,
+         "column_height": 0.17, **fields}
+    path = tmp_path / f"summary_{name}.json"
+    path.write_text(json.dumps(s, indent=2) + "\n")
+    return path
+
+
+def test_the_run_of_its_runs_line_gets_the_filled_column_and_a_doubtful_one_is_left(tmp_path, capsys):
+    bf = _backfill()
+    good = _old(tmp_path, "q05h17_2d")  # cases/solitary_e_2d_wide.toml at its delta: 86 layers, 0.1704 m
+    deeper = _old(tmp_path, "q05h17_2d_x", depth_filled=0.1040)
+    unknown = _old(tmp_path, "nowhere")
+    (tmp_path / "x.runs").write_text(
+        "q05h17_2d=cases/solitary_e_2d_wide.toml@physics.mach=0.025\n"
+        "q05h17_2d_x=cases/solitary_e_2d_wide.toml@physics.mach=0.025\n")
+    assert bf.main([str(good), str(deeper), str(unknown), "--runs", str(tmp_path / "x.runs")]) == 0
+    s = json.loads(good.read_text())
+    assert abs(s["column_filled"] - 0.170423) < 1e-6 and abs(s["column_width_filled"] - 0.130790) < 1e-6
+    assert "backfill_filled.py" in s["column_filled_source"]
+    assert "column_filled" not in json.loads(deeper.read_text()) and "column_filled" not in json.loads(unknown.read_text())
+    out = capsys.readouterr().out
+    assert "q05h17_2d_x: its line fills depth" in out and "nowhere: no runs line of that name" in out
