@@ -34,7 +34,7 @@ from solitary_batch import parse_spec, read_specs  # noqa: E402
 from distsph.config import load_case  # noqa: E402
 from distsph.geometry import fill_report, filled_levels, width_report  # noqa: E402
 
-TOL = 1e-9  # [m] agreement of the line's delta and filled depth with the summary's
+TOL = 1e-9  # [m] agreement of the line's delta, filled depth and asked column with the summary's
 
 
 def specs_by_name(run_files: list) -> dict:

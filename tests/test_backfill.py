@@ -34,6 +34,6 @@ def test_the_run_of_its_runs_line_gets_the_filled_column_and_a_doubtful_one_is_l
     s = json.loads(good.read_text())
     assert abs(s["column_filled"] - 0.170423) < 1e-6 and abs(s["column_width_filled"] - 0.130790) < 1e-6
     assert "backfill_filled.py" in s["column_filled_source"]
-    assert "column_filled" not in json.loads(deeper.read_text()) and "column_filled" not in json.loads(unknown.read_text())
+    assert all("column_filled" not in json.loads(p.read_text()) for p in (deeper, unknown))
     out = capsys.readouterr().out
     assert "q05h17_2d_x: its line fills depth" in out and "nowhere: no runs line of that name" in out

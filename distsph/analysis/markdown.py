@@ -49,7 +49,8 @@ def _per_sample_lines(summaries: list) -> list:
         paired = s.get("vs_sgn")
         if paired:
             shared = paired.get("t_s", sp["t_s"])
-            at = "" if len(shared) == len(sp["t_s"]) else f" at the {len(shared)} times they share, to {shared[-1]:.2f} s"
+            at = ("" if len(shared) == len(sp["t_s"])
+                  else f" at the {len(shared)} times they share, to {shared[-1]:.2f} s")
             line += (f"; less the settling of its SGN reference {paired['reference']}{at} (the scheme's own "
                      f"error, settling.py): {_percents(paired['per_sample'])}, RMS "
                      + ("-" if paired["rms"] is None else f"{100 * paired['rms']:.3f} %"))
