@@ -32,7 +32,7 @@ sys.path.insert(0, str(ROOT))
 from solitary_batch import parse_spec, read_specs  # noqa: E402
 
 from distsph.config import load_case  # noqa: E402
-from distsph.geometry import fill_report, filled_levels, width_report  # noqa: E402
+from distsph.geometry import filled_levels, tallest_block  # noqa: E402
 
 TOL = 1e-9  # [m] agreement of the line's delta, filled depth and asked column with the summary's
 
@@ -59,11 +59,10 @@ def filled_column(summary: dict, specs: dict) -> tuple[dict | None, str]:
         return None, f"its line's delta {cfg.resolution.delta} is not the summary's {summary['delta']}"
     if summary.get("depth_filled") is None or abs(min(levels) - summary["depth_filled"]) > TOL:
         return None, f"its line fills depth {min(levels)}, the summary {summary.get('depth_filled')}"
-    tall = max(range(len(levels)), key=levels.__getitem__)
-    asked = fill_report(cfg)[tall][0]
+    asked, level, width = tallest_block(cfg)
     if abs(asked - summary["column_height"]) > TOL:
         return None, f"its line's column is {asked} m, the summary's {summary['column_height']} m"
-    return {"column_filled": levels[tall], "column_width_filled": width_report(cfg)[tall][1],
+    return {"column_filled": level, "column_width_filled": width,
             "column_filled_source": f"added by benchmarks/backfill_filled.py from its runs line ({case}, "
                                     f"delta {cfg.resolution.delta}), whose filled depth matches depth_filled"}, spec
 

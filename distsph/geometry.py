@@ -139,6 +139,16 @@ def filled_levels(cfg) -> list[float]:
     return [lat.level for lat in block_lattices(cfg)]
 
 
+def tallest_block(cfg) -> tuple[float, float, float] | None:
+    """(asked top, filled level, filled width) [m] of the tallest fluid block as the lattice fills it (the
+    dam-break column: 0.1704 m by 0.1308 m for the asked 0.17 by 0.13 m at dx 3.96 mm), None without blocks."""
+    levels = filled_levels(cfg)
+    if not levels:
+        return None
+    tall = int(np.argmax(levels))
+    return float(cfg.fluid[tall].z[1]), float(levels[tall]), float(width_report(cfg)[tall][1])
+
+
 def fill_report(cfg, dx: float | None = None) -> list[tuple[float, float]]:
     """(asked top z1, filled top k1 dx) [m] of each fluid block (the lattice rounds a top to whole layers),
     at the case's dx or at ``dx``."""

@@ -100,7 +100,7 @@ def _falls(deltas: list, sig: list):
 
 def _same_fill(a: dict, b: dict) -> bool:
     """Whether two runs record every extent of ``FILLED`` and fill each alike within ``FILL_TOL``."""
-    return all(a.get(k) is not None and b.get(k) is not None and _agree([a[k], b[k]]) for k, _ in FILLED)
+    return all(_agree([a.get(k), b.get(k)]) is True for k, _ in FILLED)
 
 
 def _experiments(runs: list) -> list[dict]:

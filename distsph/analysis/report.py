@@ -165,18 +165,15 @@ def _filled_column(config: dict):
     ``settling.pair_with_sgn`` compares these, not the nominal H'.
     """
     from ..config import config_from_dict
-    from ..geometry import filled_levels, width_report
+    from ..geometry import tallest_block
     from ..schema import ConfigError
     try:
         cfg = config_from_dict(config)
     except ConfigError as exc:  # a record of an older schema: the nominal column stands in
         log.info("filled column not computed (%s)", exc)
         return None, None
-    levels = filled_levels(cfg)
-    if not levels:
-        return None, None
-    tall = int(np.argmax(levels))
-    return float(levels[tall]), float(width_report(cfg)[tall][1])
+    tall = tallest_block(cfg)
+    return (None, None) if tall is None else tall[1:]
 
 
 # --------------------------------------------------------------------------- measuring
