@@ -7,18 +7,12 @@ H = 0.103 m, L = 10.13 m, t_s = 0.033 s) with A/H decaying from 0.44 to 0.30.
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-try:
-    import distsph  # noqa: F401
-except ImportError:  # running from a checkout that is not installed
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from distsph.analysis import acceptance, figures, report, synthetic, wave  # noqa: E402
+from distsph.analysis import acceptance, figures, report, synthetic, wave
 
 H, L, DELTA, DX, T_S, G = 0.103, 10.13, 0.005, 0.0019555, 0.033, 9.81
 C0 = np.sqrt(G * H)

@@ -22,16 +22,11 @@ import h5py
 import numpy as np
 import pytest
 
-try:
-    import distsph  # noqa: F401
-except ImportError:  # running from a checkout that is not installed
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from distsph.io import checkpoint, hdf5, render  # noqa: E402
-from distsph.io.checkpoint import (  # noqa: E402
+from distsph.io import checkpoint, hdf5, render
+from distsph.io.checkpoint import (
     latest_checkpoint, read_checkpoint, write_checkpoint)
-from distsph.io.hdf5 import HDF5RunWriter  # noqa: E402
-from distsph.io.vtk import VTKSeriesWriter, read_pvd  # noqa: E402
+from distsph.io.hdf5 import HDF5RunWriter
+from distsph.io.vtk import VTKSeriesWriter, read_pvd
 
 REPO = Path(__file__).resolve().parents[1]
 SCRIPT = REPO / "tests" / "mpi_scripts" / "io_two_rank.py"

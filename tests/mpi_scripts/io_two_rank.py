@@ -17,11 +17,6 @@ from pathlib import Path
 
 import numpy as np
 
-try:
-    import distsph  # noqa: F401
-except ImportError:  # a checkout that is not installed
-    sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
-
 STEPS = (0, 10, 20)
 TIMES = {0: 0.0, 10: 0.125, 20: 0.25}
 COUNTS = {0: (5, 7), 10: (0, 12), 20: (9, 0)}   # step -> (rank 0, rank 1) particles
