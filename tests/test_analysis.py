@@ -318,6 +318,10 @@ def test_an_earlier_summary_joins_the_cross_run_figures(tmp_path):
     assert "| old |" in text and "| new |" in text and "- **old**: t = " in text
     assert f"from `{summary_file}` (an earlier analysis), its speeds re-measured" in text
     assert "fig7_old.png" not in text
+    # analysed into the folder it came from, the earlier summary is kept as written, figure links and all
+    written = summary_file.read_bytes()
+    report.analyze_runs([tmp_path / "new", summary_file], tmp_path / "first")
+    assert summary_file.read_bytes() == written and json.loads(written)["figures"] is not None
     # another stretch re-measures the track; a summary without one is taken as it was measured
     (near,) = report.analyze_runs([summary_file], tmp_path / "third", stretch=(6.0, 4.0))
     assert 0 < near["n_speeds"] < old["n_speeds"] and near["x_range_m"] == pytest.approx([4.13, 6.13])

@@ -401,11 +401,19 @@ def analyze_runs(run_dirs, out_dir=None, *, window: int = 20, resample: str = "f
         summaries.append(summary)
     pair_with_sgn(summaries)
     for summary, m in zip(summaries, measured):
-        if m["A"] is not None:  # measured here: a track-less summary is only quoted
-            (out / f"summary_{summary['name']}.json").write_text(json.dumps(summary, indent=2))
+        target = out / f"summary_{summary['name']}.json"
+        if m["A"] is not None and not _is_source(summary, target):  # a track-less summary is only quoted
+            target.write_text(json.dumps(summary, indent=2))
     study = study_figures(measured, summaries, out)
     (out / "report.md").write_text(report_markdown(summaries, study))
     return summaries
+
+
+def _is_source(summary: dict, target: Path) -> bool:
+    """Whether ``target`` is the earlier analysis' file this summary was read from: it is kept as written,
+    with its figure links (the re-measure is in the report)."""
+    source = summary.get("summary_file")
+    return source is not None and target.exists() and Path(source).resolve() == target.resolve()
 
 
 def _unique(name: str, taken: list) -> str:
