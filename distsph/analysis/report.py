@@ -413,7 +413,7 @@ def _is_source(summary: dict, target: Path) -> bool:
     """Whether ``target`` is the earlier analysis' file this summary was read from: it is kept as written,
     with its figure links (the re-measure is in the report)."""
     source = summary.get("summary_file")
-    return source is not None and target.exists() and Path(source).resolve() == target.resolve()
+    return source is not None and Path(source).resolve() == target.resolve()
 
 
 def _unique(name: str, taken: list) -> str:
