@@ -68,12 +68,27 @@ def test_a_lattice_that_fills_another_column_pairs_by_its_filled_column():
 
 def test_a_run_sampled_once_more_than_its_reference_pairs_on_the_shared_times():
     """q07h24_2d's crest stays in the stretch to 7.26 s, its reference's to 6.60 s: 7 samples against 6.
-    The pair is made on the 6; records sampled at other times, or overlapping only in part, do not pair."""
+    The pair is made on the 6; records sampled at other times, or sharing under MIN_SHARED times, do not pair."""
     sph = _summary("q07", "SPH", 0.103046, 0.24, [-0.010, -0.004, -0.003, -0.002], times=T + [5.94])
     ref = _summary("sgn", "SGN", 0.103046, 0.2418, [-0.012, -0.003, -0.001])
     pair_with_sgn([sph, ref])
     assert sph["vs_sgn"]["t_s"] == T
     assert sph["vs_sgn"]["per_sample"] == pytest.approx([0.002, -0.001, -0.002], abs=1e-12)
     shifted = _summary("sgn", "SGN", 0.103046, 0.2418, [0.0, 0.0, 0.0], times=[4.62, 5.28, 5.94, 6.60])
-    pair_with_sgn([sph, shifted])  # 3 of the run's 4 times in a record of 4: neither holds the other
+    pair_with_sgn([sph, shifted])  # 3 of the run's 4 times in a record of 4: under MIN_SHARED
+    assert sph["vs_sgn"] is None
+
+
+def test_records_offset_by_a_sample_pair_on_the_times_they_share():
+    """The long channel: the SGN crest, 3 % faster, is in the stretch a sample earlier (7.26 to 10.56 s)
+    than the SPH crest (7.92 to 11.22 s). They pair on the 5 shared times; sharing 2 of 6 they do not."""
+    t_sph = [7.92, 8.58, 9.24, 9.90, 10.56, 11.22]
+    sph = _summary("r10", "SPH", 0.103016, 0.2404, [-0.0035, -0.0037, -0.0024, -0.0038, -0.0039, -0.0039], times=t_sph)
+    ref = _summary("sgn", "SGN", 0.103016, 0.2404, [0.0006, 0.0007, 0.0005, 0.0005, 0.0005, 0.0004],
+                   times=[7.26] + t_sph[:5])
+    pair_with_sgn([sph, ref])
+    assert sph["vs_sgn"]["t_s"] == t_sph[:5]
+    assert sph["vs_sgn"]["per_sample"] == pytest.approx([-0.0042, -0.0042, -0.0029, -0.0043, -0.0043], abs=1e-12)
+    early = dict(ref, speeds={"t_s": [5.94, 6.60, 7.26, 7.92, 8.58], "c_minus_cs_over_cs": [0.0] * 5})
+    pair_with_sgn([sph, early])
     assert sph["vs_sgn"] is None

@@ -31,6 +31,8 @@ COLUMN_TOL = 0.01
 """Largest relative difference of their columns' heights H' and widths: the filled ones where a summary
 records them (``column_filled``), else the nominal H' (a nominal 0.17 m beside a filled 0.1704 m). At
 dx 7.93 mm the lattice fills 0.1665 m, 2 % under the nominal: only the filled heights pair it."""
+MIN_SHARED = 4
+"""Fewest sample times two records must share to pair where neither record's times hold the other's."""
 
 
 def pair_with_sgn(summaries: list) -> None:
@@ -38,7 +40,8 @@ def pair_with_sgn(summaries: list) -> None:
 
     The reference is the SGN summary whose depth and column (as filled, where
     recorded) agree within DEPTH_TOL and COLUMN_TOL and whose sample times hold
-    the run's, or are held in them (:func:`_shared`), the nearest in depth.
+    the run's, are held in them, or share enough of them (:func:`_shared`), the
+    nearest in depth.
     ``vs_sgn`` = {reference, mean, rms, per_sample, t_s} (fractions, over the
     shared sample times t_s [s]; None where unpaired). Changes the summaries in
     place.
@@ -63,17 +66,21 @@ def _paired(s: dict, references: list) -> dict | None:
 
 
 def _shared(t: list, t_ref: list):
-    """Indices into t and t_ref [s] of their common sample times, or None.
+    """Indices into t and t_ref [s] of their common sample times (within 1 us), or None.
 
-    None unless every time of the shorter record is in the longer (within 1 us):
-    a run whose crest stays one sample longer in the stretch than its reference's
-    (q07h24_2d: 7 samples, to 7.26 s, against 6) pairs on the 6, but records
-    sampled at other times do not pair.
+    A run whose crest stays one sample longer in the stretch than its
+    reference's (q07h24_2d: 7 samples, to 7.26 s, against 6) pairs on the 6.
+    Where neither holds the other, the records pair on what they share if that
+    is at least MIN_SHARED times and two thirds of the shorter record: in the
+    long channel the SGN crest, 3 % faster, is in the stretch from 7.26 to
+    10.56 s and the SPH crest from 7.92 to 11.22 s (5 of 6 shared). Records
+    sampled at other times, or sharing less, do not pair.
     """
     t, t_ref = np.asarray(t, float), np.asarray(t_ref, float)
     close = np.abs(t[:, None] - t_ref[None, :]) <= 1e-6
     mine, theirs = np.nonzero(close)
-    if mine.size == 0 or mine.size != min(t.size, t_ref.size):
+    shorter = min(t.size, t_ref.size)
+    if mine.size == 0 or (mine.size != shorter and (mine.size < MIN_SHARED or 3 * mine.size < 2 * shorter)):
         return None
     return mine, theirs
 
