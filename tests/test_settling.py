@@ -81,7 +81,7 @@ def test_a_run_sampled_once_more_than_its_reference_pairs_on_the_shared_times():
 
 def test_records_offset_by_a_sample_pair_on_the_times_they_share():
     """The long channel: the SGN crest, 3 % faster, is in the stretch a sample earlier (7.26 to 10.56 s)
-    than the SPH crest (7.92 to 11.22 s). They pair on the 5 shared times; sharing 2 of 6 they do not."""
+    than the SPH crest (7.92 to 11.22 s). They pair on the 5 shared times; sharing 2 they do not."""
     t_sph = [7.92, 8.58, 9.24, 9.90, 10.56, 11.22]
     sph = _summary("r10", "SPH", 0.103016, 0.2404, [-0.0035, -0.0037, -0.0024, -0.0038, -0.0039, -0.0039], times=t_sph)
     ref = _summary("sgn", "SGN", 0.103016, 0.2404, [0.0006, 0.0007, 0.0005, 0.0005, 0.0005, 0.0004],
