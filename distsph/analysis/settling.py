@@ -80,9 +80,9 @@ def _shared(t: list, t_ref: list):
     close = np.abs(t[:, None] - t_ref[None, :]) <= 1e-6
     mine, theirs = np.nonzero(close)
     shorter = min(t.size, t_ref.size)
-    if mine.size == 0 or (mine.size != shorter and (mine.size < MIN_SHARED or 3 * mine.size < 2 * shorter)):
-        return None
-    return mine, theirs
+    held = mine.size == shorter
+    enough = mine.size >= MIN_SHARED and 3 * mine.size >= 2 * shorter
+    return (mine, theirs) if mine.size and (held or enough) else None
 
 
 def _finite(value) -> float | None:
