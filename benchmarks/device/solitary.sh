@@ -1,4 +1,5 @@
-# solitary.sh DEADLINE NAME,NAME,...: runs of benchmarks/solitary_2d.runs one after another, checkpointed by DEADLINE [s].
+# solitary.sh DEADLINE NAME,NAME,...: runs of benchmarks/solitary_2d.runs (or of the runs file $RUNS names) one
+# after another, checkpointed by DEADLINE [s].
 # What comes back: $OUT/results.tar.gz (logs, run.h5, config.toml), ckpt_NAME.tar for each unfinished run
 # and wait.txt; a tar larger than 15 MiB comes in pieces (NAME.part-aa, -ab, ...; cat them to rebuild),
 # the device returning at most 16 MiB a file.
@@ -13,7 +14,7 @@ if [ -d .devrun/sol ]; then
         [ -e "/tmp/sol/$n" ] || { cp -r "$d" "/tmp/sol/$n" && cp ".devrun/sol/$n.log" /tmp/sol/ 2>/dev/null; echo "resuming $n from .devrun/sol"; }
     done
 fi
-python3 benchmarks/solitary_batch.py start /tmp/sol --runs benchmarks/solitary_2d.runs --only $2 --device cuda --serial --deadline $D --resume > /tmp/start.txt
+python3 benchmarks/solitary_batch.py start /tmp/sol --runs "${RUNS:-benchmarks/solitary_2d.runs}" --only $2 --device cuda --serial --deadline $D --resume > /tmp/start.txt
 python3 benchmarks/solitary_batch.py wait /tmp/sol --for $D --ckpt --out $OUT > $OUT/wait.txt 2>&1
 for f in $OUT/*.tar $OUT/*.tar.gz; do
     if [ -f "$f" ] && [ "$(stat -c %s "$f")" -gt 15728640 ]; then
