@@ -37,3 +37,33 @@ def test_the_run_of_its_runs_line_gets_the_filled_column_and_a_doubtful_one_is_l
     assert all("column_filled" not in json.loads(p.read_text()) for p in (deeper, unknown))
     out = capsys.readouterr().out
     assert "q05h17_2d_x: its line fills depth" in out and "nowhere: no runs line of that name" in out
+
+
+def _backfill_scheme():
+    spec = importlib.util.spec_from_file_location("backfill_scheme", ROOT / "benchmarks" / "backfill_scheme.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_an_old_summary_gets_the_scheme_of_its_own_config_and_a_mismatched_one_is_left(tmp_path, capsys):
+    from distsph.analysis.report import scheme_of
+    from distsph.config import dumps_toml, load_case
+    bf = _backfill_scheme()
+    full = load_case(ROOT / "cases" / "solitary_f.toml", ["domain.n_y=1"]).as_dict()
+    old = {k: (dict(v) if isinstance(v, dict) else v) for k, v in full.items()}
+    del old["physics"]["viscosity"]  # a config written before the key existed
+    configs = tmp_path / "configs"
+    configs.mkdir()
+    for name in ("f5", "f5_other"):
+        (configs / f"{name}.toml").write_text(dumps_toml(old))
+    good = _old(tmp_path, "f5", delta=0.005, column_height=0.24)
+    other = _old(tmp_path, "f5_other", delta=0.0075, column_height=0.24)
+    lost = _old(tmp_path, "f5_lost", delta=0.005, column_height=0.24)
+    assert bf.main([str(good), str(other), str(lost), "--configs", str(configs)]) == 0
+    s = json.loads(good.read_text())
+    assert s["scheme"] == scheme_of(full) and s["scheme"]["physics.viscosity"] == "off"
+    assert "lacks: physics.viscosity" in s["scheme_source"]
+    assert all("scheme" not in json.loads(p.read_text()) for p in (other, lost))
+    out = capsys.readouterr().out
+    assert "f5_other: its config's delta 0.005 is not the summary's 0.0075" in out and "f5_lost: no " in out
