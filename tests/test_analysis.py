@@ -157,6 +157,16 @@ def test_wave_speed_recovers_c2(record_c2, resample):
     assert 0.25 < np.min(s.A / H) and np.max(s.A / H) < 0.45
 
 
+def test_a_soliton_decaying_as_fast_as_the_paper_scheme_s_at_5_mm_stays_on_c2():
+    """docs/results/h100_5mm: d05h24's crest falls from A/H 0.42 to 0.29 in 4 s and its speed
+    drifts to 1.1 % above c2; a c2 soliton decaying that fast comes back on c2 to 0.2 %."""
+    rec = synthetic.soliton_record(amplitude=0.0555, amplitude_end=0.0195, speed="c2")
+    s = _speeds(rec, refine="crest")
+    assert np.ptp(s.A / H) > 0.1  # it decays through the window
+    assert np.max(np.abs(wave.deviation_from_c2(s.c, s.A, H, C0))) < 2e-3
+    assert wave.sigma_II(s.c, s.A, H, C0) < 1e-3
+
+
 def test_wave_speed_filter_grid(record_c2):
     s = _speeds(record_c2, "filter")
     steps = s.t / (20 * T_S)
