@@ -57,8 +57,9 @@ def scheme_from_config(summary: dict, configs: Path) -> tuple[dict | None, str]:
     scheme = scheme_of(cfg.as_dict())
     given = scheme_of(raw)
     defaulted = sorted(k for k in scheme if k not in given)
-    source = (f"added by benchmarks/backfill_scheme.py from {path.relative_to(ROOT) if path.is_relative_to(ROOT) else path}"
-              f" (the run's config); today's defaults for the keys it lacks: {', '.join(defaulted) or 'none'}")
+    shown = path.relative_to(ROOT) if path.is_relative_to(ROOT) else path
+    source = (f"added by benchmarks/backfill_scheme.py from {shown} (the run's config); "
+              f"today's defaults for the keys it lacks: {', '.join(defaulted) or 'none'}")
     return {"scheme": scheme, "scheme_source": source}, str(path)
 
 
