@@ -67,6 +67,35 @@ def filled_column(summary: dict, specs: dict) -> tuple[dict | None, str]:
                                     f"delta {cfg.resolution.delta}), whose filled depth matches depth_filled"}, spec
 
 
+def amend_summaries(paths: list, skip, find, describe, dry_run: bool) -> None:
+    """Add ``find``'s fields to each summary file, saying what was done; shared by the backfill scripts.
+
+    ``skip(summary)``: why the summary is left as it is, or None; ``find(summary)``:
+    (fields or None, why); ``describe(fields, why)``: the line said when they are added.
+    The file keeps its indent and final newline.
+    """
+    for path in paths:
+        raw = path.read_text()
+        summary = json.loads(raw)
+        reason = skip(summary)
+        added, why = (None, None) if reason else find(summary)
+        if reason or added is None:
+            name = summary["name"]
+            print(f"{path}: {reason or f'left ({name}: {why})'}")
+            continue
+        print(f"{path}: {describe(added, why)}")
+        if not dry_run:
+            path.write_text(json.dumps({**summary, **added}, indent=2) + ("\n" if raw.endswith("\n") else ""))
+
+
+def _column_skip(summary: dict) -> str | None:
+    if summary.get("model", "SPH") == "SGN" or summary.get("column_filled") is not None:
+        return "has its column already (or is an SGN reference): left"
+    if summary.get("column_height") is None:
+        return "no column above the still water (a set soliton): left"
+    return None
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("summaries", nargs="+", type=Path)
@@ -74,22 +103,9 @@ def main(argv=None) -> int:
     ap.add_argument("--dry-run", action="store_true", help="say what would be added, write nothing")
     args = ap.parse_args(argv)
     specs = specs_by_name(args.runs)
-    for path in args.summaries:
-        raw = path.read_text()
-        summary = json.loads(raw)
-        if summary.get("model", "SPH") == "SGN" or summary.get("column_filled") is not None:
-            print(f"{path}: has its column already (or is an SGN reference): left")
-            continue
-        if summary.get("column_height") is None:
-            print(f"{path}: no column above the still water (a set soliton): left")
-            continue
-        added, why = filled_column(summary, specs)
-        if added is None:
-            print(f"{path}: left ({summary['name']}: {why})")
-            continue
-        print(f"{path}: column {added['column_filled']:.5f} m by {added['column_width_filled']:.5f} m")
-        if not args.dry_run:
-            path.write_text(json.dumps({**summary, **added}, indent=2) + ("\n" if raw.endswith("\n") else ""))
+    amend_summaries(args.summaries, _column_skip, lambda summary: filled_column(summary, specs),
+                    lambda added, _: f"column {added['column_filled']:.5f} m by {added['column_width_filled']:.5f} m",
+                    args.dry_run)
     return 0
 
 

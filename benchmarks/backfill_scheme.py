@@ -23,14 +23,15 @@ a finished run's step did not. Reads configs only: it runs no solver.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import tomllib
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
 sys.path.insert(0, str(ROOT))
 
+from backfill_filled import amend_summaries  # noqa: E402
 from distsph.analysis.report import SCHEME_KEYS, scheme_of  # noqa: E402
 from distsph.config import config_from_dict  # noqa: E402
 from distsph.geometry import tallest_block  # noqa: E402
@@ -63,25 +64,22 @@ def scheme_from_config(summary: dict, configs: Path) -> tuple[dict | None, str]:
     return {"scheme": scheme, "scheme_source": source}, str(path)
 
 
+def _scheme_skip(summary: dict) -> str | None:
+    if summary.get("scheme") is not None or summary.get("model", "SPH") == "SGN":
+        return "has its scheme already (or is an SGN reference): left"
+    return None
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("summaries", nargs="+", type=Path)
     ap.add_argument("--configs", type=Path, required=True, help="folder of the runs' configs, NAME.toml")
     ap.add_argument("--dry-run", action="store_true", help="say what would be added, write nothing")
     args = ap.parse_args(argv)
-    for path in args.summaries:
-        raw = path.read_text()
-        summary = json.loads(raw)
-        if summary.get("scheme") is not None or summary.get("model", "SPH") == "SGN":
-            print(f"{path}: has its scheme already (or is an SGN reference): left")
-            continue
-        added, why = scheme_from_config(summary, args.configs.resolve())
-        if added is None:
-            print(f"{path}: left ({summary['name']}: {why})")
-            continue
-        print(f"{path}: scheme of {len(added['scheme'])} keys ({', '.join(SCHEME_KEYS)}) from {why}")
-        if not args.dry_run:
-            path.write_text(json.dumps({**summary, **added}, indent=2) + ("\n" if raw.endswith("\n") else ""))
+    configs = args.configs.resolve()
+    amend_summaries(args.summaries, _scheme_skip, lambda summary: scheme_from_config(summary, configs),
+                    lambda added, why: f"scheme of {len(added['scheme'])} keys ({', '.join(SCHEME_KEYS)}) from {why}",
+                    args.dry_run)
     return 0
 
 
