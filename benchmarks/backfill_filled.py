@@ -78,10 +78,12 @@ def amend_summaries(paths: list, skip, find, describe, dry_run: bool) -> None:
         raw = path.read_text()
         summary = json.loads(raw)
         reason = skip(summary)
-        added, why = (None, None) if reason else find(summary)
-        if reason or added is None:
-            name = summary["name"]
-            print(f"{path}: {reason or f'left ({name}: {why})'}")
+        if reason is None:
+            added, why = find(summary)
+            if added is None:
+                reason = f"left ({summary['name']}: {why})"
+        if reason:
+            print(f"{path}: {reason}")
             continue
         print(f"{path}: {describe(added, why)}")
         if not dry_run:

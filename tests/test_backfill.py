@@ -1,4 +1,5 @@
-"""benchmarks/backfill_filled.py: an old summary gains its lattice's column only when its runs line is surely it."""
+"""The backfill scripts of benchmarks/: an old summary gains its lattice's column (backfill_filled.py) or its
+scheme (backfill_scheme.py) only when the run's line or config is surely it."""
 
 import importlib.util
 import json
@@ -6,8 +7,9 @@ import json
 from conftest import ROOT
 
 
-def _backfill():
-    spec = importlib.util.spec_from_file_location("backfill_filled", ROOT / "benchmarks" / "backfill_filled.py")
+def _script(name):
+    """benchmarks/NAME.py as a module."""
+    spec = importlib.util.spec_from_file_location(name, ROOT / "benchmarks" / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
@@ -23,7 +25,7 @@ def _old(tmp_path, name, **fields):
 
 
 def test_the_run_of_its_runs_line_gets_the_filled_column_and_a_doubtful_one_is_left(tmp_path, capsys):
-    bf = _backfill()
+    bf = _script("backfill_filled")
     good = _old(tmp_path, "q05h17_2d")  # cases/solitary_e_2d_wide.toml at its delta: 86 layers, 0.1704 m
     deeper = _old(tmp_path, "q05h17_2d_x", depth_filled=0.1040)
     unknown = _old(tmp_path, "nowhere")
@@ -39,17 +41,10 @@ def test_the_run_of_its_runs_line_gets_the_filled_column_and_a_doubtful_one_is_l
     assert "q05h17_2d_x: its line fills depth" in out and "nowhere: no runs line of that name" in out
 
 
-def _backfill_scheme():
-    spec = importlib.util.spec_from_file_location("backfill_scheme", ROOT / "benchmarks" / "backfill_scheme.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def test_an_old_summary_gets_the_scheme_of_its_own_config_and_a_mismatched_one_is_left(tmp_path, capsys):
     from distsph.analysis.report import scheme_of
     from distsph.config import dumps_toml, load_case
-    bf = _backfill_scheme()
+    bf = _script("backfill_scheme")
     full = load_case(ROOT / "cases" / "solitary_f.toml", ["domain.n_y=1"]).as_dict()
     old = {k: (dict(v) if isinstance(v, dict) else v) for k, v in full.items()}
     del old["physics"]["viscosity"]  # a config written before the key existed
