@@ -232,3 +232,19 @@ def test_the_wide_cases_keep_the_particles_and_widen_the_kernel(column, viscosit
     assert wide.h / wide.dx == pytest.approx(1.46, abs=0.01)
     assert wide.physics.wall_model == "mirror"
     assert (narrow.physics.viscosity, wide.physics.viscosity) == ("off", viscosity)
+
+
+@pytest.mark.parametrize("column,flat", [("e", "solitary_e_2d_wide.toml"), ("f", "solitary_f_2d_soft.toml")])
+def test_the_slab_wide_cases_sit_on_the_2d_wide_lattice(column, flat):
+    """solitary_{e,f}_wide: the slab one particle wide at N = 350 has the dx, the h/dx and the particle count of
+    the 2D wide case (N = 60), and its measured scheme: mirrored walls, M = 0.025, CFL 0.4, the softened step."""
+    from distsph.geometry import count_particles
+
+    slab = load_case(ROOT / "cases" / f"solitary_{column}_wide.toml")
+    plane = load_case(ROOT / "cases" / flat)
+    assert (slab.dim, slab.domain.n_y, plane.dim) == (3, 1, 2)
+    assert slab.dx == pytest.approx(plane.dx, rel=2e-4)
+    assert slab.h / slab.dx == pytest.approx(plane.h / plane.dx, rel=2e-3)
+    assert count_particles(slab) == count_particles(plane)
+    assert slab.physics.wall_model == "mirror" and "y" in slab.physics.periodic
+    assert (slab.physics.mach, slab.time.cfl, slab.time.closing_softening) == (0.025, 0.4, 0.01)
