@@ -132,7 +132,7 @@ def cmd_info(args) -> int:
 
 def info_lines(cfg) -> list[str]:
     """What ``distsph info`` prints: counts, memory, step and cost estimates."""
-    from .geometry import count_particles, fill_text, same_fill_text
+    from .geometry import count_particles, fill_text, same_fill_text, wall_gap_text
 
     n = count_particles(cfg)
     levels, widths, layers = fill_text(cfg)
@@ -153,6 +153,7 @@ def info_lines(cfg) -> list[str]:
         f"filled widths   {widths}",
         f"whole layers    H fills {layers}",
         f"same fill       {same_fill_text(cfg)}",
+        f"wall columns    {wall_gap_text(cfg)}",
         f"sound speed     c_s = {cfg.sound_speed:.4g} m/s",
         f"particles       {n:,d}",
         f"memory          ~{per * n / 2**20:.1f} MiB on the device (~{per:.0f} B/particle, "

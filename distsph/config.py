@@ -137,7 +137,8 @@ class Config:
                          "in the layer beside it; the 2D solitary wave collapsed its step at h/dx = 1.19 "
                          "(t = 0.26 s) and 1.46 (t = 0.12 s), docs/results/wide_kernel/; "
                          'use physics.wall_model = "mirror" with a wide kernel')
-        return notes
+        from .geometry import wall_gap_notes  # geometry reads the config: imported here, not at the top
+        return notes + wall_gap_notes(self)
 
     @property
     def width(self) -> float:

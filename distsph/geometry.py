@@ -22,6 +22,13 @@ Decisions (SCHEME.md asks to decide and document them):
   1.98 mm fill 0.1704 m (section 17), so ``info`` also prints
   ``same_fill_deltas``, the finer deltas at which every block fills its top
   and width as at this delta: the lattices of one dam break.
+- The wall x = L: the first column sits dx/2 from x = 0, but the last one
+  anywhere from 0 to dx from x = L, as L / dx rounds (0.13 dx in the 4 m
+  tank of cases/soliton_2d_cpu.toml, 0.26 dx in the paper's 10.13 m tank
+  at delta 5 mm, 0.84 dx in cases c and d). ``x_wall_gaps`` measures it,
+  ``distsph info`` prints it with the ``domain.length`` that fits, and a run
+  logs a warning beyond a quarter dx off (``wall_gap_notes``). The lattice
+  is left as it was: every result so far was measured on it.
 - Hydrostatic start: each block's still-water level is ``level`` if given,
   else the top of its filled lattice (n_z dx); p = rho_0 g (level - z) and
   rho = rho_0 + p / c_s^2 (the EOS), at rest.
@@ -211,6 +218,61 @@ def same_fill_text(cfg, finest: float = 0.3) -> str:
         return (f"none between {finest:g} delta and delta fills every block as this lattice does "
                 f"(within {FILL_TOL:.1%})")
     return ", ".join(f"{d * 1e3:.5g} mm ({n} layers, {p:,d} particles)" for d, n, p in found)
+
+
+WALL_GAP_RANGE = (0.25, 0.75)  # [dx] outermost column's distance from an x wall past which a note is logged
+
+
+def x_wall_gaps(cfg) -> list[tuple[int, str, float, float]]:
+    """(block, wall, wall x [m], gap [dx]) for each fluid block whose lattice holds the tank's first or last
+    column, at an x wall of ``physics.walls``.
+
+    The lattice keeps the columns whose centres (i + 1/2) dx lie in the block, so a block ending at the wall
+    x = L leaves its outermost column anywhere from 0 to dx from it; a lattice that fits leaves dx / 2, as
+    at x = 0 and on the bottom. The 4 m channel of cases/soliton_2d_cpu.toml at dx 7.93 mm leaves 0.12 dx.
+    """
+    walls, length, out = cfg.physics.walls, cfg.domain.length, []
+    first, last = _index_range(0.0, length, cfg.dx)  # the columns the tank holds
+    for b, lat in enumerate(block_lattices(cfg)):
+        if "x_min" in walls and lat.i0 <= first < lat.i1:
+            out.append((b, "x_min", 0.0, lat.i0 + 0.5))
+        if "x_max" in walls and lat.i0 < last <= lat.i1:
+            out.append((b, "x_max", length, length / lat.dx - (last - 0.5)))
+    return out
+
+
+def wall_gap_text(cfg) -> str:
+    """The outermost columns' distances from the x walls, as text (distsph info)."""
+    found = x_wall_gaps(cfg)
+    gaps = ", ".join(f"block {b} {name} {gap:.2f} dx" for b, name, _, gap in found) or "no block reaches an x wall"
+    off = [_fit_hint(cfg, b, name) for b, name, _, gap in found if name == "x_max" and abs(gap - 0.5) > 1e-3]
+    return f"{gaps} (a lattice that fits leaves 0.5 dx{off[0] if off else ''})"
+
+
+def wall_gap_notes(cfg) -> list[str]:
+    """A note for each outermost column outside ``WALL_GAP_RANGE`` of its wall (Config.advisories)."""
+    lo, hi = WALL_GAP_RANGE
+    return [f"fluid block {b} leaves its outermost column {gap:.2f} dx from the wall {name} (x = {x:g} m), where "
+            f"a lattice that fits leaves 0.5 dx: {_gap_effect(cfg, gap)}{_fit_hint(cfg, b, name)}"
+            for b, name, x, gap in x_wall_gaps(cfg) if not lo <= gap <= hi]
+
+
+def _gap_effect(cfg, gap: float) -> str:
+    """What a column ``gap`` dx from a wall meets at t = 0, by wall model (walls.py, mirror.py)."""
+    if gap > 0.5:
+        return f"a gap of {gap - 0.5:.2f} dx more than the lattice's opens there at the start"
+    if cfg.physics.wall_model == "mirror":
+        return (f"its particles start {2 * gap:.2f} dx from their own mirror images"
+                + (", inside the backstop spring" if gap < cfg.walls.mirror_contact else ""))
+    return (f"the penalty spring (walls.contact = {cfg.walls.contact:g} dx) pushes it from the start"
+            if gap < cfg.walls.contact else "it starts nearer the wall than the lattice spacing")
+
+
+def _fit_hint(cfg, b: int, name: str) -> str:
+    if name != "x_max":
+        return ""
+    last = _index_range(0.0, cfg.domain.length, cfg.dx)[1]
+    return f"; domain.length = {last * cfg.dx:.7g} m fits this lattice"
 
 
 def fill_text(cfg) -> tuple[str, str, str]:

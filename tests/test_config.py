@@ -248,3 +248,29 @@ def test_the_slab_wide_cases_sit_on_the_2d_wide_lattice(column, flat):
     assert count_particles(slab) == count_particles(plane)
     assert slab.physics.wall_model == "mirror" and "y" in slab.physics.periodic
     assert (slab.physics.mach, slab.time.cfl, slab.time.closing_softening) == (0.025, 0.4, 0.01)
+
+
+def test_a_column_crowded_against_the_right_hand_wall_is_reported_with_the_length_that_fits():
+    """cases/soliton_2d_cpu.toml: 505 columns of 7.93 mm in the 4 m tank leave the last 0.13 dx from the
+    wall x = L (0.5 dx at x = 0); the note names the gap, the mirror images and the length that fits, and at
+    that length (and in a tank that fits within a quarter dx) there is no note."""
+    from distsph.cli import info_lines
+    from distsph.geometry import x_wall_gaps
+
+    case = ROOT / "cases" / "soliton_2d_cpu.toml"
+    crowded = load_case(case, ["physics.wall_model=mirror"])
+    gaps = {name: gap for _, name, _, gap in x_wall_gaps(crowded)}
+    assert gaps["x_min"] == pytest.approx(0.5) and gaps["x_max"] == pytest.approx(0.127, abs=1e-3)
+    notes = [n for n in crowded.advisories() if "outermost column" in n]
+    assert len(notes) == 1 and "0.13 dx from the wall x_max" in notes[0]
+    assert "0.25 dx from their own mirror images, inside the backstop spring" in notes[0]
+    fit = float(notes[0].split("domain.length = ")[1].split(" m")[0])
+    assert fit == pytest.approx(505 * crowded.dx, rel=1e-6)
+    fitted = load_case(case, ["physics.wall_model=mirror", f"domain.length={fit!r}"])
+    assert not [n for n in fitted.advisories() if "outermost column" in n]
+    assert dict((name, round(g, 3)) for _, name, _, g in x_wall_gaps(fitted)) == {"x_min": 0.5, "x_max": 0.5}
+    assert any(ln.startswith("wall columns") and "x_max 0.13 dx" in ln for ln in info_lines(crowded))
+    penalty = load_case(case)  # the case's own penalty walls: the spring acts from the start
+    assert any("penalty spring (walls.contact = 0.5 dx) pushes it" in n for n in penalty.advisories())
+    wide_gap = load_case(ROOT / "cases" / "solitary_c.toml")
+    assert any("a gap of 0.34 dx more" in n for n in wide_gap.advisories())
