@@ -229,7 +229,7 @@ def x_wall_gaps(cfg) -> list[tuple[int, str, float, float]]:
 
     The lattice keeps the columns whose centres (i + 1/2) dx lie in the block, so a block ending at the wall
     x = L leaves its outermost column anywhere from 0 to dx from it; a lattice that fits leaves dx / 2, as
-    at x = 0 and on the bottom. The 4 m channel of cases/soliton_2d_cpu.toml at dx 7.93 mm leaves 0.12 dx.
+    at x = 0 and on the bottom. The 4 m channel of cases/soliton_2d_cpu.toml at dx 7.93 mm leaves 0.13 dx.
     """
     walls, length, out = cfg.physics.walls, cfg.domain.length, []
     first, last = _index_range(0.0, length, cfg.dx)  # the columns the tank holds
@@ -245,7 +245,7 @@ def wall_gap_text(cfg) -> str:
     """The outermost columns' distances from the x walls, as text (distsph info)."""
     found = x_wall_gaps(cfg)
     gaps = ", ".join(f"block {b} {name} {gap:.2f} dx" for b, name, _, gap in found) or "no block reaches an x wall"
-    off = [_fit_hint(cfg, b, name) for b, name, _, gap in found if name == "x_max" and abs(gap - 0.5) > 1e-3]
+    off = [_fit_hint(cfg, name) for _, name, _, gap in found if name == "x_max" and abs(gap - 0.5) > 1e-3]
     return f"{gaps} (a lattice that fits leaves 0.5 dx{off[0] if off else ''})"
 
 
@@ -253,7 +253,7 @@ def wall_gap_notes(cfg) -> list[str]:
     """A note for each outermost column outside ``WALL_GAP_RANGE`` of its wall (Config.advisories)."""
     lo, hi = WALL_GAP_RANGE
     return [f"fluid block {b} leaves its outermost column {gap:.2f} dx from the wall {name} (x = {x:g} m), where "
-            f"a lattice that fits leaves 0.5 dx: {_gap_effect(cfg, gap)}{_fit_hint(cfg, b, name)}"
+            f"a lattice that fits leaves 0.5 dx: {_gap_effect(cfg, gap)}{_fit_hint(cfg, name)}"
             for b, name, x, gap in x_wall_gaps(cfg) if not lo <= gap <= hi]
 
 
@@ -268,7 +268,8 @@ def _gap_effect(cfg, gap: float) -> str:
             if gap < cfg.walls.contact else "it starts nearer the wall than the lattice spacing")
 
 
-def _fit_hint(cfg, b: int, name: str) -> str:
+def _fit_hint(cfg, name: str) -> str:
+    """The domain.length that puts the last column dx / 2 from the wall x = L (none for x = 0)."""
     if name != "x_max":
         return ""
     last = _index_range(0.0, cfg.domain.length, cfg.dx)[1]
