@@ -1,7 +1,7 @@
 """Acceptance of the run outputs and of restart, on real solver runs of the default case.
 
 Every run is ``python -m distsph.cli run cases/default.toml`` shortened by ``--set``
-(33 steps to 2T = 4 ms, a snapshot every 1 ms, samples every 0.5 ms, a checkpoint
+(31 steps to 2T = 4 ms, a snapshot every 1 ms, samples every 0.5 ms, a checkpoint
 every T = 2 ms), started as a subprocess on 2 ranks (1 for the rank-count change).
 The module-scoped fixtures make each run once; the tests only read the run folders
 or copy them before restarting. About 8 short runs: ~40 s on 2 CPU cores.
@@ -214,7 +214,7 @@ def test_restart_continues_bit_for_bit(request, precision):
     assert "restarted from" in (split / "log.txt").read_text()
     a, info_a = final_checkpoint(full)
     b, info_b = final_checkpoint(split)
-    assert info_a["step"] == info_b["step"] == 33 and info_a["time"] == info_b["time"]
+    assert info_a["step"] == info_b["step"] == 31 and info_a["time"] == info_b["time"]
     assert_same_state(a, b, TOL[precision])
     ta, sa = h5_snapshot(full)
     tb, sb = h5_snapshot(split)
@@ -232,8 +232,8 @@ def test_restart_continues_bit_for_bit(request, precision):
             assert fb["meta"].attrs["commit"] == "leg1, then leg2" and fb["meta"].attrs["cards"] == "CPU,CPU"
             assert "[cpu CPU, cpu CPU], dx = " in (split / "log.txt").read_text()
             assert "; commit leg2" in (split / "log.txt").read_text()
-    # wall and output time accumulate over both sessions (the first session's are in ckpt 17)
-    first = read_manifest(split / "checkpoints" / "ckpt_00000017")["scalars"]
+    # wall and output time accumulate over both sessions (the first session's are in ckpt 16)
+    first = read_manifest(split / "checkpoints" / "ckpt_00000016")["scalars"]
     assert 0 < first["io_time"] < io_total < wall_total and first["wall_time"] < wall_total
 
 
@@ -245,7 +245,7 @@ def test_restart_of_a_finished_run_writes_nothing_twice(runs64, tmp_path):
     assert pvd_files(run) == before
     assert_each_written_once(run)
     assert_outputs_listed_once(run)
-    assert [p.name for p in sorted((run / "checkpoints").iterdir())] == ["ckpt_00000017"]
+    assert [p.name for p in sorted((run / "checkpoints").iterdir())] == ["ckpt_00000016"]
 
 
 # -- 3. a 2-rank checkpoint continued on 1 rank --------------------------------------------
@@ -287,9 +287,9 @@ def test_interrupted_checkpoint_leaves_previous_one_in_use(runs64, tmp_path):
     run = tmp_path / "crashed"
     shutil.copytree(runs64["full"], run)
     ckpts = run / "checkpoints"
-    # the run died while writing its step-33 checkpoint: only a partial piece, no manifest
-    good, last = ckpts / "ckpt_00000017", ckpts / "ckpt_00000033"
-    tmp = ckpts / ".tmp_00000033"
+    # the run died while writing its step-31 checkpoint: only a partial piece, no manifest
+    good, last = ckpts / "ckpt_00000016", ckpts / "ckpt_00000031"
+    tmp = ckpts / ".tmp_00000031"
     tmp.mkdir()
     piece = (last / "rank_00000_piece_0000.h5").read_bytes()
     (tmp / "rank_00000_piece_0000.h5").write_bytes(piece[: len(piece) // 2])
@@ -304,15 +304,15 @@ def test_interrupted_checkpoint_leaves_previous_one_in_use(runs64, tmp_path):
     fields, scalars, config_toml = read_checkpoint(good, MPI.COMM_SELF,
                                                    select=lambda f: np.ones(len(f["x"]), dtype=bool))
     assert len(fields["x"]) == n and np.array_equal(np.sort(fields["gid"]), np.arange(n))
-    assert scalars["step"] == 17 and "float64" in config_toml
+    assert scalars["step"] == 16 and "float64" in config_toml
 
     restart(run)  # config.toml already asks for 2T
     log = (run / "log.txt").read_text()
     assert f"restarted from {good}" in log
-    assert sorted(p.name for p in ckpts.iterdir()) == ["ckpt_00000017", "ckpt_00000033"]
+    assert sorted(p.name for p in ckpts.iterdir()) == ["ckpt_00000016", "ckpt_00000031"]
     a, _ = final_checkpoint(runs64["full"])
     b, info = final_checkpoint(run)
-    assert info["step"] == 33
+    assert info["step"] == 31
     assert_same_state(a, b, TOL["float64"])
     assert pvd_times(run) == pvd_times(runs64["full"])
     assert_outputs_listed_once(run)
