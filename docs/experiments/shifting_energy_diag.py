@@ -8,7 +8,9 @@ median kernel sum Gamma of the bulk and of the bottom layer, and the work m g dr
 far in three regions: within delta of the local surface, within delta of the bottom, the rest (the bulk).
 DIAG_ALE=1 adds the shift's divergence to the density; DIAG_ZCUT drops the vertical shift below that height.
 """
-import sys, time
+import os
+import sys
+import time
 import numpy as np
 from distsph.config import load_case
 from distsph.decomp.distributor import Distributor
@@ -16,7 +18,8 @@ from distsph.geometry import build_particles
 from distsph.solver import Solver
 
 t_end = float(sys.argv[1]); sets = sys.argv[2:]
-cfg = load_case("cases/" + __import__("os").environ.get("CASE", "soliton_2d_cpu") + ".toml", ["physics.shifting=fickian", "physics.wall_model=mirror"] + sets)
+cfg = load_case(f"cases/{os.environ.get('CASE', 'soliton_2d_cpu')}.toml",
+                ["physics.shifting=fickian", "physics.wall_model=mirror"] + sets)
 s = Solver(cfg, Distributor(), "cpu"); s.load(build_particles(cfg))
 g = cfg.physics.gravity; delta = cfg.resolution.delta
 acc = {"surface": 0.0, "bottom": 0.0, "bulk": 0.0}
