@@ -237,8 +237,17 @@ def x_wall_gaps(cfg) -> list[tuple[int, str, float, float]]:
         if "x_min" in walls and lat.i0 <= first < lat.i1:
             out.append((b, "x_min", 0.0, lat.i0 + 0.5))
         if "x_max" in walls and lat.i0 < last <= lat.i1:
-            out.append((b, "x_max", length, length / lat.dx - (last - 0.5)))
+            out.append((b, "x_max", length, end_gap(length, lat.dx)))
     return out
+
+
+def end_gap(length: float, dx: float) -> float:
+    """How far [dx] the tank's last lattice column (centre (i + 1/2) dx < L) sits from the wall x = L.
+
+    In (0, 1]; 0.5 where the lattice fits. docs/results/wide_kernel/ section 24: at dx 3.96 mm a column
+    0.90 dx from its back wall instead of 0.43 dx makes a wave 2.8 % lower.
+    """
+    return length / dx - (_index_range(0.0, length, dx)[1] - 0.5)
 
 
 def wall_gap_text(cfg) -> str:

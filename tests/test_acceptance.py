@@ -66,7 +66,8 @@ def test_a_series_whose_lattices_fill_other_columns_is_named():
             for n, d, s, c in (("a", 0.0173, 0.0026, 0.17044), ("b", 0.0122, 0.0027, 0.16981),
                                ("c", 0.0087, 0.0026, 0.17044))]
     (row,) = acceptance.checks(runs)
-    assert row["agree"] == {"depth_filled": True, "column_filled": False, "column_width_filled": None}
+    assert row["agree"] == {"depth_filled": True, "column_filled": False, "column_width_filled": None,
+                            "back_wall_gap_dx": None}
     text = "\n".join(acceptance.markdown_lines(runs))
     assert "fill different column heights (a 0.1704 m, b 0.1698 m, c 0.1704 m), so" in text
     assert "still-water depths" not in text
@@ -102,3 +103,25 @@ def test_a_series_of_two_dam_breaks_is_judged_again_on_each():
     assert "In no dam break, since its summary lacks a filled extent (written before 2026-12-18): q05." \
         in "\n".join(acceptance.markdown_lines(unknown))
     assert "In no dam break" not in text
+
+
+def test_a_series_whose_columns_sit_at_other_gaps_from_the_back_wall_is_two_dam_breaks():
+    # series C's larger column: r10h24_2d_long 0.20 dx, r05h24_2d_long 0.90 dx (section 24: 0.52 -> 0.90 dx
+    # made the wave 1.4 % lower and sigma_II 20 % smaller); series B's q10h17_2d 0.43, q05h17_2d 0.37 dx
+    fill = {"depth_filled": 0.1030, "column_filled": 0.2404, "column_width_filled": 0.1297}
+    runs = [{**_run("coarse", 0.0167, 0.00115, 0.040, 0.039), **fill, "back_wall_gap_dx": 0.20},
+            {**_run("fine", 0.0083, 0.00070, 0.037, 0.037), **fill, "back_wall_gap_dx": 0.90}]
+    (row,) = acceptance.checks(runs)
+    assert row["falls"] is True and row["agree"]["back_wall_gap_dx"] is False and row["experiments"] == []
+    assert acceptance.other_dam_breaks(runs) == {"coarse"}
+    text = "\n".join(acceptance.markdown_lines(runs))
+    assert ("the lattices leave different gaps between their last lattice column and the wall x = L "
+            "(coarse 0.20 dx, fine 0.90 dx), so") in text
+    assert "still-water depths" not in text and "domain.length that fits" in text
+    near = [dict(runs[0], back_wall_gap_dx=0.43), dict(runs[1], back_wall_gap_dx=0.37)]
+    (row,) = acceptance.checks(near)
+    assert row["agree"]["back_wall_gap_dx"] is True and acceptance.other_dam_breaks(near) == set()
+    assert "wall x = L" not in "\n".join(acceptance.markdown_lines(near))
+    unknown = [dict(runs[0], back_wall_gap_dx=None), runs[1], {**runs[1], "name": "finer", "delta": 0.0042}]
+    (row,) = acceptance.checks(unknown)  # a gap not recorded is not a difference; the recorded ones agree
+    assert row["agree"]["back_wall_gap_dx"] is True and acceptance.other_dam_breaks(unknown) == set()

@@ -347,6 +347,27 @@ def test_an_earlier_summary_joins_the_cross_run_figures(tmp_path):
         report.analyze_runs([tmp_path / "new", bad], tmp_path / "fifth")
 
 
+def test_the_back_wall_gap_is_recorded_and_recovered_for_an_older_summary(tmp_path):
+    """The summary's back_wall_gap_dx is geometry.end_gap of its length and dx, the gap x_wall_gaps finds in
+    the config (series C's r05h24_2d_long: 0.90 dx); a summary written without it gets it on loading."""
+    from distsph.config import load_case
+    from distsph.geometry import end_gap, x_wall_gaps
+
+    rec = synthetic.soliton_record(amplitude=0.045, amplitude_end=0.031, delta=0.01, dx=0.0039)
+    _write_run(tmp_path / "run", rec, meta=True)
+    (s,) = report.analyze_runs(tmp_path / "run", tmp_path / "out")
+    assert s["back_wall_gap_dx"] == pytest.approx(end_gap(s["length"], s["dx"]), rel=1e-12)
+    assert 0.0 < s["back_wall_gap_dx"] <= 1.0
+    old = {k: v for k, v in s.items() if k != "back_wall_gap_dx"}
+    (tmp_path / "summary_old.json").write_text(json.dumps(old))
+    assert report.load_summary(tmp_path / "summary_old.json")["back_wall_gap_dx"] == s["back_wall_gap_dx"]
+    assert report.back_wall_gap({"length": 10.13}) is None
+    cfg = load_case(Path(__file__).parents[1] / "cases" / "solitary_f_2d_soft_long.toml",
+                    ["resolution.delta=0.00833706"])
+    (config_gap,) = [g for _, name, _, g in x_wall_gaps(cfg) if name == "x_max"]
+    assert end_gap(cfg.domain.length, cfg.dx) == config_gap == pytest.approx(0.90, abs=0.005)
+
+
 def test_fig5_draws_one_series_per_column_and_scheme():
     """Runs that differ in more than delta are not joined into one line of Fig. 5."""
     def run(name, delta, sigma, mach=None, h=0.17):

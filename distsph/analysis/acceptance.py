@@ -20,6 +20,13 @@ report names a series whose depths or columns differ by more than ``FILL_TOL``
 split into its dam breaks, the runs that fill every extent alike, and check 2 is
 judged again on each of them with two runs or more (``experiments``).
 
+The lattice also leaves the column's last lattice column anywhere from 0 to 1 dx
+from its back wall x = L (``back_wall_gap_dx``; 0.5 dx where it fits): a column
+0.90 dx from the wall instead of 0.43 or 0.52 dx made a wave 2.8 and 1.4 % lower
+and changed sigma_II by +10 and -20 % (docs/results/wide_kernel/ section 24). Runs
+whose gaps differ by more than ``GAP_TOL`` dx are other dam breaks too; a summary
+without the gap (no length or dx) is compared on the extents alone.
+
 Reads only the summaries (:mod:`report`); it measures nothing.
 """
 
@@ -31,12 +38,19 @@ from .figures import series
 # What a lattice fills of the asked geometry, as the summaries record it [m], and the report's words for it.
 FILLED = (("depth_filled", "still-water depths"), ("column_filled", "column heights"),
           ("column_width_filled", "column widths"))
+GAP = ("back_wall_gap_dx", "gaps between their last lattice column and the wall x = L")
+GAP_TOL = 0.1  # [dx]: the spread of back-wall gaps past which two lattices are two experiments
 
 
-def _agree(values: list):
-    """Whether the recorded values [m] agree within ``FILL_TOL`` (None with fewer than two recorded)."""
+def _agree(values: list, key: str = ""):
+    """Whether the recorded values agree (None with fewer than two recorded): extents [m] within
+    ``FILL_TOL`` of each other, the back-wall gaps (``key`` GAP's) [dx] within ``GAP_TOL``."""
     known = [v for v in values if v is not None]
-    return None if len(known) < 2 else max(known) <= min(known) * (1.0 + FILL_TOL)
+    if len(known) < 2:
+        return None
+    if key == GAP[0]:
+        return max(known) - min(known) <= GAP_TOL
+    return max(known) <= min(known) * (1.0 + FILL_TOL)
 
 
 def checks(summaries: list) -> list[dict]:
@@ -59,8 +73,8 @@ def checks(summaries: list) -> list[dict]:
         runs = [by_name[name] for _, name in points][::-1]
         sig = [r["sigma_II"] for r in runs]
         gap = runs[-1]["mean_abs_c1_minus_c2_over_c0"]
-        filled = {key: [r.get(key) for r in runs] for key, _ in FILLED}
-        agree = {key: _agree(values) for key, values in filled.items()}
+        filled = {key: [r.get(key) for r in runs] for key, _ in FILLED + (GAP,)}
+        agree = {key: _agree(values, key) for key, values in filled.items()}
         out.append({
             "series": label,
             "runs": [r["name"] for r in runs],
@@ -87,7 +101,7 @@ def other_dam_breaks(summaries: list) -> set:
     for points in series(summaries, lambda s: s["name"]).values():  # sorted by delta: the finest first
         finest = by_name[points[0][1]]
         odd |= {name for _, name in points
-                if any(_agree([by_name[name].get(k), finest.get(k)]) is False for k, _ in FILLED)}
+                if any(_agree([by_name[name].get(k), finest.get(k)], k) is False for k, _ in FILLED + (GAP,))}
     return odd
 
 
@@ -99,8 +113,10 @@ def _falls(deltas: list, sig: list):
 
 
 def _same_fill(a: dict, b: dict) -> bool:
-    """Whether two runs record every extent of ``FILLED`` and fill each alike within ``FILL_TOL``."""
-    return all(_agree([a.get(k), b.get(k)]) is True for k, _ in FILLED)
+    """Whether two runs record every extent of ``FILLED`` and fill each alike within ``FILL_TOL``, and do
+    not differ in the back-wall gap by more than ``GAP_TOL``."""
+    return (all(_agree([a.get(k), b.get(k)]) is True for k, _ in FILLED)
+            and _agree([a.get(GAP[0]), b.get(GAP[0])], GAP[0]) is not False)
 
 
 def _experiments(runs: list) -> list[dict]:
@@ -148,14 +164,17 @@ def markdown_lines(summaries: list) -> list:
 
 def _fill_note(row: dict) -> str:
     """A line under the table: the series whose lattices fill different depths or columns."""
-    differ = []
-    for key, what in FILLED:
-        if row["agree"][key] is False:
-            values = ", ".join(f"{n} {v:.4f} m" for n, v in zip(row["runs"], row["filled"][key]) if v is not None)
-            differ.append(f"{what} ({values})")
-    note = (f"\n{row['series']}: the lattices fill different {' and '.join(differ)}, so these runs are "
+    def listed(key, unit, digits):
+        return ", ".join(f"{n} {v:.{digits}f} {unit}" for n, v in zip(row["runs"], row["filled"][key]) if v is not None)
+
+    differ = [f"{what} ({listed(key, 'm', 4)})" for key, what in FILLED if row["agree"][key] is False]
+    said = [f"fill different {' and '.join(differ)}"] if differ else []
+    if row["agree"][GAP[0]] is False:
+        said.append(f"leave different {GAP[1]} ({listed(GAP[0], 'dx', 2)})")
+    note = (f"\n{row['series']}: the lattices {' and '.join(said)}, so these runs are "
             f"not one dam break and check 2 compares experiments as well as deltas; pick deltas at which the "
-            f"depth and the column fill whole layers (`distsph info`).")
+            f"depth and the column fill whole layers, and the domain.length that fits each lattice "
+            f"(`distsph info`).")
     for e in row["experiments"]:
         sig = ", ".join(f"{v:.4g}" for v in e["sigma_II"])
         note += f" Of one dam break, {', '.join(e['runs'])} (sigma_II {sig}): (2) {_yes(e['falls'])}."

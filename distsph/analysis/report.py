@@ -27,6 +27,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from ..geometry import end_gap
 from . import wave
 from .figures import run_figures, study_figures
 from .markdown import report_markdown
@@ -99,6 +100,8 @@ def load_summary(path) -> dict:
         fields, per_sample = _clean(_law_fields(c, A, depth, c0, s.get("model")))
         s.update(fields)
         sp["c_minus_cs_over_cs"] = per_sample
+    if "back_wall_gap_dx" not in s:  # written before 2026-12-23
+        s["back_wall_gap_dx"] = back_wall_gap(s)
     return dict(s, figures=None, summary_file=str(path))
 
 
@@ -267,7 +270,19 @@ def summarize(run: dict, m: dict) -> dict:
     out.update({k: p[k] for k in ("delta", "dx", "length", "t_s", "depth_nominal", "depth_filled",
                                   "column_height", "column_filled", "column_width_filled")})
     out.update({k: run["meta"].get(k) for k in COST_FIELDS})
+    out["back_wall_gap_dx"] = back_wall_gap(out)
     return _clean(out)
+
+
+def back_wall_gap(s: dict) -> float | None:
+    """How far [dx] the run's last lattice column sits from the wall x = L (None without length and dx).
+
+    Computed from the summary's ``length`` and ``dx`` (geometry.end_gap), so older summaries have it too:
+    the column's, where it stands at the right-hand end, as in every solitary case (solitary_base.toml).
+    One dam break keeps it (acceptance.GAP_TOL; docs/results/wide_kernel/ section 24).
+    """
+    length, dx = s.get("length"), s.get("dx")
+    return None if not length or not dx else float(end_gap(length, dx))
 
 
 SCHEME_KEYS = {"physics": None, "walls": None, "resolution": ("neighbours", "support"),
