@@ -157,12 +157,38 @@ def load_case(path: str | Path, overrides: list[str] | None = None) -> Config:
     raw = _read_with_extends(Path(path), seen=())
     for item in overrides or []:
         _apply_override(raw, item)
-    return Config(validate(raw))
+    return _fitted(validate(raw))
 
 
 def config_from_dict(raw: dict) -> Config:
     """Validate an in-memory tree (tests, studies)."""
-    return Config(validate(deepcopy(raw)))
+    return _fitted(validate(deepcopy(raw)))
+
+
+def _fitted(tree: dict) -> Config:
+    """The Config, with ``domain.fit_length``: L and the block ends at L moved to the length that fits.
+
+    The lattice keeps the columns whose centres (i + 1/2) dx lie in a block, so the last one sits 0 to
+    1 dx from the wall x = L; at 0.90 dx instead of 0.43 dx the dam-break wave came out 2.8 % lower
+    (docs/results/wide_kernel/ section 24). Fitting moves the wall by under dx/2 and keeps every particle;
+    a fitted tree fits again unchanged (the run's written config.toml, a restart).
+    """
+    cfg = Config(tree)
+    if not cfg.domain.fit_length:
+        return cfg
+    from .geometry import end_gap  # geometry reads the config: imported here, not at the top
+    old = cfg.domain.length
+    new = old + (0.5 - end_gap(old, cfg.dx)) * cfg.dx
+    fitted = deepcopy(tree)
+    fitted["domain"]["length"] = new
+    for block in fitted["fluid"]:
+        if abs(block["x"][1] - old) <= 1e-9 * old:
+            block["x"] = [block["x"][0], new]
+    try:
+        return Config(validate(fitted))
+    except ConfigError as exc:
+        raise ConfigError(f"domain.fit_length: the fitted domain.length = {new:.7g} m (from {old:g} m) "
+                          f"does not hold the case: {exc}") from None
 
 
 def _read_with_extends(path: Path, seen: tuple) -> dict:

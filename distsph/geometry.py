@@ -28,7 +28,11 @@ Decisions (SCHEME.md asks to decide and document them):
   at delta 5 mm, 0.84 dx in cases c and d). ``x_wall_gaps`` measures it,
   ``distsph info`` prints it with the ``domain.length`` that fits, and a run
   logs a warning beyond a quarter dx off (``wall_gap_notes``). The lattice
-  is left as it was: every result so far was measured on it.
+  is left as it was: every result so far was measured on it. It matters:
+  at dx 3.96 mm a column 0.90 dx from its back wall instead of 0.43 dx made
+  the dam-break wave 2.8 % lower (docs/results/wide_kernel/ section 24);
+  ``domain.fit_length = true`` moves the wall (and the blocks ending there)
+  to the length that fits (config._fitted).
 - Hydrostatic start: each block's still-water level is ``level`` if given,
   else the top of its filled lattice (n_z dx); p = rho_0 g (level - z) and
   rho = rho_0 + p / c_s^2 (the EOS), at rest.
@@ -281,7 +285,8 @@ def _fit_hint(cfg, name: str, gap: float) -> str:
     """The domain.length that moves the wall x = L to dx / 2 from the last column (none for x = 0)."""
     if name != "x_max":
         return ""
-    return f"; domain.length = {cfg.domain.length + (0.5 - gap) * cfg.dx:.7g} m fits this lattice"
+    return (f"; domain.length = {cfg.domain.length + (0.5 - gap) * cfg.dx:.7g} m fits this lattice "
+            f"(domain.fit_length = true sets it)")
 
 
 def fill_text(cfg) -> tuple[str, str, str]:

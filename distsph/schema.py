@@ -49,6 +49,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "n_y": Key(1, int, "spanwise lattice count; periodic slab width = n_y*dx", 1, 4096),
         "dimension": Key(3, int, "3: the paper's quasi-2D periodic slab; 2: a true x-z plane "
                          "(2D kernel, no y, masses per metre of width)", choices=(2, 3)),
+        "fit_length": Key(False, bool, "move the wall x = L, and the fluid blocks that end there, by under dx/2 so "
+                          "the last lattice column sits dx/2 from it, as at x = 0 (distsph info's 'wall columns')"),
     },
     "resolution": {
         "delta": Key(0.02, float, "kernel support radius delta [m]", 0.0, 1.0, True),

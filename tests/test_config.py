@@ -1,6 +1,7 @@
 """Case files: defaults, extends, overrides, refusal of bad keys (exit status 2)."""
 
 import subprocess
+import tomllib
 import sys
 
 import pytest
@@ -274,3 +275,28 @@ def test_a_column_crowded_against_the_right_hand_wall_is_reported_with_the_lengt
     assert any("penalty spring (walls.contact = 0.5 dx) pushes it" in n for n in penalty.advisories())
     wide_gap = load_case(ROOT / "cases" / "solitary_c.toml")
     assert any("a gap of 0.34 dx more" in n for n in wide_gap.advisories())
+
+
+def test_fit_length_moves_the_back_wall_to_half_a_dx_and_keeps_every_particle():
+    """domain.fit_length: series C's larger column at dx 1.91 mm leaves 0.90 dx; fitted, L = 20.12824 m (the
+    f* runs lines' length), the column block ends there, 0.5 dx at both walls, the same particles; a fitted
+    config written out and read back is unchanged; a block that would not fit names the key."""
+    from distsph.config import config_from_dict
+    from distsph.geometry import count_particles, x_wall_gaps
+
+    case = ROOT / "cases" / "solitary_f_2d_soft_long.toml"
+    as_run = load_case(case, ["resolution.delta=0.00833706"])
+    fitted = load_case(case, ["resolution.delta=0.00833706", "domain.fit_length=true"])
+    assert {n: round(g, 2) for _, n, _, g in x_wall_gaps(as_run)} == {"x_min": 0.5, "x_max": 0.9}
+    assert {n: round(g, 6) for _, n, _, g in x_wall_gaps(fitted)} == {"x_min": 0.5, "x_max": 0.5}
+    assert fitted.domain.length == pytest.approx(20.12824, abs=5e-6) and fitted.fluid[1].x[1] == fitted.domain.length
+    assert fitted.fluid[0].x == as_run.fluid[0].x and count_particles(fitted) == count_particles(as_run) == 574650
+    again = config_from_dict(tomllib.loads(fitted.to_toml()))
+    assert again.domain.length == pytest.approx(fitted.domain.length, rel=1e-12)
+    assert not [n for n in fitted.advisories() if "outermost column" in n]
+    assert "domain.fit_length = true sets it" in [n for n in as_run.advisories() if "outermost column" in n][0]
+    soliton = load_case(ROOT / "cases" / "soliton_2d_cpu.toml", ["domain.fit_length=true"])
+    assert soliton.domain.length == pytest.approx(505 * soliton.dx, rel=1e-9)  # 0.13 dx -> 0.5 dx: longer
+    with pytest.raises(ConfigError, match="domain.fit_length: the fitted domain.length = .* does not hold"):
+        load_case(case, ["resolution.delta=0.00833706", "domain.fit_length=true", "fluid.1.x=[19.999, 20.129]",
+                         "domain.length=20.1291"])

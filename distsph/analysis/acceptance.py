@@ -163,9 +163,11 @@ def markdown_lines(summaries: list) -> list:
 
 
 def _fill_note(row: dict) -> str:
-    """A line under the table: the series whose lattices fill different depths or columns."""
+    """A line under the table: the series whose lattices fill different depths or columns, or leave their
+    columns at different gaps from the back wall."""
     def listed(key, unit, digits):
-        return ", ".join(f"{n} {v:.{digits}f} {unit}" for n, v in zip(row["runs"], row["filled"][key]) if v is not None)
+        pairs = zip(row["runs"], row["filled"][key])
+        return ", ".join(f"{n} {v:.{digits}f} {unit}" for n, v in pairs if v is not None)
 
     differ = [f"{what} ({listed(key, 'm', 4)})" for key, what in FILLED if row["agree"][key] is False]
     said = [f"fill different {' and '.join(differ)}"] if differ else []
