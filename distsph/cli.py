@@ -147,7 +147,7 @@ def info_lines(cfg) -> list[str]:
     return [
         f"case            {cfg.case.name}",
         f"delta           {cfg.resolution.delta * 1e3:.4g} mm   dx = {cfg.dx * 1e3:.4g} mm   h = {cfg.h * 1e3:.4g} mm",
-        f"tank            L = {cfg.domain.length:.4g} m, W_y = {cfg.width * 1e3:.4g} mm (n_y = {cfg.domain.n_y})",
+        f"tank            L = {cfg.domain.length:.7g} m, W_y = {cfg.width * 1e3:.4g} mm (n_y = {cfg.domain.n_y})",
         f"depth           H = {cfg.physics.depth:.4g} m (H/dx = {cfg.physics.depth / cfg.dx:.4g})",
         f"filled levels   {levels}",
         f"filled widths   {widths}",
