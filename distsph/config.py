@@ -176,9 +176,9 @@ def _fitted(tree: dict) -> Config:
     cfg = Config(tree)
     if not cfg.domain.fit_length:
         return cfg
-    from .geometry import end_gap  # geometry reads the config: imported here, not at the top
+    from .geometry import fitted_length  # geometry reads the config: imported here, not at the top
     old = cfg.domain.length
-    new = old + (0.5 - end_gap(old, cfg.dx)) * cfg.dx
+    new = fitted_length(old, cfg.dx)
     fitted = deepcopy(tree)
     fitted["domain"]["length"] = new
     for block in fitted["fluid"]:

@@ -254,11 +254,16 @@ def end_gap(length: float, dx: float) -> float:
     return length / dx - (_index_range(0.0, length, dx)[1] - 0.5)
 
 
+def fitted_length(length: float, dx: float) -> float:
+    """The tank length [m] within dx/2 of ``length`` whose wall x = L sits dx/2 from the last lattice column."""
+    return length + (0.5 - end_gap(length, dx)) * dx
+
+
 def wall_gap_text(cfg) -> str:
     """The outermost columns' distances from the x walls, as text (distsph info)."""
     found = x_wall_gaps(cfg)
     gaps = ", ".join(f"block {b} {name} {gap:.2f} dx" for b, name, _, gap in found) or "no block reaches an x wall"
-    off = [_fit_hint(cfg, name, gap) for _, name, _, gap in found if name == "x_max" and abs(gap - 0.5) > 1e-3]
+    off = [_fit_hint(cfg, name) for _, name, _, gap in found if name == "x_max" and abs(gap - 0.5) > 1e-3]
     return f"{gaps} (a lattice that fits leaves 0.5 dx{off[0] if off else ''})"
 
 
@@ -266,7 +271,7 @@ def wall_gap_notes(cfg) -> list[str]:
     """A note for each outermost column outside ``WALL_GAP_RANGE`` of its wall (Config.advisories)."""
     lo, hi = WALL_GAP_RANGE
     return [f"fluid block {b} leaves its outermost column {gap:.2f} dx from the wall {name} (x = {x:g} m), where "
-            f"a lattice that fits leaves 0.5 dx: {_gap_effect(cfg, gap)}{_fit_hint(cfg, name, gap)}"
+            f"a lattice that fits leaves 0.5 dx: {_gap_effect(cfg, gap)}{_fit_hint(cfg, name)}"
             for b, name, x, gap in x_wall_gaps(cfg) if not lo <= gap <= hi]
 
 
@@ -281,11 +286,11 @@ def _gap_effect(cfg, gap: float) -> str:
             if gap < cfg.walls.contact else "it starts nearer the wall than the lattice spacing")
 
 
-def _fit_hint(cfg, name: str, gap: float) -> str:
+def _fit_hint(cfg, name: str) -> str:
     """The domain.length that moves the wall x = L to dx / 2 from the last column (none for x = 0)."""
     if name != "x_max":
         return ""
-    return (f"; domain.length = {cfg.domain.length + (0.5 - gap) * cfg.dx:.7g} m fits this lattice "
+    return (f"; domain.length = {fitted_length(cfg.domain.length, cfg.dx):.7g} m fits this lattice "
             f"(domain.fit_length = true sets it)")
 
 

@@ -40,6 +40,7 @@ FILLED = (("depth_filled", "still-water depths"), ("column_filled", "column heig
           ("column_width_filled", "column widths"))
 GAP = ("back_wall_gap_dx", "gaps between their last lattice column and the wall x = L")
 GAP_TOL = 0.1  # [dx]: the spread of back-wall gaps past which two lattices are two experiments
+KEYS = FILLED + (GAP,)  # what one dam break keeps
 
 
 def _agree(values: list, key: str = ""):
@@ -73,7 +74,7 @@ def checks(summaries: list) -> list[dict]:
         runs = [by_name[name] for _, name in points][::-1]
         sig = [r["sigma_II"] for r in runs]
         gap = runs[-1]["mean_abs_c1_minus_c2_over_c0"]
-        filled = {key: [r.get(key) for r in runs] for key, _ in FILLED + (GAP,)}
+        filled = {key: [r.get(key) for r in runs] for key, _ in KEYS}
         agree = {key: _agree(values, key) for key, values in filled.items()}
         out.append({
             "series": label,
@@ -101,7 +102,7 @@ def other_dam_breaks(summaries: list) -> set:
     for points in series(summaries, lambda s: s["name"]).values():  # sorted by delta: the finest first
         finest = by_name[points[0][1]]
         odd |= {name for _, name in points
-                if any(_agree([by_name[name].get(k), finest.get(k)], k) is False for k, _ in FILLED + (GAP,))}
+                if any(_agree([by_name[name].get(k), finest.get(k)], k) is False for k, _ in KEYS)}
     return odd
 
 
