@@ -146,6 +146,26 @@ def test_lattice_overrides_move_a_column_short_of_the_wall_out_to_it():
     assert (h - depth).sum() * length / n == pytest.approx(width * (top - depth), abs=1e-12)
 
 
+def test_lattice_overrides_keep_a_fitted_length():
+    """--lattice with domain.fit_length: the reference's wall and column end where the fitted SPH run's do.
+
+    The fitted length (20.12973 m at dx = 3.96 mm) is not the case file's
+    20.129 m, so the overrides must carry it, or the column's x range would
+    end past the file's wall and fail validation.
+    """
+    from distsph.analysis.reference import fluid_blocks, lattice_overrides
+    from distsph.config import load_case
+
+    case = ROOT / "cases" / "solitary_e_2d_wide_long.toml"
+    over = ["resolution.delta=0.0173205", "domain.fit_length=true"]
+    cfg = load_case(case, over)
+    assert cfg.domain.length == pytest.approx(20.12973, abs=1e-5)
+    ref = load_case(case, over + lattice_overrides(cfg))
+    assert ref.domain.length == pytest.approx(cfg.domain.length, abs=1e-12)
+    (_, x1, _), (c0, c1, _) = fluid_blocks(ref)
+    assert x1 == c0 and c1 == ref.domain.length  # the column meets the ambient water and ends on the wall
+
+
 def test_cell_means_fill_a_cell_an_edge_cuts_in_part():
     """Edges on cell faces give the cell-centre depths; an edge inside a cell gives the covered fraction's mean."""
     assert np.allclose(sgn.cell_means([(0.0, 0.6, 0.1), (0.6, 1.0, 0.3)], 1.0, 5), [0.1, 0.1, 0.1, 0.3, 0.3])

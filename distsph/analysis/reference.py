@@ -60,7 +60,8 @@ def lattice_overrides(cfg) -> list[str]:
     outward, the block before it is extended to meet it (3.2 mm at dx =
     7.93 mm), as the SGN has no dry bed. Either way the column keeps the
     volume that launches the wave. A block with ``level`` keeps it (the SGN
-    already starts from it).
+    already starts from it). ``domain.length`` is set to the config's, which
+    ``domain.fit_length`` may have moved from the case file's.
     """
     from ..geometry import block_lattices
 
@@ -82,7 +83,8 @@ def lattice_overrides(cfg) -> list[str]:
         if level is None:
             items.append(f"fluid.{b}.z=[{block.z[0]!r}, {top!r}]")
         levels.append(top if level is None else level)
-    return items + [f"physics.depth={min(levels)!r}"]
+    # the wall too: a fitted length (domain.fit_length) is not the raw tree's, and the blocks now end on it
+    return [f"domain.length={length!r}"] + items + [f"physics.depth={min(levels)!r}"]
 
 
 def write_reference(cfg, out: Path, *, cell: float = 0.005, smooth: float | None = None,
