@@ -16,6 +16,13 @@ fuses them into one pass so each pair is read once. What the scene does not
 need is not compiled in: ``diffusion="off"`` drops the diffusion sum,
 ``viscosity=False`` the viscous sum, an empty wall set the wall code, the
 penalty model the ghost transforms.
+
+The loop nest over images, rows and sorted slots is written out here and in
+``gradient.py`` (the pair access inside it is shared: ``neighbors.py``). A
+shared nest, a ``wp.func`` body returning an accumulator struct, has not
+been tried: this is the loop whose register use was tuned
+(``numerics.cuda_max_registers``), so such a change needs ``benchmarks/throughput.py``
+rerun on a GPU beside the current code.
 """
 
 
