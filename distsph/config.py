@@ -49,8 +49,9 @@ class Section:
 class Config:
     """The resolved, validated, frozen case. Sections are attributes."""
 
-    def __init__(self, tree: dict):
+    def __init__(self, tree: dict, case_tree: dict | None = None):
         self._tree = tree
+        self._case_tree = tree if case_tree is None else case_tree  # before domain.fit_length (_fitted)
         for name in SCHEMA:
             object.__setattr__(self, name, Section(name, tree[name]))
         self.fluid = tuple(Section("fluid", b) for b in tree["fluid"])
@@ -148,6 +149,14 @@ class Config:
     def to_toml(self) -> str:
         return dumps_toml(self.as_dict())
 
+    def at_delta(self, delta: float) -> "Config":
+        """This case at another ``resolution.delta`` [m] (distsph info's same fill), fitted anew where
+        ``domain.fit_length`` asks: from the length the case gave, as a run at that delta would be. A config
+        read back from a fitted run's config.toml only knows the fitted length, and fits from that."""
+        tree = deepcopy(self._case_tree)
+        tree["resolution"]["delta"] = delta
+        return config_from_dict(tree)
+
 
 # Loading ------------------------------------------------------------------------
 
@@ -185,7 +194,7 @@ def _fitted(tree: dict) -> Config:
         if abs(block["x"][1] - old) <= 1e-9 * old:
             block["x"] = [block["x"][0], new]
     try:
-        return Config(validate(fitted))
+        return Config(validate(fitted), case_tree=tree)
     except ConfigError as exc:
         raise ConfigError(f"domain.fit_length: the fitted domain.length = {new:.7g} m (from {old:g} m) "
                           f"does not hold the case: {exc}") from None

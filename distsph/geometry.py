@@ -59,6 +59,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .schema import ConfigError
 from .solitary import solitary_wavenumber
 
 
@@ -202,16 +203,20 @@ def same_fill_deltas(cfg, finest: float = 0.3) -> list[tuple[float, int, int]]:
 
     Candidates fill this lattice's depth, n_0 layers of dx, in n > n_0 layers (dx_n = n_0 dx / n; delta
     scales with dx). At dx 3.96 mm the 0.17 m column fills 0.1704 m; at 2.78 mm, which fills H in whole
-    layers, it fills 0.1698 m, another experiment; at 1.98 mm 0.1704 m again.
+    layers, it fills 0.1698 m, another experiment; at 1.98 mm 0.1704 m again. Each candidate is the case
+    at that delta (``Config.at_delta``), so with ``domain.fit_length`` it has the wall its own run fits.
     """
-    dx, n0 = cfg.dx, max(1, round(cfg.physics.depth / cfg.dx))
+    n0 = max(1, round(cfg.physics.depth / cfg.dx))
     here = filled_extents(cfg)
     out = []
     for n in range(n0 + 1, math.floor(n0 / finest) + 1):
-        dx_n = n0 * dx / n
-        there = filled_extents(cfg, dx_n)
-        if all(abs(b - a) <= FILL_TOL * abs(a) for a, b in zip(here, there)):
-            out.append((cfg.resolution.delta * dx_n / dx, n, count_particles(cfg, dx_n)))
+        delta_n = cfg.resolution.delta * n0 / n
+        try:
+            there = cfg.at_delta(delta_n)
+        except ConfigError:  # a case that delta cannot run (a fitted length that does not hold it)
+            continue
+        if all(abs(b - a) <= FILL_TOL * abs(a) for a, b in zip(here, filled_extents(there))):
+            out.append((delta_n, n, count_particles(there)))
     return out
 
 

@@ -119,6 +119,24 @@ def test_same_fill_deltas_keep_every_block_as_this_lattice_fills_it():
     assert any(ln.startswith("same fill       none between 0.3 delta") for ln in info_lines(tall))
 
 
+def test_same_fill_of_a_fitted_case_fits_each_candidate_from_the_case_length():
+    """fit_length moves the wall by its own amount at each dx (20.13014 m at 3.815 mm, 20.12824 m at 1.91 mm),
+    so the same fill search asks the case at each delta: series C's larger column at half the dx is the
+    fr05h24_2d_long run (574,650 particles, one dam break), not the 3.815 mm lattice's wall at 1.91 mm."""
+    from distsph.cli import info_lines
+    from distsph.geometry import count_particles, filled_extents, same_fill_deltas
+
+    case = ROOT / "cases" / "solitary_f_2d_soft_long.toml"
+    cfg = load_case(case, ["resolution.delta=0.01667411", "domain.fit_length=true"])
+    found = same_fill_deltas(cfg)
+    assert [(round(d, 7), n, p) for d, n, p in found][0] == (0.0083371, 54, 574650)
+    finer = load_case(case, [f"resolution.delta={found[0][0]!r}", "domain.fit_length=true"])
+    assert finer.domain.length == pytest.approx(20.12824, abs=2e-5) and cfg.domain.length > 20.1301
+    assert count_particles(finer) == 574650
+    assert filled_extents(finer) == pytest.approx(filled_extents(cfg), rel=1e-3)
+    assert any("8.3371 mm (54 layers, 574,650 particles)" in ln for ln in info_lines(cfg))
+
+
 def test_width_report_gives_the_blocks_rounded_x_extent():
     """The 0.13 m column takes 44 lattice columns of dx = 2.97 mm, 0.1308 m; distsph info says so."""
     from distsph.cli import info_lines
