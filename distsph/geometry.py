@@ -115,9 +115,9 @@ def _index_range(lo: float, hi: float, dx: float) -> tuple[int, int]:
     return int(np.ceil(lo / dx - 0.5 - 1e-9)), int(np.ceil(hi / dx - 0.5 - 1e-9))
 
 
-def block_lattices(cfg, dx: float | None = None) -> list[BlockLattice]:
-    """Each fluid block's index ranges at the case's dx, or at ``dx`` [m] where given."""
-    dx = cfg.dx if dx is None else dx
+def block_lattices(cfg) -> list[BlockLattice]:
+    """Each fluid block's index ranges at the case's dx (another delta: ``Config.at_delta``)."""
+    dx = cfg.dx
     out = []
     for block in cfg.fluid:
         i0, i1 = _index_range(*block.x, dx)
@@ -128,11 +128,11 @@ def block_lattices(cfg, dx: float | None = None) -> list[BlockLattice]:
     return out
 
 
-def count_particles(cfg, dx: float | None = None) -> int:
-    """Global particle count of a case (at lattice spacing ``dx`` [m] where given), without building it."""
+def count_particles(cfg) -> int:
+    """Global particle count of a case, without building it."""
     ny = cfg.domain.n_y
     total = 0
-    lats = block_lattices(cfg, dx)
+    lats = block_lattices(cfg)
     for b, lat in enumerate(lats):
         i, k = lat.points()
         total += int(np.count_nonzero(_not_in_earlier(i, k, lats[:b]))) * ny
@@ -161,17 +161,15 @@ def tallest_block(cfg) -> tuple[float, float, float] | None:
     return float(cfg.fluid[tall].z[1]), float(levels[tall]), float(width_report(cfg)[tall][1])
 
 
-def fill_report(cfg, dx: float | None = None) -> list[tuple[float, float]]:
-    """(asked top z1, filled top k1 dx) [m] of each fluid block (the lattice rounds a top to whole layers),
-    at the case's dx or at ``dx``."""
-    return [(block.z[1], lat.k1 * lat.dx) for block, lat in zip(cfg.fluid, block_lattices(cfg, dx))]
+def fill_report(cfg) -> list[tuple[float, float]]:
+    """(asked top z1, filled top k1 dx) [m] of each fluid block (the lattice rounds a top to whole layers)."""
+    return [(block.z[1], lat.k1 * lat.dx) for block, lat in zip(cfg.fluid, block_lattices(cfg))]
 
 
-def width_report(cfg, dx: float | None = None) -> list[tuple[float, float]]:
-    """(asked width x1 - x0, filled width (i1 - i0) dx) [m] of each fluid block (x is rounded like z),
-    at the case's dx or at ``dx``."""
+def width_report(cfg) -> list[tuple[float, float]]:
+    """(asked width x1 - x0, filled width (i1 - i0) dx) [m] of each fluid block (x is rounded like z)."""
     return [(block.x[1] - block.x[0], (lat.i1 - lat.i0) * lat.dx)
-            for block, lat in zip(cfg.fluid, block_lattices(cfg, dx))]
+            for block, lat in zip(cfg.fluid, block_lattices(cfg))]
 
 
 def whole_layer_deltas(cfg) -> list[tuple[float, int]]:
@@ -190,10 +188,10 @@ FILL_TOL = 1e-3  # relative difference of a filled top or width [-] past which t
 # (distsph info's same fill, and the report's checks: analysis/acceptance.py)
 
 
-def filled_extents(cfg, dx: float | None = None) -> list[float]:
-    """Each fluid block's filled top and width [m] (``fill_report``, ``width_report``), block by block, at
-    the case's dx or at ``dx``: the experiment the lattice makes."""
-    return [v for (_, top), (_, width) in zip(fill_report(cfg, dx), width_report(cfg, dx)) for v in (top, width)]
+def filled_extents(cfg) -> list[float]:
+    """Each fluid block's filled top and width [m] (``fill_report``, ``width_report``), block by block: the
+    experiment the lattice makes."""
+    return [v for (_, top), (_, width) in zip(fill_report(cfg), width_report(cfg)) for v in (top, width)]
 
 
 def same_fill_deltas(cfg, finest: float = 0.3) -> list[tuple[float, int, int]]:
