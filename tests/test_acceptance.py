@@ -125,3 +125,23 @@ def test_a_series_whose_columns_sit_at_other_gaps_from_the_back_wall_is_two_dam_
     unknown = [dict(runs[0], back_wall_gap_dx=None), runs[1], {**runs[1], "name": "finer", "delta": 0.0042}]
     (row,) = acceptance.checks(unknown)  # a gap not recorded is not a difference; the recorded ones agree
     assert row["agree"]["back_wall_gap_dx"] is True and acceptance.other_dam_breaks(unknown) == set()
+
+
+def test_beyond_the_checks_the_finest_run_is_asked_whether_it_tells_c2_from_its_own_law():
+    # section 26's larger column: fr05h24_2d_long 0.39 % of c0 from the Euler law, which lies 0.33 % from c2
+    law = {"soliton_law": "Euler", "mean_abs_cs_minus_c2_over_c0": 0.0033}
+    runs = [{**_run("coarse", 0.0167, 0.00168, 0.039, 0.038), **law, "rms_soliton": 0.0047},
+            {**_run("fine", 0.0083, 0.00074, 0.038, 0.037), **law, "rms_soliton": 0.0039}]
+    (row,) = acceptance.checks(runs)
+    assert (row["falls"], row["separates"], row["tells_law"]) == (True, True, False)
+    assert row["law"] == ("Euler", 0.0039, 0.00165)
+    text = "\n".join(acceptance.markdown_lines(runs))
+    assert ("all runs, beyond the three checks: at the smallest delta, the RMS against the exact Euler "
+            "solitary-wave law is 0.0039 against half the law's mean distance from c2, 0.0016: the speeds tell c2 "
+            "from the Euler law: **no**.") in text
+    on_the_law = [runs[0], dict(runs[1], rms_soliton=0.0005)]
+    assert acceptance.checks(on_the_law)[0]["tells_law"] is True
+    older = [runs[0], {k: v for k, v in runs[1].items() if k != "mean_abs_cs_minus_c2_over_c0"}]
+    (row,) = acceptance.checks(older)  # the finest summary lacks the distance: nothing asked, nothing said
+    assert (row["law"], row["tells_law"]) == (None, None)
+    assert "beyond the three checks" not in "\n".join(acceptance.markdown_lines(older))

@@ -413,8 +413,14 @@ def test_a_record_at_the_euler_speed_has_no_soliton_error_and_sigma_II_of_its_of
     assert s["rms_soliton"] < 0.2 * gap
     assert s["sigma_II"] == pytest.approx(gap, rel=0.05)
     assert max(abs(d) for d in s["speeds"]["c_minus_cs_over_cs"]) < 0.25 * gap
+    assert s["mean_abs_cs_minus_c2_over_c0"] == pytest.approx(gap, rel=0.05)  # the law's own distance from c2
     sgn = report.summarize(dict(run, meta={"model": "SGN"}), report.measure_run(run))
     assert sgn["soliton_law"] == "SGN" and sgn["rms_soliton"] > 2 * gap  # SGN's law is faster still
+    (tmp_path / "summary_old.json").write_text(json.dumps({k: v for k, v in s.items()
+                                                           if k != "mean_abs_cs_minus_c2_over_c0"}))
+    old = report.load_summary(tmp_path / "summary_old.json")  # written before the distance: computed on loading
+    assert old["mean_abs_cs_minus_c2_over_c0"] == pytest.approx(s["mean_abs_cs_minus_c2_over_c0"], rel=1e-12)
+    assert old["rms_soliton"] == pytest.approx(s["rms_soliton"], rel=1e-12)
 
 
 def test_a_run_and_its_sgn_reference_settling_alike_leave_no_scheme_error(tmp_path):

@@ -9,6 +9,14 @@ and one scheme, as Fig. 5 draws them (:func:`figures.series`). For each:
 3. at the series' smallest delta, sigma_II is under half the mean |c1 - c2| / c0
    over that run's amplitudes (the data tell the two theories apart).
 
+Beyond the three, the report asks the same of c2 and the exact solitary wave of
+the run's own equations (Euler for SPH, ``wave.soliton_law``): at the smallest
+delta, is the RMS against that law (``rms_soliton``) under half the law's mean
+distance from c2 (``mean_abs_cs_minus_c2_over_c0``)? c2 is the law's truncation,
+0.06 % of c0 under it at A/H 0.24 and 0.33 % at 0.50, so a scheme whose speeds
+separate c1 from c2 need not separate c2 from the law (docs/results/wide_kernel/
+section 26). It is not one of the study's checks.
+
 A lattice rounds each block to whole layers (``geometry.py``), so at some deltas
 the still water it fills is not the asked depth, or the column not the asked
 height: another dam break, whose sigma_II need not follow the series' trend
@@ -55,12 +63,15 @@ def _agree(values: list, key: str = ""):
 
 
 def checks(summaries: list) -> list[dict]:
-    """[{series, runs, sigma_II, nearer_c1, falls, separates, half_gap, filled, agree, experiments}] per series.
+    """[{series, runs, sigma_II, nearer_c1, falls, separates, half_gap, law, tells_law, filled, agree,
+    experiments}] per series.
 
     ``runs``: the names from the largest delta to the smallest, ``sigma_II`` theirs;
     ``nearer_c1``: the names whose sigma_II is not under their RMS against c1 (empty:
     check 1 holds); ``falls``: check 2 (None with fewer than two deltas, or a delta
     run twice); ``separates``: check 3, against ``half_gap`` (None without amplitudes);
+    ``law``: the finest run's (name, rms_soliton, half its law's mean distance from c2),
+    ``tells_law`` whether the RMS is under that half (None without either);
     ``filled``: for each key of ``FILLED``, each run's value [m] (None where not recorded);
     ``agree``: for each key, whether the recorded ones agree within ``FILL_TOL`` (None
     with fewer than two). A series is one dam break where none is False; where one is,
@@ -84,11 +95,21 @@ def checks(summaries: list) -> list[dict]:
             "falls": _falls(deltas, sig),
             "separates": None if gap is None else sig[-1] < 0.5 * gap,
             "half_gap": None if gap is None else 0.5 * gap,
+            **_law_check(runs[-1]),
             "filled": filled,
             "agree": agree,
             "experiments": _experiments(runs) if False in agree.values() else [],
         })
     return out
+
+
+def _law_check(finest: dict) -> dict:
+    """{law, tells_law} of a series' finest run: its RMS against its own solitary-wave law under half
+    that law's mean distance from c2 (None where the summary lacks either)."""
+    rms, dist = finest.get("rms_soliton"), finest.get("mean_abs_cs_minus_c2_over_c0")
+    if rms is None or dist is None:
+        return {"law": None, "tells_law": None}
+    return {"law": (finest.get("soliton_law") or "Euler", rms, 0.5 * dist), "tells_law": rms < 0.5 * dist}
 
 
 def other_dam_breaks(summaries: list) -> set:
@@ -160,7 +181,16 @@ def markdown_lines(summaries: list) -> list:
         lines.append(f"| {r['series']} | {', '.join(r['runs'])} | {sig} | {one} | {_yes(r['falls'])} "
                      f"| {_yes(r['separates'])}{half} |")
     lines += [_fill_note(r) for r in rows if False in r["agree"].values()]
+    lines += [_law_note(r) for r in rows if r["law"] is not None]
     return lines
+
+
+def _law_note(row: dict) -> str:
+    """A line under the table: does the series' finest run also tell c2 from its own equations' exact law?"""
+    name, rms, half = row["law"]
+    return (f"\n{row['series']}, beyond the three checks: at the smallest delta, the RMS against the exact "
+            f"{name} solitary-wave law is {rms:.2g} against half the law's mean distance from c2, {half:.2g}: "
+            f"the speeds tell c2 from the {name} law: {_yes(row['tells_law'])}.")
 
 
 def _fill_note(row: dict) -> str:

@@ -96,7 +96,8 @@ def load_summary(path) -> dict:
     c, A, depth, c0 = np.asarray(sp["c_m_s"], float), np.asarray(sp["A_m"], float), s["depth_used_m"], s["c0_m_s"]
     if "c_minus_c2_over_c2" not in sp:  # summaries written before the per-sample deviations
         sp["c_minus_c2_over_c2"] = _clean(wave.deviation_from_c2(c, A, depth, c0).tolist())
-    if "c_minus_cs_over_cs" not in sp:  # ... and before the solitary-wave laws
+    if "c_minus_cs_over_cs" not in sp or "mean_abs_cs_minus_c2_over_c0" not in s:  # ... before the laws, or
+        # before their distance from c2 (2026-12-23): the same speeds, so the same rms_soliton
         fields, per_sample = _clean(_law_fields(c, A, depth, c0, s.get("model")))
         s.update(fields)
         sp["c_minus_cs_over_cs"] = per_sample
@@ -323,8 +324,12 @@ def _speed_fields(s, depth: float, c0: float, model: str | None) -> dict:
 
 
 def _law_fields(c, A, depth: float, c0: float, model: str | None) -> tuple[dict, list]:
-    """({soliton_law, rms_soliton}, per-sample (c - c_s)/c_s) against ``model``'s own solitary-wave law."""
-    return ({"soliton_law": wave.soliton_law(model)[0], "rms_soliton": wave.rms_soliton(c, A, depth, c0, model)},
+    """({soliton_law, rms_soliton, mean_abs_cs_minus_c2_over_c0}, per-sample (c - c_s)/c_s) against
+    ``model``'s own solitary-wave law c_s; the mean is the law's own distance from c2 over the amplitudes."""
+    name, law = wave.soliton_law(model)
+    a_h = np.asarray(A, dtype=float) / depth
+    return ({"soliton_law": name, "rms_soliton": wave.rms_soliton(c, A, depth, c0, model),
+             "mean_abs_cs_minus_c2_over_c0": _mean(np.abs(law(a_h, c0) - wave.c2(a_h, c0)) / c0)},
             wave.deviation_from_soliton(c, A, depth, c0, model).tolist())
 
 
