@@ -144,4 +144,5 @@ def test_beyond_the_checks_the_finest_run_is_asked_whether_it_tells_c2_from_its_
     older = [runs[0], {k: v for k, v in runs[1].items() if k != "mean_abs_cs_minus_c2_over_c0"}]
     (row,) = acceptance.checks(older)  # the finest summary lacks the distance: nothing asked, nothing said
     assert (row["law"], row["tells_law"]) == (None, None)
+    assert acceptance.checks([runs[0], dict(runs[1], rms_soliton=float("nan"))])[0]["law"] is None  # no speeds
     assert "beyond the three checks" not in "\n".join(acceptance.markdown_lines(older))

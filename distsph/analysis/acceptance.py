@@ -40,6 +40,8 @@ Reads only the summaries (:mod:`report`); it measures nothing.
 
 from __future__ import annotations
 
+import math
+
 from ..geometry import FILL_TOL  # relative spread of a filled extent [-] past which a series is not one experiment
 from .figures import series
 
@@ -105,9 +107,9 @@ def checks(summaries: list) -> list[dict]:
 
 def _law_check(finest: dict) -> dict:
     """{law, tells_law} of a series' finest run: its RMS against its own solitary-wave law under half
-    that law's mean distance from c2 (None where the summary lacks either)."""
+    that law's mean distance from c2 (None where the summary lacks either, or it is NaN: no speeds)."""
     rms, dist = finest.get("rms_soliton"), finest.get("mean_abs_cs_minus_c2_over_c0")
-    if rms is None or dist is None:
+    if rms is None or dist is None or not math.isfinite(rms) or not math.isfinite(dist):
         return {"law": None, "tells_law": None}
     return {"law": (finest.get("soliton_law") or "Euler", rms, 0.5 * dist), "tells_law": rms < 0.5 * dist}
 
