@@ -271,7 +271,7 @@ def test_a_study_stopped_mid_point_continues_it_from_its_checkpoint(tmp_path, ra
     """Under mpiexec too: MPICH's hydra gives each rank a session of its own and passes the SIGTERM on."""
     spec = _spec(tmp_path, f'device = "cpu"\nranks = {ranks}\n[axes]\n"time.cfl" = [0.2]\n[set]\n'
                            '"resolution.delta" = 0.03\n'
-                           '"time.end" = 1.0\n"output.interval" = 0.25\n"output.vtk" = false\n'
+                           '"time.end" = 0.5\n"output.interval" = 0.125\n"output.vtk" = false\n'
                            '"output.progress_interval" = 0.2\n')
     out = tmp_path / "stopped"
     proc = subprocess.Popen([sys.executable, "-m", "distsph.cli", "study", str(spec), "--out", str(out)],
@@ -292,7 +292,8 @@ def test_a_study_stopped_mid_point_continues_it_from_its_checkpoint(tmp_path, ra
     log_text = log_path.read_text()
     assert "stopping on SIGTERM" in log_text and "restarted from" in log_text  # one log, both sessions
     (row,) = _rows(out)
-    assert row["status"] == "ok" and float(row["p_err_max"]) < 0.1
+    # Unbroken, this point's p_err_max is 0.115 at t = 0.5 s (0.022 at 1.0 s, twice the cost): a bound, not a match
+    assert row["status"] == "ok" and float(row["p_err_max"]) < 0.15
 
 
 def test_resumed_study_does_not_rerun_finished_points(quick):
