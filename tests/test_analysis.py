@@ -250,7 +250,8 @@ def test_synthetic_record_sampling():
 # --------------------------------------------------------------------------- report
 
 
-def _write_run(run_dir: Path, rec: dict, *, meta: bool, t_max: float | None = None, model: str | None = None):
+def _write_run(run_dir: Path, rec: dict, *, meta: bool, t_max: float | None = None, model: str | None = None,
+               time_end: float | None = None):
     import h5py
 
     keep = slice(None) if t_max is None else rec["time"] <= t_max
@@ -262,7 +263,8 @@ def _write_run(run_dir: Path, rec: dict, *, meta: bool, t_max: float | None = No
             s.attrs[key] = value
         if meta:
             m = f.create_group("meta")
-            m.attrs["config_toml"] = ('[resolution]\ndelta = 0.01\n[physics]\nmach = 0.05\n[[fluid]]\nx = [0.0, 10.13]\nz = [0.0, 0.103]\n'
+            m.attrs["config_toml"] = ((f"[time]\nend = {time_end}\n" if time_end else "") +
+                                      '[resolution]\ndelta = 0.01\n[physics]\nmach = 0.05\n[[fluid]]\nx = [0.0, 10.13]\nz = [0.0, 0.103]\n'
                                       '[[fluid]]\nx = [10.0, 10.13]\nz = [0.0, 0.17]\n')
             m.attrs["particle_steps"], m.attrs["wall_time_s"] = 1.5e9, 12.5
             m.attrs["n_particles"], m.attrs["devices"] = 12345, "cuda:0"
@@ -436,6 +438,20 @@ def test_a_run_and_its_sgn_reference_settling_alike_leave_no_scheme_error(tmp_pa
     assert sph["rms_soliton"] > 0.0015 and sgn["rms_soliton"] > 0.0015
     assert sph["vs_sgn"]["reference"] == "sgn" and sph["vs_sgn"]["rms"] < 0.0006
     assert "less the settling of its SGN reference sgn" in (tmp_path / "out" / "report.md").read_text()
+
+
+def test_a_record_stopped_before_time_end_says_whether_its_stretch_is_complete(tmp_path):
+    """The crest passes 9 m from x = L at about 7.3 s: a record to 8.5 s keeps every speed of the full one and
+    says so; one to 6 s says that later speeds are missing; the full record says nothing."""
+    rec = synthetic.soliton_record(amplitude=0.045, amplitude_end=0.031, delta=0.01, dx=0.0039)
+    for name, t_max in (("full", None), ("late", 8.5), ("early", 6.0)):
+        _write_run(tmp_path / name, rec, meta=True, t_max=t_max, time_end=10.0)
+    full, late, early = report.analyze_runs([tmp_path / n for n in ("full", "late", "early")])
+    assert full["message"] == "" and full["t_end_s"] == pytest.approx(10.0, abs=0.04)
+    assert "the record ends at t = 8.481 s, before time.end = 10 s; its stretch is complete" in late["message"]
+    assert late["sigma_II"] == full["sigma_II"] and late["n_speeds"] == full["n_speeds"]
+    assert "its stretch is cut short" in early["message"] and 0 < early["n_speeds"] < full["n_speeds"]
+    assert "its stretch is complete" in (tmp_path / "analysis" / "report.md").read_text()
 
 
 def test_the_analysis_stretch_is_chosen_and_checked(tmp_path):

@@ -349,8 +349,31 @@ def remeasure_summary(s: dict, *, window: int, resample: str, stretch) -> tuple[
 
 
 def _speed_message(run: dict, m: dict) -> str:
+    """Why a run has no speeds, or that its record stops before its ``time.end`` (``_short_record``)."""
+    short = _short_record(run, m)
     if m["speeds"].t.size:
+        return short
+    return "; ".join(v for v in (_no_speed(run, m), short) if v)
+
+
+def _short_record(run: dict, m: dict) -> str:
+    """'' unless the record ends before the config's ``time.end`` [s] (a run stopped early); else whether
+    the stretch's speeds are all in it: the smoothed crest (the speeds' moving average) has passed the
+    stretch's far end x = L - far before the record ends, or it has not and later speeds are missing."""
+    t, end, t_s = run["time"], _cfg(run["config"], "time", "end"), m["params"]["t_s"]
+    if not isinstance(end, (int, float)) or not t.size or t[-1] >= end - 1.5 * t_s:
         return ""
+    x_m = wave.moving_average(m["x_p"], m["window"]) if t.size >= m["window"] else np.array([])
+    x_m = x_m[np.isfinite(x_m)]
+    lo = m["x_range"][0]
+    done = x_m.size and x_m[-1] < lo
+    tail = (f"its stretch is complete: the smoothed crest had passed it (x = {x_m[-1]:.3f} m < {lo:.3f} m)"
+            if done else "its stretch is cut short: the smoothed crest had not passed x = "
+            f"{lo:.3f} m, so later speeds are missing")
+    return f"the record ends at t = {t[-1]:.3f} s, before time.end = {end:g} s; {tail}"
+
+
+def _no_speed(run: dict, m: dict) -> str:
     t, x_p = run["time"], m["x_p"]
     lo, hi = m["x_range"]
     if t.size < m["window"] + 2:
