@@ -4,8 +4,9 @@
   tracking, wave speed, sigma_II, still-water level, KdV shape fit).
 - :mod:`distsph.analysis.synthetic`: exact KdV soliton records sampled the way
   the solver samples, for tests.
-- :mod:`distsph.analysis.report`: reads ``RUN_DIR/run.h5`` and writes the
-  JSON summaries and ``report.md`` (imports h5py on use);
+- :mod:`distsph.analysis.record`: reads ``RUN_DIR/run.h5`` and its config
+  (imports h5py on use); :mod:`distsph.analysis.report` measures each run and
+  writes the JSON summaries and ``report.md``;
   :mod:`distsph.analysis.figures` draws its figures (matplotlib, on use).
 - :mod:`distsph.analysis.sgn`: the Serre-Green-Naghdi equations (numpy), and
   :mod:`distsph.analysis.reference`, which writes their dam break of a case

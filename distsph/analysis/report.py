@@ -12,7 +12,8 @@ Euler wave for SPH, euler_soliton.py; sqrt(g (H + A)) for an SGN record),
 which separates a wave still settling from the truncation of c2; with the
 SGN reference of the same dam break among the runs, an SPH summary's
 ``vs_sgn`` is its deviation less the SGN's, the scheme's own error (settling.py).
-This module reads, measures and writes the JSON; the figures are drawn by
+This module measures and writes the JSON, and reads earlier summaries back;
+a run's record is read by :mod:`record`, the figures are drawn by
 :mod:`figures`, the Markdown by :mod:`markdown`.
 """
 
@@ -21,7 +22,6 @@ from __future__ import annotations
 import json
 import logging
 import math
-import tomllib
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -29,6 +29,7 @@ import numpy as np
 
 from ..geometry import end_gap
 from . import wave
+from .record import config_value, load_run, run_parameters
 from .figures import run_figures, study_figures
 from .markdown import report_markdown
 from .settling import pair_with_sgn
@@ -40,37 +41,7 @@ WINDOW_FROM_RIGHT = (9.0, 4.0)
 COST_FIELDS = ("particle_steps", "wall_time_s", "n_particles", "devices", "cards", "n_ranks", "commit")
 
 
-# --------------------------------------------------------------------------- reading
-
-
-def load_run(run_dir) -> dict:
-    """Read ``RUN_DIR/run.h5`` into plain numpy arrays and dicts (docs/run_layout.md).
-
-    Returns ``name``, ``dir``, ``time`` (nt,) [s], ``x`` (nc,) [m], ``height``
-    (nt, nc) [m], ``surface_attrs``, ``meta`` (the /meta attributes; missing
-    ones are simply absent), ``config`` (the parsed TOML from /meta/config_toml
-    or ``RUN_DIR/config.toml``; {} if neither) and ``gauges`` ({x, height} or
-    None).
-    """
-    import h5py
-
-    run_dir = Path(run_dir)
-    path = run_dir / "run.h5"
-    with h5py.File(path, "r") as f:
-        if "surface" not in f:
-            raise ValueError(f"{path}: no /surface group (was surface sampling on?)")
-        surf = f["surface"]
-        run = {"name": run_dir.resolve().name, "dir": str(run_dir),
-               "time": surf["time"][()].astype(float), "x": surf["x"][()].astype(float),
-               "height": surf["height"][()].astype(float), "surface_attrs": _attrs(surf),
-               "meta": _attrs(f["meta"]) if "meta" in f else {}, "gauges": None}
-        if "gauges" in f and "x" in f["gauges"] and "height" in f["gauges"]:
-            run["gauges"] = {"x": f["gauges/x"][()].astype(float),
-                             "height": f["gauges/height"][()].astype(float)}
-    if run["time"].size == 0 or run["height"].shape != (run["time"].size, run["x"].size):
-        raise ValueError(f"{path}: /surface is empty or /surface/height is not (time, x) shaped")
-    run["config"] = _parse_config(run["meta"].get("config_toml"), run_dir / "config.toml")
-    return run
+# --------------------------------------------------------------------------- earlier summaries
 
 
 def load_summary(path) -> dict:
@@ -123,93 +94,7 @@ def _summary_view(s: dict, speeds, t=None, A=None, window=None) -> dict:
             "window": window}
 
 
-def _attrs(node) -> dict:
-    out = {}
-    for key, value in node.attrs.items():
-        if isinstance(value, bytes):
-            value = value.decode()
-        elif isinstance(value, np.generic):
-            value = value.item()
-        out[key] = value
-    return out
-
-
-def _parse_config(text, fallback: Path) -> dict:
-    if not text and fallback.is_file():
-        text = fallback.read_text()
-    if not text:
-        return {}
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        log.warning("config TOML unreadable (%s): ignoring it", exc)
-        return {}
-
-
-def _cfg(config: dict, section: str, key: str):
-    value = config.get(section, {})
-    return value.get(key) if isinstance(value, dict) else None
-
-
-def _column(config: dict):
-    """(height H', width d) [m] of the tallest [[fluid]] block, or (None, None)."""
-    blocks = [b for b in config.get("fluid", []) if isinstance(b, dict) and "z" in b]
-    if not blocks:
-        return None, None
-    tall = max(blocks, key=lambda b: b.get("level") or b["z"][1])
-    width = tall["x"][1] - tall["x"][0] if "x" in tall else None
-    return float(tall.get("level") or tall["z"][1]), width
-
-
-def _filled_column(config: dict):
-    """(height, width) [m] of the tallest block as an SPH run's lattice fills it, or (None, None).
-
-    The lattice rounds each block to whole layers and columns of dx (at
-    dx 7.93 mm the 0.17 m column fills 0.1665 m by 0.1268 m).
-    ``settling.pair_with_sgn`` compares these, not the nominal H'.
-    """
-    from ..config import config_from_dict
-    from ..geometry import tallest_block
-    from ..schema import ConfigError
-    try:
-        cfg = config_from_dict(config)
-    except ConfigError as exc:  # a record of an older schema: the nominal column stands in
-        log.info("filled column not computed (%s)", exc)
-        return None, None
-    tall = tallest_block(cfg)
-    return (None, None) if tall is None else tall[1:]
-
-
 # --------------------------------------------------------------------------- measuring
-
-
-def run_parameters(run: dict) -> dict:
-    """Geometry and sampling of a run [SI]: /surface attributes first, then config, then the data."""
-    a, cfg, x, t = run["surface_attrs"], run["config"], run["x"], run["time"]
-    cell = float(x[1] - x[0]) if x.size > 1 else float("nan")
-    t_step = float(np.median(np.diff(t))) if t.size > 1 else float("nan")
-    p = {"length": a.get("length", _cfg(cfg, "domain", "length") or float(x[-1] + cell / 2)),
-         "delta": a.get("delta", _cfg(cfg, "resolution", "delta") or cell),
-         "dx": a.get("dx"),
-         "t_s": a.get("sample_interval", _cfg(cfg, "output", "sample_interval") or t_step),
-         "g": _cfg(cfg, "physics", "gravity") or wave.GRAVITY,
-         "depth_nominal": a.get("depth_nominal", _cfg(cfg, "physics", "depth")),
-         "depth_filled": a.get("depth_filled")}
-    height, width = _column(cfg)
-    below = height is not None and p["depth_nominal"] is not None and height <= p["depth_nominal"]
-    p["column_height"] = None if below else height
-    p["column_width"] = width if width and width < 0.5 * p["length"] else 0.13
-    if not p["column_height"]:
-        p["column_filled"], p["column_width_filled"] = None, None
-    elif run["meta"].get("model", "SPH") == "SGN":  # its blocks are the filled ones (reference --lattice)
-        p["column_filled"], p["column_width_filled"] = height, width
-    else:
-        p["column_filled"], p["column_width_filled"] = _filled_column(cfg)
-    if p["depth_filled"] is not None:
-        p["depth"], p["depth_source"] = p["depth_filled"], "depth_filled"
-    else:
-        p["depth"], p["depth_source"] = p["depth_nominal"], "depth_nominal"
-    return p
 
 
 PEAK_DEFAULT = "crest"
@@ -360,10 +245,10 @@ def _short_record(run: dict, m: dict) -> str:
     """'' unless the record ends before the config's ``time.end`` [s] (a run stopped early); else whether
     the stretch's speeds are all in it: the smoothed crest (the speeds' moving average) has passed the
     stretch's far end x = L - far before the record ends, or it has not and later speeds are missing."""
-    t, end, t_s = run["time"], _cfg(run["config"], "time", "end"), m["params"]["t_s"]
+    t, end, t_s = run["time"], config_value(run["config"], "time", "end"), m["params"]["t_s"]
     if not isinstance(end, (int, float)) or not t.size or t[-1] >= end - 1.5 * t_s:
         return ""
-    x_m = wave.moving_average(m["x_p"], m["window"]) if t.size >= m["window"] else np.array([])
+    x_m = wave.moving_average(m["x_p"], m["window"])  # empty for a record shorter than the window
     x_m = x_m[np.isfinite(x_m)]
     lo = m["x_range"][0]
     done = x_m.size and x_m[-1] < lo

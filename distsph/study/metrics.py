@@ -35,7 +35,8 @@ def measure(metric: str, run_dir: Path) -> dict:
 
 def solitary_metrics(run_dir: Path) -> dict:
     """sigma_II, rms vs c1 (dimensionless), speed count and mean A/H of a solitary-wave run."""
-    from ..analysis.report import load_run, measure_run, summarize
+    from ..analysis.record import load_run
+    from ..analysis.report import measure_run, summarize
 
     run = load_run(run_dir)
     s = summarize(run, measure_run(run))
