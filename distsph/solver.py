@@ -37,6 +37,7 @@ from .params import make_params
 from .precision import Precision
 from .halo.pack import gather
 from .state import MIGRATE, ParticleState
+from .timing import PhaseTimer
 from .walls import make_wall_force_kernel
 
 log = logging.getLogger(__name__)
@@ -54,6 +55,7 @@ class Solver:
         self.prec = Precision(cfg.numerics.precision)
         self.params = make_params(cfg, self.prec)
         self._build_kernels()
+        self.timer = PhaseTimer(device)  # off: benchmarks/scaling.py switches it on (timing.py)
         self.state = ParticleState(device, self.prec)
         self.cells = CellList(device, 1024, self.prec.scalar, packed=self.packed_pairs)
         delta = cfg.resolution.delta
@@ -146,21 +148,27 @@ class Solver:
     # One evaluation and one step --------------------------------------------
     def prepare(self):
         """Wrap y, migrate, fill the x-halo, build the cell list."""
-        st = self.state
-        if self.periodic_y:
-            self.periodic_y.wrap(st)
-        self.halo.migrate(st)
-        self.halo.exchange(st)
-        return self.cells.build({name: st[name] for name in ("x", "v", "drho", "mass")}, st.n_total)
+        st, phase = self.state, self.timer.phase
+        with phase("migrate"):
+            if self.periodic_y:
+                self.periodic_y.wrap(st)
+            self.halo.migrate(st)
+        with phase("halo"):
+            self.halo.exchange(st)
+        with phase("cells"):
+            return self.cells.build({name: st[name] for name in ("x", "v", "drho", "mass")}, st.n_total)
 
     def gradient_pass(self, grid) -> None:
         """Renormalised density gradient G on owned particles, then on the halo, then sorted."""
-        st = self.state
-        wp.launch(self.k_grad, dim=st.n_own, device=self.device,
-                  inputs=[self.params, grid, self.cells.sorted, st["x"], st["drho"], st["grad"], self.n_fallback,
-                          self.mirrors])
-        self.halo.refresh(st, "grad")
-        self.cells.gather("grad", st["grad"], st.n_total)
+        st, phase = self.state, self.timer.phase
+        with phase("forces"):
+            wp.launch(self.k_grad, dim=st.n_own, device=self.device,
+                      inputs=[self.params, grid, self.cells.sorted, st["x"], st["drho"], st["grad"],
+                              self.n_fallback, self.mirrors])
+        with phase("halo"):
+            self.halo.refresh(st, "grad")
+        with phase("cells"):
+            self.cells.gather("grad", st["grad"], st.n_total)
 
     def evaluate(self, brackets: bool = False) -> wp.array | None:
         """Derivatives (acc, ddrho) and the CFL minimum at the current state.
@@ -174,9 +182,10 @@ class Solver:
             self.gradient_pass(grid)
         self.dt_min.fill_(self.prec.big)
         each = wp.zeros(st.n_own, dtype=self.prec.scalar, device=dev) if brackets else self._no_dt_each
-        wp.launch(self.k_deriv, dim=st.n_own, device=dev,
-                  inputs=[self.params, grid, self.cells.sorted, st["x"], st["v"], st["drho"], st["grad"],
-                          st["acc"], st["ddrho"], self.dt_min, self.mirrors, each])
+        with self.timer.phase("forces"):
+            wp.launch(self.k_deriv, dim=st.n_own, device=dev,
+                      inputs=[self.params, grid, self.cells.sorted, st["x"], st["v"], st["drho"], st["grad"],
+                              st["acc"], st["ddrho"], self.dt_min, self.mirrors, each])
         return each if brackets else None
 
     def reorder(self) -> None:
@@ -226,7 +235,8 @@ class Solver:
         self.n_fallback.zero_()
         self.evaluate()
         if host_dt:
-            raw = self.cfg.time.cfl * self.dist.min(float(self.dt_min.numpy()[0]) if st.n_own else np.inf)
+            with self.timer.phase("reduce"):
+                raw = self.cfg.time.cfl * self.dist.min(float(self.dt_min.numpy()[0]) if st.n_own else np.inf)
             dts = (raw, raw if np.isfinite(raw) and raw > 0.0 else 0.0)
             self.dt.assign(np.array(dts))
         else:
@@ -243,9 +253,10 @@ class Solver:
     def _integrate(self, kernel) -> None:
         """Launch the predictor or the corrector (same arguments) on the owned particles."""
         st = self.state
-        wp.launch(kernel, dim=st.n_own, device=self.device,
-                  inputs=[self.params, st["x"], st["v"], st["drho"], st["acc"], st["ddrho"], self.dt,
-                          st["v0"], st["drho0"], st["gid"], self.health])
+        with self.timer.phase("integrate"):
+            wp.launch(kernel, dim=st.n_own, device=self.device,
+                      inputs=[self.params, st["x"], st["v"], st["drho"], st["acc"], st["ddrho"], self.dt,
+                              st["v0"], st["drho0"], st["gid"], self.health])
 
     def _graph_key(self) -> tuple:
         """What a captured step depends on: array addresses, counts, the grid."""
@@ -269,7 +280,8 @@ class Solver:
         """Advance one predictor-corrector step; returns dt [s]."""
         every = self.cfg.numerics.reorder_every
         if every and self.step_count % every == 0:
-            self.reorder()
+            with self.timer.phase("cells"):
+                self.reorder()
         graph = self.use_graph and self.state.n_own
         if graph:
             self._replay()
@@ -331,7 +343,8 @@ class Solver:
         Reads the host copy of the health counters that ``step`` fetched.
         """
         count, gid, count_in, gid_in = self._host_health.numpy()
-        bad = self.dist.sum(np.array([count, count_in], dtype=np.float64))
+        with self.timer.phase("reduce"):
+            bad = self.dist.sum(np.array([count, count_in], dtype=np.float64))
         if bad.sum() == 0:
             return
         where, n, g = ("at the start of", bad[1], gid_in if count_in else -1) if bad[1] else \

@@ -1,7 +1,7 @@
 """Device-side selection, gathering and compaction (no MPI).
 
 ``select_range`` finds the particles with ``lo <= x < hi`` (or outside it)
-with a flag kernel and an exclusive scan; the host reads one count. Packing
+with a flag kernel and an inclusive scan; the host reads one count (its last entry). Packing
 for a send is then a gather by those indices; compaction is a gather of the
 kept ones.
 """
@@ -27,11 +27,11 @@ def _flag_range(x: wp.array(dtype=wp.vec3d), lo: wp.float64, hi: wp.float64, ins
 
 
 @wp.kernel(enable_backward=False)
-def _scatter_selected(flag: wp.array(dtype=wp.int32), offset: wp.array(dtype=wp.int32),
+def _scatter_selected(flag: wp.array(dtype=wp.int32), upto: wp.array(dtype=wp.int32),
                       out: wp.array(dtype=wp.int32)):
     i = wp.tid()
     if flag[i] == 1:
-        out[offset[i]] = i
+        out[upto[i] - 1] = i  # upto: the inclusive scan, so this is the i-th selected's slot
 
 
 @functools.cache
@@ -66,12 +66,12 @@ def select_range(x: wp.array, n: int, lo: float, hi: float, *, inside: bool = Tr
         return wp.zeros(0, dtype=wp.int32, device=device)
     flag = wp.empty(n, dtype=wp.int32, device=device)
     wp.launch(_flag_range, dim=n, inputs=[x, float(lo), float(hi), int(inside), flag], device=device)
-    offset = wp.empty(n, dtype=wp.int32, device=device)
-    wp.utils.array_scan(flag, offset, inclusive=False)
-    count = int(offset[n - 1 : n].numpy()[0] + flag[n - 1 : n].numpy()[0])
+    upto = wp.empty(n, dtype=wp.int32, device=device)
+    wp.utils.array_scan(flag, upto, inclusive=True)
+    count = int(upto[n - 1 : n].numpy()[0])  # one read-back: the inclusive scan's last entry
     out = wp.empty(count, dtype=wp.int32, device=device)
     if count:
-        wp.launch(_scatter_selected, dim=n, inputs=[flag, offset, out], device=device)
+        wp.launch(_scatter_selected, dim=n, inputs=[flag, upto, out], device=device)
     return out
 
 

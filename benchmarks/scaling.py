@@ -1,0 +1,190 @@
+"""Strong and weak scaling over rank counts, with the step split into phases (a benchmark, not a test).
+
+    python benchmarks/scaling.py [--case cases/default.toml] [--mode strong|weak] [--ranks 1,2]
+                                 [--steps 100] [--repeats 3] [--device cpu|cuda] [--set KEY=VALUE ...]
+                                 [--out FILE.md]
+
+Each rank count runs as ``mpiexec -n R`` (the launcher beside sys.executable) of this script's worker:
+build the case, take 5 warm-up steps (kernel loading, first allocations), then time ``--steps`` whole
+steps between barriers (migration, halo exchange, the CFL allreduce and rebalancing included; start-up
+and output excluded). The rank counts alternate (1, 2, 1, 2, ...) over ``--repeats`` and the table
+gives medians.
+
+- ``strong``: the case as it is on every rank count; efficiency T_1 / (R T_R). The final positions are
+  compared with one rank's by global id (largest difference in dx).
+- ``weak``: the channel and every fluid block stretched R times along x (``domain.length`` and
+  ``fluid.i.x`` overrides), so each rank holds about the particles one rank holds at R = 1 and a slab
+  keeps its shape; efficiency T_1 / T_R.
+
+After the timed repeats each rank count runs once more with ``Solver.timer`` on (``distsph/timing.py``:
+the device is synchronised around every phase, so this run is a little slower and is not in the
+throughput columns). Its table gives each phase's mean over ranks in ms per step; "imbalance" is the
+largest rank's compute (forces + cells + integrate) less the mean rank's, the time the others spend
+waiting inside migrate, halo and reduce; "other" is the rest of the step (the health read-back, the
+rebalance check). One rank replays a captured graph (``numerics.graph``) and is not split.
+
+``--device cuda`` puts rank r on cuda:(local rank mod GPUs): on one GPU the ranks share it, which
+measures the host side of the multi-rank path, not scaling.
+"""
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+COMPUTE = ("forces", "cells", "integrate")
+
+
+def worker(args) -> None:
+    sys.path.insert(0, str(ROOT))
+    from distsph.runtime import init_warp
+
+    init_warp()
+    import time
+
+    from distsph.config import load_case
+    from distsph.decomp.distributor import Distributor
+    from distsph.provenance import card_name
+    from distsph.solver import Solver
+
+    dist = Distributor()
+    cfg = load_case(args.case, [f'numerics.device="{args.device}"', *args.set])
+    s = Solver(cfg, dist, dist.choose_device(args.device))
+    s.populate()
+    s.timer.enabled = args.phases and not s.use_graph
+    for _ in range(5):
+        s.step()
+        s.maybe_rebalance()
+    s.timer.reset()
+    dist.comm.Barrier()
+    t0 = time.perf_counter()
+    for _ in range(args.steps):
+        s.step()
+        s.maybe_rebalance()
+    dist.comm.Barrier()
+    wall = time.perf_counter() - t0
+    host = s.state.owned_numpy(("gid", "x"))
+    parts = dist.comm.gather((host, s.timer.totals), root=0)
+    if dist.rank == 0:
+        gid = np.concatenate([p[0]["gid"] for p in parts])
+        x = np.concatenate([p[0]["x"] for p in parts])[np.argsort(gid)]
+        np.save(args.worker, x)
+        print(json.dumps({"n": s.n_global, "wall": wall, "steps": args.steps, "dx": cfg.dx,
+                          "device": card_name(s.device), "phases": [p[1] for p in parts] if s.timer.enabled else None}))
+
+
+def stretch(case: str, sets: list[str], ranks: int) -> list[str]:
+    """The overrides that stretch the channel and its fluid blocks ``ranks`` times along x."""
+    sys.path.insert(0, str(ROOT))
+    from distsph.config import load_case
+
+    cfg = load_case(case, sets)
+    out = [f"domain.length={cfg.domain.length * ranks!r}", "domain.fit_length=false"]
+    for i, block in enumerate(cfg.fluid):
+        lo, hi = block.x
+        out.append(f"fluid.{i}.x=[{lo * ranks!r}, {hi * ranks!r}]")
+    return out
+
+
+def run_once(args, ranks: int, out: Path, phases: bool) -> dict:
+    mpiexec = Path(sys.executable).parent / "mpiexec"
+    cmd = [str(mpiexec), "-n", str(ranks), sys.executable, __file__, "--worker", str(out), "--case", args.case,
+           "--steps", str(args.steps), "--device", args.device] + (["--phases"] if phases else [])
+    sets = args.set + (stretch(args.case, args.set, ranks) if args.mode == "weak" else [])
+    for s in sets:
+        cmd += ["--set", s]
+    env = dict(os.environ, PYTHONPATH=f"{ROOT}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
+    if proc.returncode:
+        raise SystemExit(f"{ranks} rank(s) failed (rc {proc.returncode}):\n{proc.stderr[-3000:]}")
+    return json.loads([ln for ln in proc.stdout.splitlines() if ln.startswith("{")][-1])
+
+
+def phase_row(ranks: int, info: dict) -> str:
+    """One row of the phase table: mean over ranks [ms/step], imbalance, other and the halo share."""
+    from distsph.timing import PHASES
+
+    per = info["phases"]
+    steps, wall = info["steps"], info["wall"]
+    mean = {p: statistics.fmean(r[p] for r in per) for p in PHASES}
+    compute = [sum(r[p] for p in COMPUTE) for r in per]
+    imb = max(compute) - statistics.fmean(compute)
+    other = wall - sum(mean.values())
+    comm = mean["migrate"] + mean["halo"] + mean["reduce"] - imb
+    cells = " | ".join(f"{1e3 * mean[p] / steps:.2f}" for p in PHASES)
+    return (f"| {ranks} | {1e3 * wall / steps:.2f} | {cells} | {1e3 * imb / steps:.2f} | {1e3 * other / steps:.2f} "
+            f"| {100 * comm / wall:.0f} % |")
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--case", default=str(ROOT / "cases" / "default.toml"))
+    ap.add_argument("--mode", choices=("strong", "weak"), default="strong")
+    ap.add_argument("--ranks", default="1,2")
+    ap.add_argument("--steps", type=int, default=100)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--device", choices=("cpu", "cuda"), default="cpu")
+    ap.add_argument("--set", action="append", default=[])
+    ap.add_argument("--out")
+    ap.add_argument("--worker", help=argparse.SUPPRESS)
+    ap.add_argument("--phases", action="store_true", help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.worker:
+        worker(args)
+        return 0
+    ranks = [int(r) for r in args.ranks.split(",")]
+    tmp = Path(tempfile.mkdtemp())
+    walls, info = {r: [] for r in ranks}, {}
+    for rep in range(args.repeats):
+        for r in ranks:
+            info[r] = run_once(args, r, tmp / f"x_{r}.npy", phases=False)
+            walls[r].append(info[r]["wall"])
+            print(f"repeat {rep + 1}: {r} rank(s): {info[r]['wall']:.3f} s for {args.steps} steps", flush=True)
+    timed = {r: run_once(args, r, tmp / f"p_{r}.npy", phases=True) for r in ranks}
+    print(report(args, ranks, walls, info, timed, tmp))
+    return 0
+
+
+def report(args, ranks, walls, info, timed, tmp: Path) -> str:
+    from distsph.provenance import commit_id
+    from distsph.timing import PHASES
+
+    base, r0 = statistics.median(walls[ranks[0]]), ranks[0]
+    lines = [f"# {args.mode.capitalize()} scaling over ranks: {info[r0]['device']} "
+             f"({platform.processor() or platform.machine()}, {os.cpu_count()} cores), commit {commit_id()}", "",
+             f"Case {Path(args.case).name} {args.set or ''}; {args.steps} timed steps after 5 warm-up steps, "
+             f"median of {args.repeats} runs per rank count, alternated.", "",
+             "| ranks | particles | median wall s | ms/step | particle-steps/s | speed-up | efficiency "
+             "| max abs(x - x_1 rank) / dx |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    ref = np.load(tmp / f"x_{r0}.npy")
+    for r in ranks:
+        med, n = statistics.median(walls[r]), info[r]["n"]
+        speed_up = (n / med) / (info[r0]["n"] / base)  # in particle-steps per second
+        eff = speed_up * r0 / r
+        diff = (f"{float(np.abs(np.load(tmp / f'x_{r}.npy') - ref).max() / info[r]['dx']):.2e}"
+                if args.mode == "strong" else "(other case)")
+        lines.append(f"| {r} | {n:,d} | {med:.3f} | {1e3 * med / args.steps:.2f} | {n * args.steps / med:.3g} "
+                     f"| {speed_up:.2f} | {100 * eff:.0f} % | {diff} |")
+    lines += ["", "Phases of one more run per rank count with the timer on, ms per step (mean over ranks); "
+              "comm = migrate + halo + reduce less the imbalance, as a share of the step:", "",
+              "| ranks | ms/step | " + " | ".join(PHASES) + " | imbalance | other | comm |",
+              "| --- " * (len(PHASES) + 5) + "|"]
+    lines += [phase_row(r, timed[r]) if timed[r]["phases"] else
+              f"| {r} | {1e3 * timed[r]['wall'] / args.steps:.2f} | (one captured graph: not split) |"
+              for r in ranks]
+    text = "\n".join(lines) + "\n"
+    if args.out:
+        Path(args.out).write_text(text)
+    return text
+
+
+if __name__ == "__main__":
+    sys.exit(main())
