@@ -23,6 +23,10 @@ largest rank's compute (forces + cells + integrate) less the mean rank's, the ti
 waiting inside migrate, halo and reduce; "other" is the rest of the step (the health read-back, the
 rebalance check). One rank replays a captured graph (``numerics.graph``) and is not split.
 
+``--independent`` also starts, for each R > 1, R one-rank runs of the one-rank case at once, with no MPI
+between them: the speed the machine gives R busy processes (shared caches, memory bandwidth, a host's
+hyper-threads), the ceiling of any R-rank efficiency on it.
+
 ``--device cuda`` puts rank r on cuda:(local rank mod GPUs): on one GPU the ranks share it, which
 measures the host side of the multi-rank path, not scaling.
 """
@@ -108,6 +112,23 @@ def run_once(args, ranks: int, out: Path, phases: bool) -> dict:
     return json.loads([ln for ln in proc.stdout.splitlines() if ln.startswith("{")][-1])
 
 
+def run_independent(args, copies: int, tmp: Path) -> float:
+    """Mean wall [s] of ``copies`` one-rank runs of the one-rank case started at once (no MPI between them)."""
+    cmd = [sys.executable, __file__, "--case", args.case, "--steps", str(args.steps), "--device", args.device]
+    for s in args.set:
+        cmd += ["--set", s]
+    env = dict(os.environ, PYTHONPATH=f"{ROOT}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
+    procs = [subprocess.Popen(cmd + ["--worker", str(tmp / f"i_{k}.npy")], stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True, env=env) for k in range(copies)]
+    walls = []
+    for proc in procs:
+        out, err = proc.communicate()
+        if proc.returncode:
+            raise SystemExit(f"independent one-rank run failed (rc {proc.returncode}):\n{err[-3000:]}")
+        walls.append(json.loads([ln for ln in out.splitlines() if ln.startswith("{")][-1])["wall"])
+    return statistics.fmean(walls)
+
+
 def phase_row(ranks: int, info: dict) -> str:
     """One row of the phase table: mean over ranks [ms/step], imbalance, other and the halo share."""
     from distsph.timing import PHASES
@@ -133,6 +154,8 @@ def main() -> int:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--device", choices=("cpu", "cuda"), default="cpu")
     ap.add_argument("--set", action="append", default=[])
+    ap.add_argument("--independent", action="store_true",
+                    help="also start R one-rank runs at once: the machine's ceiling without MPI")
     ap.add_argument("--out")
     ap.add_argument("--worker", help=argparse.SUPPRESS)
     ap.add_argument("--phases", action="store_true", help=argparse.SUPPRESS)
@@ -142,18 +165,21 @@ def main() -> int:
         return 0
     ranks = [int(r) for r in args.ranks.split(",")]
     tmp = Path(tempfile.mkdtemp())
-    walls, info = {r: [] for r in ranks}, {}
+    walls, info, alone = {r: [] for r in ranks}, {}, {r: [] for r in ranks}
     for rep in range(args.repeats):
         for r in ranks:
             info[r] = run_once(args, r, tmp / f"x_{r}.npy", phases=False)
             walls[r].append(info[r]["wall"])
             print(f"repeat {rep + 1}: {r} rank(s): {info[r]['wall']:.3f} s for {args.steps} steps", flush=True)
+            if r > 1 and args.independent:
+                alone[r].append(run_independent(args, r, tmp))
+                print(f"repeat {rep + 1}: {r} independent one-rank runs at once: {alone[r][-1]:.3f} s", flush=True)
     timed = {r: run_once(args, r, tmp / f"p_{r}.npy", phases=True) for r in ranks}
-    print(report(args, ranks, walls, info, timed, tmp))
+    print(report(args, ranks, walls, info, timed, tmp, alone))
     return 0
 
 
-def report(args, ranks, walls, info, timed, tmp: Path) -> str:
+def report(args, ranks, walls, info, timed, tmp: Path, alone: dict) -> str:
     from distsph.provenance import commit_id
     from distsph.timing import PHASES
 
@@ -173,6 +199,12 @@ def report(args, ranks, walls, info, timed, tmp: Path) -> str:
                 if args.mode == "strong" else "(other case)")
         lines.append(f"| {r} | {n:,d} | {med:.3f} | {1e3 * med / args.steps:.2f} | {n * args.steps / med:.3g} "
                      f"| {speed_up:.2f} | {100 * eff:.0f} % | {diff} |")
+    for r in (r for r in ranks if alone[r]):
+        ceiling = base / statistics.median(alone[r])
+        lines += ["", f"The machine's own ceiling: {r} independent one-rank runs of the one-rank case started at "
+                  f"once (no MPI between them) take a median of {statistics.median(alone[r]):.3f} s, "
+                  f"{100 * ceiling:.0f} % of one run alone's speed; the {r}-rank run's efficiency is "
+                  f"{100 * (info[r]['n'] / statistics.median(walls[r])) / (info[r0]['n'] / base) * r0 / r:.0f} %."]
     lines += ["", "Phases of one more run per rank count with the timer on, ms per step (mean over ranks); "
               "comm = migrate + halo + reduce less the imbalance, as a share of the step:", "",
               "| ranks | ms/step | " + " | ".join(PHASES) + " | imbalance | other | comm |",
