@@ -20,7 +20,10 @@ to what a serial run computes.
 
 Counts travel before data and the receiver grows its arrays first, so no
 buffer is ever truncated and no step has to be redone. Data are staged
-through host memory (the GPU machine's Open MPI is not CUDA-aware). A rank
+through host memory (the GPU machine's Open MPI is not CUDA-aware), a
+particle's fields packed into one float64 row (``pack.pack_rows``: exact for
+every field type), so a send is one kernel and one device-to-host copy and a
+receive one copy and one kernel, not one of each per field. A rank
 with nothing to send still takes part in every exchange.
 """
 
@@ -29,8 +32,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..decomp.layout import SlabLayout
-from ..state import HALO, MIGRATE, ParticleState
-from .pack import compact, gather_to_host, put, select_range
+from ..state import MIGRATE, ParticleState
+from .pack import compact, gather_to_host, pack_rows, put, select_range, unpack_rows
 
 _TAG_HALO = 11
 _TAG_FIELD = 12
@@ -58,10 +61,10 @@ class HaloExchange:
         leave = select_range(state["x"], state.n_own, lo, hi, inside=False)
         outgoing = [None] * self.dist.size
         if leave.shape[0]:
-            rows = {name: gather_to_host(state[name], leave) for name in MIGRATE}
-            dest = self.layout.owner(rows["x"][:, 0])
+            rows = pack_rows(state.arrays, leave, n_state=True)
+            dest = self.layout.owner(rows[:, 0])
             for r in np.unique(dest):
-                outgoing[r] = {name: data[dest == r] for name, data in rows.items()}
+                outgoing[r] = rows[dest == r]
             keep = select_range(state["x"], state.n_own, lo, hi, inside=True)
             for name in MIGRATE:
                 compact(state[name], keep)
@@ -69,14 +72,13 @@ class HaloExchange:
         incoming = [p for p in self.dist.comm.alltoall(outgoing) if p is not None]
         return self._append_owned(state, incoming)
 
-    def _append_owned(self, state: ParticleState, parts: list[dict]) -> int:
-        n_new = sum(len(p["x"]) for p in parts)
+    def _append_owned(self, state: ParticleState, parts: list[np.ndarray]) -> int:
+        n_new = sum(len(p) for p in parts)
         state.n_halo = 0
         state.reserve(state.n_own + n_new, state.n_own + n_new)
         for part in parts:
-            for name in MIGRATE:
-                put(state[name], state.n_own, part[name])
-            state.n_own += len(part["x"])
+            unpack_rows(state.arrays, state.n_own, part, n_state=True)
+            state.n_own += len(part)
         return n_new
 
     def exchange(self, state: ParticleState) -> None:
@@ -89,15 +91,14 @@ class HaloExchange:
             lo, hi = self.layout.bounds(r)
             idx = select_range(state["x"], state.n_own, lo - self.delta, hi + self.delta)
             self._send_idx[r] = idx
-            payloads[r] = {name: gather_to_host(state[name], idx) for name in HALO}
+            payloads[r] = pack_rows(state.arrays, idx)
         received = self._swap(payloads, _TAG_HALO)
-        total = sum(len(received[r]["x"]) for r in self.neighbours)
+        total = sum(len(received[r]) for r in self.neighbours)
         state.reserve(state.n_own, state.n_own + total)
         slot = state.n_own
         for r in self.neighbours:
-            count = len(received[r]["x"])
-            for name in HALO:
-                put(state[name], slot, received[r][name])
+            count = len(received[r])
+            unpack_rows(state.arrays, slot, received[r])
             self._recv_slots[r] = (slot, count)
             slot += count
         state.n_halo = total

@@ -12,6 +12,8 @@ import functools
 import numpy as np
 import warp as wp
 
+from ..state import HALO, MIGRATE
+
 
 @wp.kernel(enable_backward=False)
 def _flag_range(x: wp.array(dtype=wp.vec3d), lo: wp.float64, hi: wp.float64, inside: int,
@@ -73,6 +75,80 @@ def select_range(x: wp.array, n: int, lo: float, hi: float, *, inside: bool = Tr
     if count:
         wp.launch(_scatter_selected, dim=n, inputs=[flag, upto, out], device=device)
     return out
+
+
+# Rows: a particle's travelling fields as one float64 row (exact for float32, float64 and int32 values), so
+# a send is one kernel and one device-to-host copy, not one of each per field.
+ROW_FIELDS = ("x", "v", "drho", "mass", "gid")  # state.HALO; the columns 0-2, 3-5, 6, 7, 8
+N_STATE = ("v0", "drho0")  # with them, state.MIGRATE; columns 9-11, 12
+assert ROW_FIELDS == HALO and ROW_FIELDS + N_STATE == MIGRATE, "the row layout must follow state.py"
+
+
+def row_width(n_state: bool) -> int:
+    """Columns of a row: 9 for the halo, 13 with the n-state (migration)."""
+    return 13 if n_state else 9
+
+
+@functools.cache
+def row_kernels(scalar, n_state: bool):
+    """(pack, unpack) between the fields of ROW_FIELDS (+ N_STATE if n_state) and float64 rows."""
+    S, V = scalar, wp.types.vector(3, scalar)
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def pack(idx: wp.array(dtype=wp.int32), x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=V),
+             drho: wp.array(dtype=S), mass: wp.array(dtype=S), gid: wp.array(dtype=wp.int32),
+             v0: wp.array(dtype=V), drho0: wp.array(dtype=S), rows: wp.array2d(dtype=wp.float64)):
+        i = wp.tid()
+        j = idx[i]
+        for c in range(3):
+            rows[i, c] = x[j][c]
+            rows[i, 3 + c] = wp.float64(v[j][c])
+        rows[i, 6] = wp.float64(drho[j])
+        rows[i, 7] = wp.float64(mass[j])
+        rows[i, 8] = wp.float64(gid[j])
+        if wp.static(n_state):
+            for c in range(3):
+                rows[i, 9 + c] = wp.float64(v0[j][c])
+            rows[i, 12] = wp.float64(drho0[j])
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def unpack(rows: wp.array2d(dtype=wp.float64), offset: int, x: wp.array(dtype=wp.vec3d),
+               v: wp.array(dtype=V), drho: wp.array(dtype=S), mass: wp.array(dtype=S),
+               gid: wp.array(dtype=wp.int32), v0: wp.array(dtype=V), drho0: wp.array(dtype=S)):
+        i = wp.tid()
+        k = offset + i
+        x[k] = wp.vec3d(rows[i, 0], rows[i, 1], rows[i, 2])
+        v[k] = V(S(rows[i, 3]), S(rows[i, 4]), S(rows[i, 5]))
+        drho[k] = S(rows[i, 6])
+        mass[k] = S(rows[i, 7])
+        gid[k] = wp.int32(rows[i, 8])
+        if wp.static(n_state):
+            v0[k] = V(S(rows[i, 9]), S(rows[i, 10]), S(rows[i, 11]))
+            drho0[k] = S(rows[i, 12])
+
+    return pack, unpack
+
+
+def pack_rows(arrays: dict, idx: wp.array, n_state: bool = False) -> np.ndarray:
+    """The rows (host float64, len(idx) x row_width) of the particles idx of ``arrays`` (state fields)."""
+    n = idx.shape[0]
+    device = arrays["x"].device
+    rows = wp.empty((n, row_width(n_state)), dtype=wp.float64, device=device)
+    if n:
+        pack, _ = row_kernels(arrays["drho"].dtype, n_state)
+        wp.launch(pack, dim=n, inputs=[idx, *(arrays[f] for f in MIGRATE), rows], device=device)
+    return rows.numpy()
+
+
+def unpack_rows(arrays: dict, offset: int, rows: np.ndarray, n_state: bool = False) -> None:
+    """Write host rows into slots offset, offset + 1, ... of ``arrays`` (room already reserved)."""
+    n = len(rows)
+    if n == 0:
+        return
+    device = arrays["x"].device
+    src = wp.array(np.ascontiguousarray(rows, dtype=np.float64), dtype=wp.float64, device=device)
+    _, unpack = row_kernels(arrays["drho"].dtype, n_state)
+    wp.launch(unpack, dim=n, inputs=[src, offset, *(arrays[f] for f in MIGRATE)], device=device)
 
 
 def gather_to_host(arr: wp.array, idx: wp.array) -> np.ndarray:
