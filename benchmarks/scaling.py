@@ -4,7 +4,7 @@
                                  [--steps 100] [--repeats 3] [--device cpu|cuda] [--set KEY=VALUE ...]
                                  [--out FILE.md]
 
-Each rank count runs as ``mpiexec -n R`` (the launcher beside sys.executable) of this script's worker:
+Each rank count runs as ``mpiexec -n R`` (beside sys.executable, else the machine's ``mpirun``) of the worker:
 build the case, take 5 warm-up steps (kernel loading, first allocations), then time ``--steps`` whole
 steps between barriers (migration, halo exchange, the CFL allreduce and rebalancing included; start-up
 and output excluded). The rank counts alternate (1, 2, 1, 2, ...) over ``--repeats`` and the table
@@ -21,7 +21,9 @@ the device is synchronised around every phase, so this run is a little slower an
 throughput columns). Its table gives each phase's mean over ranks in ms per step; "imbalance" is the
 largest rank's compute (forces + cells + integrate) less the mean rank's, the time the others spend
 waiting inside migrate, halo and reduce; "other" is the rest of the step (the health read-back, the
-rebalance check). One rank replays a captured graph (``numerics.graph``) and is not split.
+rebalance check); "halo, busiest rank" is the halo phase of the rank with the most compute, which
+waits least, the nearest to the exchange's own cost. One rank replays a captured graph
+(``numerics.graph``) and is not split.
 
 ``--independent`` also starts, for each R > 1, R one-rank runs of the one-rank case at once, with no MPI
 between them: the speed the machine gives R busy processes (shared caches, memory bandwidth, a host's
@@ -99,8 +101,9 @@ def stretch(case: str, sets: list[str], ranks: int) -> list[str]:
 
 
 def run_once(args, ranks: int, out: Path, phases: bool) -> dict:
-    mpiexec = Path(sys.executable).parent / "mpiexec"
-    cmd = [str(mpiexec), "-n", str(ranks), sys.executable, __file__, "--worker", str(out), "--case", args.case,
+    exe = Path(sys.executable).parent / "mpiexec"  # the project's MPICH wheel, else the machine's Open MPI
+    launcher = [str(exe)] if exe.exists() else ["mpirun", "--allow-run-as-root", "--oversubscribe"]
+    cmd = [*launcher, "-n", str(ranks), sys.executable, __file__, "--worker", str(out), "--case", args.case,
            "--steps", str(args.steps), "--device", args.device] + (["--phases"] if phases else [])
     sets = args.set + (stretch(args.case, args.set, ranks) if args.mode == "weak" else [])
     for s in sets:
@@ -140,9 +143,10 @@ def phase_row(ranks: int, info: dict) -> str:
     imb = max(compute) - statistics.fmean(compute)
     other = wall - sum(mean.values())
     comm = mean["migrate"] + mean["halo"] + mean["reduce"] - imb
+    busiest = per[compute.index(max(compute))]["halo"]  # the rank the others wait for waits least itself
     cells = " | ".join(f"{1e3 * mean[p] / steps:.2f}" for p in PHASES)
     return (f"| {ranks} | {1e3 * wall / steps:.2f} | {cells} | {1e3 * imb / steps:.2f} | {1e3 * other / steps:.2f} "
-            f"| {100 * comm / wall:.0f} % |")
+            f"| {100 * comm / wall:.0f} % | {1e3 * busiest / steps:.2f} |")
 
 
 def main() -> int:
@@ -207,8 +211,8 @@ def report(args, ranks, walls, info, timed, tmp: Path, alone: dict) -> str:
                   f"{100 * (info[r]['n'] / statistics.median(walls[r])) / (info[r0]['n'] / base) * r0 / r:.0f} %."]
     lines += ["", "Phases of one more run per rank count with the timer on, ms per step (mean over ranks); "
               "comm = migrate + halo + reduce less the imbalance, as a share of the step:", "",
-              "| ranks | ms/step | " + " | ".join(PHASES) + " | imbalance | other | comm |",
-              "| --- " * (len(PHASES) + 5) + "|"]
+              "| ranks | ms/step | " + " | ".join(PHASES) + " | imbalance | other | comm | halo, busiest rank |",
+              "| --- " * (len(PHASES) + 6) + "|"]
     lines += [phase_row(r, timed[r]) if timed[r]["phases"] else
               f"| {r} | {1e3 * timed[r]['wall'] / args.steps:.2f} | (one captured graph: not split) |"
               for r in ranks]
