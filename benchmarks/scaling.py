@@ -29,11 +29,15 @@ waits least, the nearest to the exchange's own cost. One rank replays a captured
 between them: the speed the machine gives R busy processes (shared caches, memory bandwidth, a host's
 hyper-threads), the ceiling of any R-rank efficiency on it.
 
+``--profile DIR`` runs each rank count once more with every rank's timed steps under cProfile
+(``DIR/ranksR_rankK.prof``, for ``python -m pstats``): where the host's time goes between launches.
+
 ``--device cuda`` puts rank r on cuda:(local rank mod GPUs): on one GPU the ranks share it, which
 measures the host side of the multi-rank path, not scaling.
 """
 
 import argparse
+import cProfile
 import json
 import os
 import platform
@@ -70,13 +74,18 @@ def worker(args) -> None:
         s.step()
         s.maybe_rebalance()
     s.timer.reset()
+    prof = cProfile.Profile() if args.profile else None
     dist.comm.Barrier()
     t0 = time.perf_counter()
+    prof and prof.enable()
     for _ in range(args.steps):
         s.step()
         s.maybe_rebalance()
+    prof and prof.disable()
     dist.comm.Barrier()
     wall = time.perf_counter() - t0
+    if prof:
+        prof.dump_stats(Path(args.profile) / f"ranks{dist.size}_rank{dist.rank}.prof")
     host = s.state.owned_numpy(("gid", "x"))
     parts = dist.comm.gather((host, s.timer.totals), root=0)
     if dist.rank == 0:
@@ -100,11 +109,12 @@ def stretch(case: str, sets: list[str], ranks: int) -> list[str]:
     return out
 
 
-def run_once(args, ranks: int, out: Path, phases: bool) -> dict:
+def run_once(args, ranks: int, out: Path, phases: bool, profile: bool = False) -> dict:
     exe = Path(sys.executable).parent / "mpiexec"  # the project's MPICH wheel, else the machine's Open MPI
     launcher = [str(exe)] if exe.exists() else ["mpirun", "--allow-run-as-root", "--oversubscribe"]
     cmd = [*launcher, "-n", str(ranks), sys.executable, __file__, "--worker", str(out), "--case", args.case,
            "--steps", str(args.steps), "--device", args.device] + (["--phases"] if phases else [])
+    cmd += ["--profile", args.profile] if profile else []
     sets = args.set + (stretch(args.case, args.set, ranks) if args.mode == "weak" else [])
     for s in sets:
         cmd += ["--set", s]
@@ -162,6 +172,7 @@ def main() -> int:
                     help="also start R one-rank runs at once: the machine's ceiling without MPI")
     ap.add_argument("--out")
     ap.add_argument("--worker", help=argparse.SUPPRESS)
+    ap.add_argument("--profile", metavar="DIR", help="one more run per rank count under cProfile: DIR/ranksR_rankK.prof")
     ap.add_argument("--phases", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.worker:
@@ -179,6 +190,10 @@ def main() -> int:
                 alone[r].append(run_independent(args, r, tmp))
                 print(f"repeat {rep + 1}: {r} independent one-rank runs at once: {alone[r][-1]:.3f} s", flush=True)
     timed = {r: run_once(args, r, tmp / f"p_{r}.npy", phases=True) for r in ranks}
+    if args.profile:
+        Path(args.profile).mkdir(parents=True, exist_ok=True)
+        for r in ranks:
+            run_once(args, r, tmp / f"c_{r}.npy", phases=False, profile=True)
     print(report(args, ranks, walls, info, timed, tmp, alone))
     return 0
 
