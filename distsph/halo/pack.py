@@ -1,6 +1,6 @@
 """Device-side selection, gathering and compaction (no MPI).
 
-``select_range`` finds the particles with ``lo <= x < hi`` (or outside it)
+``split_range`` finds the particles with ``lo <= x < hi`` and the rest
 with a flag kernel and an inclusive scan; the host reads one count (its last entry). Packing
 for a send is then a gather by those indices; compaction is a gather of the
 kept ones.
@@ -16,24 +16,23 @@ from ..state import HALO, MIGRATE
 
 
 @wp.kernel(enable_backward=False)
-def _flag_range(x: wp.array(dtype=wp.vec3d), lo: wp.float64, hi: wp.float64, inside: int,
-                flag: wp.array(dtype=wp.int32)):
+def _flag_range(x: wp.array(dtype=wp.vec3d), lo: wp.float64, hi: wp.float64, flag: wp.array(dtype=wp.int32)):
     i = wp.tid()
     xi = x[i][0]
     f = int(0)
     if xi >= lo and xi < hi:
         f = 1
-    if inside == 0:
-        f = 1 - f
     flag[i] = f
 
 
 @wp.kernel(enable_backward=False)
-def _scatter_selected(flag: wp.array(dtype=wp.int32), upto: wp.array(dtype=wp.int32),
-                      out: wp.array(dtype=wp.int32)):
+def _scatter_split(flag: wp.array(dtype=wp.int32), upto: wp.array(dtype=wp.int32), with_out: int,
+                   inside: wp.array(dtype=wp.int32), outside: wp.array(dtype=wp.int32)):
     i = wp.tid()
     if flag[i] == 1:
-        out[upto[i] - 1] = i  # upto: the inclusive scan, so this is the i-th selected's slot
+        inside[upto[i] - 1] = i  # upto: the inclusive scan, so this is the i-th selected's slot
+    elif with_out == 1:
+        outside[i - upto[i]] = i  # i + 1 - upto[i] unselected up to i
 
 
 @functools.cache
@@ -61,20 +60,31 @@ def gather(src: wp.array, idx: wp.array, dst: wp.array, n: int | None = None) ->
         wp.launch(gather_kernel(src.dtype), dim=n, inputs=[src, idx, dst], device=src.device)
 
 
-def select_range(x: wp.array, n: int, lo: float, hi: float, *, inside: bool = True) -> wp.array:
-    """Indices (device, int32) of the first n particles with lo <= x < hi (or not)."""
+def split_range(x: wp.array, n: int, lo: float, hi: float, *, outside: bool = True):
+    """Indices (device, int32, ascending) of the first n particles with lo <= x < hi and of the rest.
+
+    One flag kernel, one inclusive scan, one read-back (the scan's last entry) and one scatter for
+    both lists; the second is None unless ``outside``.
+    """
     device = x.device
-    if n == 0:
-        return wp.zeros(0, dtype=wp.int32, device=device)
     flag = wp.empty(n, dtype=wp.int32, device=device)
-    wp.launch(_flag_range, dim=n, inputs=[x, float(lo), float(hi), int(inside), flag], device=device)
     upto = wp.empty(n, dtype=wp.int32, device=device)
-    wp.utils.array_scan(flag, upto, inclusive=True)
-    count = int(upto[n - 1 : n].numpy()[0])  # one read-back: the inclusive scan's last entry
-    out = wp.empty(count, dtype=wp.int32, device=device)
-    if count:
-        wp.launch(_scatter_selected, dim=n, inputs=[flag, upto, out], device=device)
-    return out
+    count = 0
+    if n:
+        wp.launch(_flag_range, dim=n, inputs=[x, float(lo), float(hi), flag], device=device)
+        wp.utils.array_scan(flag, upto, inclusive=True)
+        count = int(upto[n - 1 : n].numpy()[0])
+    ins = wp.empty(count, dtype=wp.int32, device=device)
+    out = wp.empty(n - count, dtype=wp.int32, device=device) if outside else None
+    if n if outside else count:
+        wp.launch(_scatter_split, dim=n, inputs=[flag, upto, int(outside), ins, out if outside else ins],
+                  device=device)
+    return ins, out
+
+
+def select_range(x: wp.array, n: int, lo: float, hi: float) -> wp.array:
+    """Indices (device, int32, ascending) of the first n particles with lo <= x < hi."""
+    return split_range(x, n, lo, hi, outside=False)[0]
 
 
 # Rows: a particle's travelling fields as one float64 row (exact for float32, float64 and int32 values), so
