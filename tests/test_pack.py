@@ -4,18 +4,20 @@ import numpy as np
 import pytest
 import warp as wp
 
-from distsph.halo.pack import pack_rows, row_width, select_range, split_range, unpack_rows
+from distsph.halo.pack import flag_range, pack_rows, row_width, select_range, split, unpack_rows
 from distsph.precision import Precision
 from distsph.state import HALO, MIGRATE, ParticleState
 
 
 @pytest.mark.parametrize("n", [0, 1, 9, 1000])
-def test_split_range_matches_numpy(n):
+def test_selection_matches_numpy(n):
     xs = np.random.default_rng(n).uniform(0.0, 1.0, (n, 3))
     x = wp.array(xs, dtype=wp.vec3d, device="cpu")
     for lo, hi in ((0.3, 0.6), (-1.0, 2.0), (5.0, 6.0), (0.5, 0.5)):
         inside = (xs[:, 0] >= lo) & (xs[:, 0] < hi)
-        ins, out = split_range(x, n, lo, hi)
+        sel = flag_range(x, n, lo, hi)
+        assert sel.count == inside.sum()
+        ins, out = split(sel)
         np.testing.assert_array_equal(ins.numpy(), np.flatnonzero(inside))
         np.testing.assert_array_equal(out.numpy(), np.flatnonzero(~inside))
         np.testing.assert_array_equal(select_range(x, n, lo, hi).numpy(), np.flatnonzero(inside))

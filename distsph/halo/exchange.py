@@ -33,7 +33,7 @@ import numpy as np
 
 from ..decomp.layout import SlabLayout
 from ..state import MIGRATE, ParticleState
-from .pack import compact, gather_to_host, pack_rows, put, select_range, split_range, unpack_rows
+from .pack import compact, flag_range, gather_to_host, pack_rows, put, select_range, split, unpack_rows
 
 _TAG_HALO = 11
 _TAG_FIELD = 12
@@ -58,9 +58,10 @@ class HaloExchange:
         if self.dist.size == 1:
             return 0
         lo, hi = self.layout.bounds(self.dist.rank)
-        keep, leave = split_range(state["x"], state.n_own, lo, hi)
+        sel = flag_range(state["x"], state.n_own, lo, hi)
         outgoing = [None] * self.dist.size
-        if leave.shape[0]:
+        if sel.count < sel.n:  # one read-back decides; nobody leaving costs no scatter
+            keep, leave = split(sel)
             rows = pack_rows(state.arrays, leave, n_state=True)
             dest = self.layout.owner(rows[:, 0])
             for r in np.unique(dest):

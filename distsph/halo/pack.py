@@ -1,13 +1,15 @@
 """Device-side selection, gathering and compaction (no MPI).
 
-``split_range`` finds the particles with ``lo <= x < hi`` and the rest
-with a flag kernel and an inclusive scan; the host reads one count (its last entry). Packing
+``flag_range`` marks the particles with ``lo <= x < hi`` with a flag kernel
+and an inclusive scan; the host reads one count (its last entry), and
+``split`` scatters the indices inside (and, if asked, outside). Packing
 for a send is then a gather by those indices; compaction is a gather of the
 kept ones.
 """
 
 
 import functools
+from typing import NamedTuple
 
 import numpy as np
 import warp as wp
@@ -60,12 +62,17 @@ def gather(src: wp.array, idx: wp.array, dst: wp.array, n: int | None = None) ->
         wp.launch(gather_kernel(src.dtype), dim=n, inputs=[src, idx, dst], device=src.device)
 
 
-def split_range(x: wp.array, n: int, lo: float, hi: float, *, outside: bool = True):
-    """Indices (device, int32, ascending) of the first n particles with lo <= x < hi and of the rest.
+class Selection(NamedTuple):
+    """Which of the first n particles lie in [lo, hi): flags, their inclusive scan, the count inside."""
 
-    One flag kernel, one inclusive scan, one read-back (the scan's last entry) and one scatter for
-    both lists; the second is None unless ``outside``.
-    """
+    flag: wp.array
+    upto: wp.array
+    n: int
+    count: int
+
+
+def flag_range(x: wp.array, n: int, lo: float, hi: float) -> Selection:
+    """Flag the first n particles with lo <= x < hi: one kernel, one scan, one read-back (the count)."""
     device = x.device
     flag = wp.empty(n, dtype=wp.int32, device=device)
     upto = wp.empty(n, dtype=wp.int32, device=device)
@@ -73,18 +80,24 @@ def split_range(x: wp.array, n: int, lo: float, hi: float, *, outside: bool = Tr
     if n:
         wp.launch(_flag_range, dim=n, inputs=[x, float(lo), float(hi), flag], device=device)
         wp.utils.array_scan(flag, upto, inclusive=True)
-        count = int(upto[n - 1 : n].numpy()[0])
-    ins = wp.empty(count, dtype=wp.int32, device=device)
-    out = wp.empty(n - count, dtype=wp.int32, device=device) if outside else None
-    if n if outside else count:
-        wp.launch(_scatter_split, dim=n, inputs=[flag, upto, int(outside), ins, out if outside else ins],
+        count = int(upto[n - 1 : n].numpy()[0])  # the inclusive scan's last entry
+    return Selection(flag, upto, n, count)
+
+
+def split(sel: Selection, *, outside: bool = True) -> tuple:
+    """(inside, outside) indices (device, int32, ascending) of a selection; outside is None unless asked."""
+    device = sel.flag.device
+    ins = wp.empty(sel.count, dtype=wp.int32, device=device)
+    out = wp.empty(sel.n - sel.count, dtype=wp.int32, device=device) if outside else None
+    if sel.n if outside else sel.count:
+        wp.launch(_scatter_split, dim=sel.n, inputs=[sel.flag, sel.upto, int(outside), ins, out if outside else ins],
                   device=device)
     return ins, out
 
 
 def select_range(x: wp.array, n: int, lo: float, hi: float) -> wp.array:
     """Indices (device, int32, ascending) of the first n particles with lo <= x < hi."""
-    return split_range(x, n, lo, hi, outside=False)[0]
+    return split(flag_range(x, n, lo, hi), outside=False)[0]
 
 
 # Rows: a particle's travelling fields as one float64 row (exact for float32, float64 and int32 values), so
