@@ -85,3 +85,12 @@ def test_package_import_does_not_initialise_mpi():
     code = "import sys, distsph, distsph.solver, distsph.cli, distsph.driver; print('mpi4py.MPI' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
     assert out.stdout.strip() == "False", out.stderr
+
+
+def test_shared_gpu_warning_only_when_ranks_outnumber_gpus():
+    from distsph.decomp.distributor import Distributor, shared_gpu_warning
+
+    assert shared_gpu_warning(1, 1) is None and shared_gpu_warning(4, 4) is None and shared_gpu_warning(2, 8) is None
+    msg = shared_gpu_warning(3, 2)
+    assert "3 ranks" in msg and "2 GPU(s)" in msg and "at most 2 rank(s) per node" in msg
+    assert Distributor().local_rank_and_size() == (0, 1)

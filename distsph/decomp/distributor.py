@@ -66,17 +66,25 @@ class Distributor:
         self.comm.Barrier()
 
     # Devices ------------------------------------------------------------------
-    def local_rank(self) -> int:
-        """Rank among the processes of this node (shared-memory sub-communicator)."""
+    def local_rank_and_size(self) -> tuple[int, int]:
+        """This process's rank among the processes of its node, and their number (shared-memory split)."""
         from mpi4py import MPI
 
         node = self.comm.Split_type(MPI.COMM_TYPE_SHARED, key=self.rank)
-        local = node.Get_rank()
+        local, size = node.Get_rank(), node.Get_size()
         node.Free()
-        return local
+        return local, size
+
+    def local_rank(self) -> int:
+        """Rank among the processes of this node."""
+        return self.local_rank_and_size()[0]
 
     def choose_device(self, request: str) -> str:
-        """``cpu`` forces the CPU; ``auto``/``cuda`` map the local rank onto this node's GPUs."""
+        """``cpu`` forces the CPU; ``auto``/``cuda`` map the local rank onto this node's GPUs.
+
+        More ranks on a node than GPUs share cards round-robin, which works but time-slices
+        each card: the node's first rank warns (``shared_gpu_warning``).
+        """
         import warp as wp
 
         if request == "cpu":
@@ -86,7 +94,20 @@ class Distributor:
             if request == "cuda":
                 raise RuntimeError("numerics.device = 'cuda' but Warp sees no CUDA device")
             return "cpu"
-        return f"cuda:{self.local_rank() % n_gpu}"
+        local, size = self.local_rank_and_size()
+        warning = shared_gpu_warning(size, n_gpu)
+        if warning and local == 0:
+            log.warning(warning)
+        return f"cuda:{local % n_gpu}"
+
+
+def shared_gpu_warning(ranks_on_node: int, n_gpu: int) -> str | None:
+    """The warning for more ranks on one node than its GPUs, else None."""
+    if ranks_on_node <= n_gpu:
+        return None
+    return (f"{ranks_on_node} ranks on this node share its {n_gpu} GPU(s): ranks on one card time-slice it "
+            f"and run slower than one rank alone (benchmarks/results/gpu_notes.md, 2026-12-24); "
+            f"start at most {n_gpu} rank(s) per node (mpiexec -n)")
 
 
 class RankFilter(logging.Filter):
