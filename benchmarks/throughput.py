@@ -1,7 +1,7 @@
 """Throughput of the full solver step (a benchmark, not a test).
 
     python benchmarks/throughput.py [--device cuda:0] [--sizes 0.25,1,2.5,5] [--steps 20]
-                                    [--block-sizes 1] [--sizes-2d 0.27] [--precision float32]
+                                    [--block-sizes 1] [--sizes-2d 0.27] [--case-2d CASE] [--precision float32]
                                     [--set KEY=VALUE ...] [--no-reference] [--out FILE.md]
 
 For each target size (millions of particles) it builds the paper's quasi-2D
@@ -18,6 +18,7 @@ fixed reference point for the card.
 """
 
 import argparse
+import functools
 import gc
 import math
 import platform
@@ -49,14 +50,13 @@ def channel_case(n_target: float, precision: str, extra):
                      [f"resolution.delta={delta}", f'numerics.precision="{precision}"', *extra])
 
 
-def channel2d_case(n_target: float, precision: str, extra):
-    """The true 2D channel of cases/solitary_e_2d.toml, delta scaled to reach the size."""
-    base = load_case(ROOT / "cases" / "solitary_e_2d.toml")
+def channel2d_case(n_target: float, precision: str, extra, case=ROOT / "cases" / "solitary_e_2d.toml"):
+    """A true 2D channel (cases/solitary_e_2d.toml unless named), delta scaled to reach the size."""
+    base = load_case(case, extra)
     from distsph.geometry import count_particles
 
-    delta = 0.005 * math.sqrt(count_particles(base) / n_target)
-    return load_case(ROOT / "cases" / "solitary_e_2d.toml",
-                     [f"resolution.delta={delta}", f'numerics.precision="{precision}"', *extra])
+    delta = base.resolution.delta * math.sqrt(count_particles(base) / n_target)  # 2D: count ~ 1 / delta^2
+    return load_case(case, [*extra, f"resolution.delta={delta}", f'numerics.precision="{precision}"'])
 
 
 def block_case(n_target: float, precision: str, extra):
@@ -223,6 +223,8 @@ def main():
     ap.add_argument("--sizes", default="0.25,1,2.5,5")
     ap.add_argument("--block-sizes", default="1")
     ap.add_argument("--sizes-2d", default="", help="true 2D channel sizes [millions]")
+    ap.add_argument("--case-2d", default=str(ROOT / "cases" / "solitary_e_2d.toml"),
+                    help="the 2D case --sizes-2d scales (e.g. cases/solitary_e_2d_wide.toml)")
     ap.add_argument("--steps", type=int, default=20)
     ap.add_argument("--precision", default="float32")
     ap.add_argument("--set", action="append", default=[])
@@ -238,7 +240,7 @@ def main():
             args.y_cells, max(1, math.ceil(delta * args.y_cells / period)))
     rows = []
     for kind, maker, sizes in (("channel", channel_case, args.sizes), ("block", block_case, args.block_sizes),
-                               ("channel 2D", channel2d_case, args.sizes_2d)):
+                               ("channel 2D", functools.partial(channel2d_case, case=args.case_2d), args.sizes_2d)):
         for size in [float(x) for x in sizes.split(",") if x]:
             cfg = maker(size * 1e6, args.precision, args.set)
             r = measure(cfg, args.device, args.steps)
