@@ -77,11 +77,13 @@ def worker(args) -> None:
     prof = cProfile.Profile() if args.profile else None
     dist.comm.Barrier()
     t0 = time.perf_counter()
-    prof and prof.enable()
+    if prof:
+        prof.enable()
     for _ in range(args.steps):
         s.step()
         s.maybe_rebalance()
-    prof and prof.disable()
+    if prof:
+        prof.disable()
     dist.comm.Barrier()
     wall = time.perf_counter() - t0
     if prof:
@@ -110,9 +112,10 @@ def stretch(case: str, sets: list[str], ranks: int) -> list[str]:
 
 
 def run_once(args, ranks: int, out: Path, phases: bool, profile: bool = False) -> dict:
-    exe = Path(sys.executable).parent / "mpiexec"  # the project's MPICH wheel, else the machine's Open MPI
-    launcher = [str(exe)] if exe.exists() else ["mpirun", "--allow-run-as-root", "--oversubscribe"]
-    cmd = [*launcher, "-n", str(ranks), sys.executable, __file__, "--worker", str(out), "--case", args.case,
+    sys.path.insert(0, str(ROOT))
+    from distsph.study.spec import launcher
+
+    cmd = [*launcher(), "-n", str(ranks), sys.executable, __file__, "--worker", str(out), "--case", args.case,
            "--steps", str(args.steps), "--device", args.device] + (["--phases"] if phases else [])
     cmd += ["--profile", args.profile] if profile else []
     sets = args.set + (stretch(args.case, args.set, ranks) if args.mode == "weak" else [])

@@ -23,6 +23,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from distsph.study import spec
+
 ROOT = Path(__file__).resolve().parents[1]
 _spec = importlib.util.spec_from_file_location("gpu_check", ROOT / "benchmarks" / "gpu_check.py")
 gpu_check = importlib.util.module_from_spec(_spec)
@@ -40,17 +42,11 @@ def _cuda_count() -> int:
     return init_warp().get_cuda_device_count()
 
 
-def _mpirun() -> list:
-    """The mpiexec next to the interpreter (the project's MPICH wheel), else the machine's mpirun."""
-    exe = Path(sys.executable).parent / "mpiexec"
-    return [str(exe)] if exe.exists() else ["mpirun", "--allow-run-as-root", "--oversubscribe"]
-
-
 pytestmark = [pytest.mark.gpu, pytest.mark.skipif(_cuda_count() == 0, reason="no CUDA device")]
 
 
 def _run(case: str, prec: str, out: Path, device: str, ranks: int) -> dict:
-    launcher = [*_mpirun(), "-n", str(ranks)] if ranks > 1 else []
+    launcher = [*spec.launcher(), "-n", str(ranks)] if ranks > 1 else []
     gpu_check.run([*launcher, sys.executable, str(gpu_check.SCRIPT), case, str(STEPS), prec, str(out)], device)
     return dict(np.load(out))
 

@@ -75,10 +75,6 @@ class Distributor:
         node.Free()
         return local, size
 
-    def local_rank(self) -> int:
-        """Rank among the processes of this node."""
-        return self.local_rank_and_size()[0]
-
     def choose_device(self, request: str) -> str:
         """``cpu`` forces the CPU; ``auto``/``cuda`` map the local rank onto this node's GPUs.
 

@@ -89,7 +89,8 @@ def split(sel: Selection, *, outside: bool = True) -> tuple:
     device = sel.flag.device
     ins = wp.empty(sel.count, dtype=wp.int32, device=device)
     out = wp.empty(sel.n - sel.count, dtype=wp.int32, device=device) if outside else None
-    if sel.n if outside else sel.count:
+    written = sel.n if outside else sel.count  # the slots the scatter fills
+    if written:
         wp.launch(_scatter_split, dim=sel.n, inputs=[sel.flag, sel.upto, int(outside), ins, out if outside else ins],
                   device=device)
     return ins, out

@@ -183,6 +183,13 @@ def mpiexec() -> Path:
     return Path(sys.executable).parent / "mpiexec"
 
 
+def launcher() -> list[str]:
+    """``mpiexec`` next to sys.executable (the project's MPICH wheel), else the machine's Open MPI ``mpirun``
+    (as root, more ranks than cores: the GPU machine's mpi4py is linked to it)."""
+    exe = mpiexec()
+    return [str(exe)] if exe.exists() else ["mpirun", "--allow-run-as-root", "--oversubscribe"]
+
+
 def make_points(axes: dict, mode: str) -> list[Point]:
     """grid: every combination (first axis slowest); axis: the first values, then one axis at a time."""
     keys, lists = list(axes), list(axes.values())
