@@ -146,3 +146,38 @@ def test_beyond_the_checks_the_finest_run_is_asked_whether_it_tells_c2_from_its_
     assert (row["law"], row["tells_law"]) == (None, None)
     assert acceptance.checks([runs[0], dict(runs[1], rms_soliton=float("nan"))])[0]["law"] is None  # no speeds
     assert "beyond the three checks" not in "\n".join(acceptance.markdown_lines(older))
+
+
+def _speeds(run, t, c_over_c2, depth=0.103, A_over_H=0.25):
+    """``run`` with a speed record: samples at times ``t`` [s], each c = c2 (1 + c_over_c2[k])."""
+    from distsph.analysis import wave
+    c0 = (9.81 * depth) ** 0.5
+    c2 = float(wave.c2(A_over_H, c0))
+    return {**run, "depth_used_m": depth, "c0_m_s": c0,
+            "speeds": {"t_s": list(t), "A_m": [A_over_H * depth] * len(t), "c_m_s": [c2 * (1 + e) for e in c_over_c2]}}
+
+
+def test_a_record_cut_short_is_judged_again_over_the_samples_every_run_shares():
+    # q03h17_2d's record ended at 8.05 s, before the stretch's seventh speed (7.92 s): six samples
+    # against seven; its sigma_II over six is larger than the coarser runs' over seven, but not over six
+    t7 = [3.96, 4.62, 5.28, 5.94, 6.60, 7.26, 7.92]
+    coarse = _speeds(_run("coarse", 0.0173, 0.0026, 0.011, 0.0092), t7, [-0.004, -0.003, 0, 0, 0, 0, 0])
+    fine = _speeds(_run("fine", 0.0087, 0.0020, 0.011, 0.0092), t7[:6], [-0.002, -0.002, 0, 0, 0, 0])
+    (row,) = acceptance.checks([coarse, fine])
+    sh = row["shared"]
+    assert sh["t"] == t7[:6] and sh["falls"] is True
+    c0, c2 = coarse["c0_m_s"], coarse["speeds"]["c_m_s"][-1]  # the last sample lies on c2
+    want = [(sum(e * e for e in es) / 6) ** 0.5 * c2 / c0 for es in ([0.004, 0.003], [0.002, 0.002])]
+    assert abs(sh["sigma_II"][0] - want[0]) < 1e-12 and abs(sh["sigma_II"][1] - want[1]) < 1e-12
+    text = "\n".join(acceptance.markdown_lines([coarse, fine]))
+    assert "over the 6 they all share (t = 3.96, 4.62, 5.28, 5.94, 6.60, 7.26 s)" in text and "(2) yes." in text
+    worse = _speeds(fine, t7[:6], [-0.005, -0.004, 0, 0, 0, 0])
+    assert acceptance.checks([coarse, worse])[0]["shared"]["falls"] is False
+    # the same times (to float64 rounding): nothing to add; a run without speeds: nothing to compare
+    same = _speeds(fine, [v + 1e-9 for v in t7], [0] * 7)
+    assert acceptance.checks([coarse, same])[0]["shared"] is None
+    assert acceptance.checks([coarse, _run("bare", 0.0087, 0.002, 0.011, 0.0092)])[0]["shared"] is None
+    assert "sample times" not in "\n".join(acceptance.markdown_lines([coarse, same]))
+    apart = _speeds(fine, [8.5, 9.0], [0, 0])
+    assert acceptance.checks([coarse, apart])[0]["shared"] == {"t": [], "sigma_II": None, "falls": None}
+    assert "share no sample time" in "\n".join(acceptance.markdown_lines([coarse, apart]))

@@ -35,6 +35,12 @@ and changed sigma_II by +10 and -20 % (docs/results/wide_kernel/ section 24). Ru
 whose gaps differ by more than ``GAP_TOL`` dx are other dam breaks too; a summary
 without the gap (no length or dx) is compared on the extents alone.
 
+A record cut short (a run stopped before ``time.end``, its stretch incomplete) has
+fewer speeds than the others, so its sigma_II pools other samples. Where the runs'
+sample times differ, each row also gives sigma_II over the times every run shares
+(``shared``: eq. 22 on the summaries' own speeds and amplitudes) and check 2 on them;
+the study's check 2 stays the one on each run's whole stretch.
+
 Reads only the summaries (:mod:`report`); it measures nothing.
 """
 
@@ -42,7 +48,10 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from ..geometry import FILL_TOL  # relative spread of a filled extent [-] past which a series is not one experiment
+from . import wave
 from .figures import series
 
 # What a lattice fills of the asked geometry, as the summaries record it [m], and the report's words for it.
@@ -51,6 +60,7 @@ FILLED = (("depth_filled", "still-water depths"), ("column_filled", "column heig
 GAP = ("back_wall_gap_dx", "gaps between their last lattice column and the wall x = L")
 GAP_TOL = 0.1  # [dx]: the spread of back-wall gaps past which two lattices are two experiments
 KEYS = FILLED + (GAP,)  # what one dam break keeps
+T_MATCH = 1e-6  # [s]: sample times closer than this are one sample (the summaries round t_s to float64)
 
 
 def _agree(values: list, key: str = ""):
@@ -101,8 +111,40 @@ def checks(summaries: list) -> list[dict]:
             "filled": filled,
             "agree": agree,
             "experiments": _experiments(runs) if False in agree.values() else [],
+            "shared": _shared_samples(runs, deltas),
         })
     return out
+
+
+def _sample_times(run: dict):
+    """A summary's speed sample times [s] as an array, or None where it records no speeds."""
+    t = (run.get("speeds") or {}).get("t_s")
+    return None if not t else np.asarray(t, dtype=float)
+
+
+def _shared_samples(runs: list, deltas: list):
+    """{t, sigma_II, falls} over the sample times every run of a series has, where their times differ.
+
+    None where every run has the same times, or a run records no speeds (older or made-up summaries);
+    ``t`` [s] is empty and ``sigma_II`` None where the runs share no sample. ``sigma_II`` per run is
+    eq. 22 (:func:`wave.sigma_II`) on the shared samples' speeds and amplitudes, with the run's depth
+    and c0; ``falls`` is check 2 on them.
+    """
+    times = [_sample_times(r) for r in runs]
+    if len(runs) < 2 or any(t is None for t in times):
+        return None
+    if all(len(t) == len(times[0]) and np.allclose(t, times[0], rtol=0.0, atol=T_MATCH) for t in times):
+        return None
+    shared = [t for t in times[0] if all(np.min(np.abs(u - t)) < T_MATCH for u in times[1:])]
+    if not shared:
+        return {"t": [], "sigma_II": None, "falls": None}
+    sig = []
+    for run, t in zip(runs, times):
+        keep = [int(np.argmin(np.abs(t - ts))) for ts in shared]
+        sp = run["speeds"]
+        sig.append(wave.sigma_II(np.asarray(sp["c_m_s"], float)[keep], np.asarray(sp["A_m"], float)[keep],
+                                 run["depth_used_m"], run["c0_m_s"]))
+    return {"t": [float(v) for v in shared], "sigma_II": sig, "falls": _falls(deltas, sig)}
 
 
 def _law_check(finest: dict) -> dict:
@@ -182,9 +224,23 @@ def markdown_lines(summaries: list) -> list:
         half = "" if r["half_gap"] is None else f" ({r['sigma_II'][-1]:.2g} against {r['half_gap']:.2g})"
         lines.append(f"| {r['series']} | {', '.join(r['runs'])} | {sig} | {one} | {_yes(r['falls'])} "
                      f"| {_yes(r['separates'])}{half} |")
+    lines += [_shared_note(r) for r in rows if r["shared"] is not None]
     lines += [_fill_note(r) for r in rows if False in r["agree"].values()]
     lines += [_law_note(r) for r in rows if r["law"] is not None]
     return lines
+
+
+def _shared_note(row: dict) -> str:
+    """A line under the table: the series whose runs' speeds come at other sample times (a record cut
+    short), with sigma_II and check 2 over the times they all share."""
+    sh = row["shared"]
+    if not sh["t"]:
+        return f"\n{row['series']}: the runs' speeds share no sample time, so their sigma_II pool other samples."
+    t = ", ".join(f"{v:.2f}" for v in sh["t"])
+    sig = ", ".join(f"{v:.3g}" for v in sh["sigma_II"])
+    return (f"\n{row['series']}: the runs' speeds come at other sample times (a record cut short), so their "
+            f"sigma_II pool other samples; over the {len(sh['t'])} they all share (t = {t} s), sigma_II is "
+            f"{sig}: (2) {_yes(sh['falls'])}.")
 
 
 def _law_note(row: dict) -> str:
