@@ -1,6 +1,6 @@
 """The report's three checks per resolution series (distsph/analysis/acceptance.py), on made-up summaries."""
 
-from distsph.analysis import acceptance
+from distsph.analysis import acceptance, wave
 
 
 def _run(name, delta, sigma, rms_c1, gap, h=0.17, mach=0.025):
@@ -150,7 +150,6 @@ def test_beyond_the_checks_the_finest_run_is_asked_whether_it_tells_c2_from_its_
 
 def _speeds(run, t, c_over_c2, depth=0.103, A_over_H=0.25):
     """``run`` with a speed record: samples at times ``t`` [s], each c = c2 (1 + c_over_c2[k])."""
-    from distsph.analysis import wave
     c0 = (9.81 * depth) ** 0.5
     c2 = float(wave.c2(A_over_H, c0))
     return {**run, "depth_used_m": depth, "c0_m_s": c0,

@@ -60,7 +60,7 @@ FILLED = (("depth_filled", "still-water depths"), ("column_filled", "column heig
 GAP = ("back_wall_gap_dx", "gaps between their last lattice column and the wall x = L")
 GAP_TOL = 0.1  # [dx]: the spread of back-wall gaps past which two lattices are two experiments
 KEYS = FILLED + (GAP,)  # what one dam break keeps
-T_MATCH = 1e-6  # [s]: sample times closer than this are one sample (the summaries round t_s to float64)
+T_MATCH = 1e-6  # [s]: sample times closer than this are one sample (the summaries' t_s carry float64 rounding)
 
 
 def _agree(values: list, key: str = ""):
@@ -238,9 +238,9 @@ def _shared_note(row: dict) -> str:
         return f"\n{row['series']}: the runs' speeds share no sample time, so their sigma_II pool other samples."
     t = ", ".join(f"{v:.2f}" for v in sh["t"])
     sig = ", ".join(f"{v:.3g}" for v in sh["sigma_II"])
-    return (f"\n{row['series']}: the runs' speeds come at other sample times (a record cut short), so their "
-            f"sigma_II pool other samples; over the {len(sh['t'])} they all share (t = {t} s), sigma_II is "
-            f"{sig}: (2) {_yes(sh['falls'])}.")
+    return (f"\n{row['series']}: the runs' speeds come at other sample times (a record cut short, or another "
+            f"sampling), so their sigma_II pool other samples; over the {len(sh['t'])} they all share "
+            f"(t = {t} s), sigma_II is {sig}: (2) {_yes(sh['falls'])}.")
 
 
 def _law_note(row: dict) -> str:
