@@ -1,0 +1,44 @@
+"""benchmarks/study_table.py: every number of docs/solitary_study.md's table is that of a committed summary."""
+
+import importlib.util
+
+import pytest
+
+from conftest import ROOT
+
+
+@pytest.fixture(scope="module")
+def table():
+    spec = importlib.util.spec_from_file_location("study_table", ROOT / "benchmarks" / "study_table.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    header, rows = module.read_table(ROOT / "docs" / "solitary_study.md")
+    return module, header, rows, module.load_all(ROOT / "docs" / "results")
+
+
+def test_every_row_of_the_study_table_holds_in_one_summary(table):
+    module, header, rows, by_name = table
+    assert len(rows) >= 35 and header[1] == "run"
+    for row in rows:
+        name = row[1].replace("*", "").split()[0]
+        where, wrong = module.check_row(header, row, by_name.get(name, []))
+        assert wrong == [] and where.endswith(f"summary_{name}.json"), (name, wrong)
+
+
+def test_a_number_off_by_more_than_its_last_digit_is_named(table):
+    module, header, rows, by_name = table
+    row = next(r for r in rows if r[1].startswith("q03h17_2d"))
+    col = header.index("sigma_II")
+    assert row[col] == "0.00290"
+    for shown, holds in (("0.0029", True), ("0.00291", False), ("0.0030", False)):
+        changed = row[:col] + [shown] + row[col + 1:]
+        where, wrong = module.check_row(header, changed, by_name["q03h17_2d"])
+        assert (wrong == []) is holds, shown
+        if not holds:
+            assert where is None and wrong[0][:2] == ("sigma_II", shown)
+    own = header.index("own error [%]")  # q03h17_2d's: 0.0252 %, paired with sgn_h17_l396
+    assert module.check_row(header, row[:own] + ["0.031"] + row[own + 1:], by_name["q03h17_2d"])[1][0][0] == \
+        "own error [%]"
+    assert module.check_row(header, row, [])[1] == [("run", row[1], "no summary of this name")]
+    assert (module.agrees("1,220", 1220.18), module.agrees("1,220", 1221.0), module.agrees("", 3.0)) == \
+        (True, False, None)
