@@ -180,3 +180,22 @@ def test_a_record_cut_short_is_judged_again_over_the_samples_every_run_shares():
     apart = _speeds(fine, [8.5, 9.0], [0, 0])
     assert acceptance.checks([coarse, apart])[0]["shared"] == {"t": [], "sigma_II": None, "falls": None}
     assert "share no sample time" in "\n".join(acceptance.markdown_lines([coarse, apart]))
+
+
+def test_beyond_the_checks_the_schemes_own_error_is_asked_to_fall():
+    # series B's smaller column: sigma_II 0.00262, 0.00255, 0.00290 while the own error falls 0.062, 0.032, 0.025 %
+    own = {"coarse": 0.00062, "mid": 0.00032, "fine": 0.00025}
+    runs = [{**_run(n, d, s, 0.011, 0.0094), "vs_sgn": {"rms": own[n]}}
+            for n, d, s in (("coarse", 0.0173, 0.00262), ("mid", 0.0087, 0.00255), ("fine", 0.0058, 0.00290))]
+    (row,) = acceptance.checks(runs)
+    assert (row["falls"], row["own"], row["own_falls"]) == (False, [0.00062, 0.00032, 0.00025], True)
+    text = "\n".join(acceptance.markdown_lines(runs))
+    assert ("all runs, beyond the three checks: the scheme's own error (the speeds' settling less their SGN "
+            "reference's, RMS) is 0.062, 0.032, 0.025 % from the largest delta to the smallest: falls with "
+            "delta: yes.") in text
+    rising = [dict(r, vs_sgn={"rms": v}) for r, v in zip(runs, (0.0077, 0.0180, 0.0196))]  # series B, larger
+    assert acceptance.checks(rising)[0]["own_falls"] is False
+    unpaired = [runs[0], dict(runs[1], vs_sgn=None), runs[2]]
+    (row,) = acceptance.checks(unpaired)
+    assert (row["own"][1], row["own_falls"]) == (None, None)
+    assert "own error" not in "\n".join(acceptance.markdown_lines(unpaired))

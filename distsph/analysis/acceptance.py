@@ -41,6 +41,13 @@ sample times differ, each row also gives sigma_II over the times every run share
 (``shared``: eq. 22 on the summaries' own speeds and amplitudes) and check 2 on them;
 the study's check 2 stays the one on each run's whole stretch.
 
+Where every run of a series is paired with an SGN reference of its dam break
+(settling.py), each row also asks check 2 of the scheme's own error, the RMS of
+the speeds' settling less the reference's (``own``, ``own_falls``): sigma_II
+pools that error with the forming wave's settling, which no finer lattice
+removes, so sigma_II can stop falling while the scheme still converges
+(docs/results/wide_kernel/ section 28). Not one of the study's checks.
+
 Reads only the summaries (:mod:`report`); it measures nothing.
 """
 
@@ -112,8 +119,16 @@ def checks(summaries: list) -> list[dict]:
             "agree": agree,
             "experiments": _experiments(runs) if False in agree.values() else [],
             "shared": _shared_samples(runs, deltas),
+            **_own_error(runs, deltas),
         })
     return out
+
+
+def _own_error(runs: list, deltas: list) -> dict:
+    """{own, own_falls}: each run's own error (``vs_sgn``'s RMS [-], None unpaired), coarse to fine, and
+    whether it falls at every step (None where a run is unpaired or a check 2 cannot be judged)."""
+    own = [(r.get("vs_sgn") or {}).get("rms") for r in runs]
+    return {"own": own, "own_falls": None if None in own else _falls(deltas, own)}
 
 
 def _sample_times(run: dict):
@@ -227,7 +242,16 @@ def markdown_lines(summaries: list) -> list:
     lines += [_shared_note(r) for r in rows if r["shared"] is not None]
     lines += [_fill_note(r) for r in rows if False in r["agree"].values()]
     lines += [_law_note(r) for r in rows if r["law"] is not None]
+    lines += [_own_note(r) for r in rows if r["own_falls"] is not None]
     return lines
+
+
+def _own_note(row: dict) -> str:
+    """A line under the table: does the scheme's own error (less the SGN reference's settling) fall?"""
+    own = ", ".join(f"{100 * v:.3g}" for v in row["own"])
+    return (f"\n{row['series']}, beyond the three checks: the scheme's own error (the speeds' settling less "
+            f"their SGN reference's, RMS) is {own} % from the largest delta to the smallest: falls with delta: "
+            f"{_yes(row['own_falls'])}.")
 
 
 def _shared_note(row: dict) -> str:
