@@ -36,7 +36,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from distsph.analysis.report import load_summary  # noqa: E402
-from distsph.analysis.settling import pair_with_sgn  # noqa: E402
+from distsph.analysis.settling import own_error, pair_with_sgn  # noqa: E402
 
 SECTION = "## The runs"
 
@@ -96,11 +96,9 @@ def load_all(results: Path) -> dict:
     references = [s for s in summaries if s.get("model") == "SGN"]
     by_name = {}
     for s in summaries:
-        own = [s["vs_sgn"]["rms"]] if (s.get("vs_sgn") or {}).get("rms") is not None else []
         paired = dict(s)
         pair_with_sgn([paired] + references)
-        if (paired.get("vs_sgn") or {}).get("rms") is not None:
-            own.append(paired["vs_sgn"]["rms"])
+        own = [v for v in (own_error(s), own_error(paired)) if v is not None]
         by_name.setdefault(s["name"], []).append(dict(s, own=[100.0 * v for v in own]))
     return by_name
 

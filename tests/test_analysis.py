@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from distsph.analysis import acceptance, figures, report, synthetic, wave
+from distsph.analysis import acceptance, figures, report, settling, synthetic, wave
 
 H, L, DELTA, DX, T_S, G = 0.103, 10.13, 0.005, 0.0019555, 0.033, 9.81
 C0 = np.sqrt(G * H)
@@ -386,7 +386,7 @@ def test_fig5_draws_one_series_per_column_and_scheme():
     assert list(figures.series(runs[:2])) == ["all runs"]
     assert len(figures._fig5(runs).axes[0].lines) == 4
     runs[0]["vs_sgn"], runs[1]["vs_sgn"] = {"rms": 0.0007}, {"rms": 0.0003}  # paired with an SGN reference
-    assert figures.series(runs, figures._scheme_error) == {"H' = 0.17 m, mach 0.05": [(8.7, 0.0003), (17.0, 0.0007)]}
+    assert figures.series(runs, settling.own_error) == {"H' = 0.17 m, mach 0.05": [(8.7, 0.0003), (17.0, 0.0007)]}
     ax = figures._fig5(runs).axes[0]
     assert len(ax.lines) == 5 and ax.lines[-1].get_linestyle() == "--"
 

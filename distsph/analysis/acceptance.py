@@ -60,6 +60,7 @@ import numpy as np
 from ..geometry import FILL_TOL  # relative spread of a filled extent [-] past which a series is not one experiment
 from . import wave
 from .figures import series
+from .settling import common_samples, own_error
 
 # What a lattice fills of the asked geometry, as the summaries record it [m], and the report's words for it.
 FILLED = (("depth_filled", "still-water depths"), ("column_filled", "column heights"),
@@ -67,7 +68,6 @@ FILLED = (("depth_filled", "still-water depths"), ("column_filled", "column heig
 GAP = ("back_wall_gap_dx", "gaps between their last lattice column and the wall x = L")
 GAP_TOL = 0.1  # [dx]: the spread of back-wall gaps past which two lattices are two experiments
 KEYS = FILLED + (GAP,)  # what one dam break keeps
-T_MATCH = 1e-6  # [s]: sample times closer than this are one sample (the summaries' t_s carry float64 rounding)
 
 
 def _agree(values: list, key: str = ""):
@@ -127,7 +127,7 @@ def checks(summaries: list) -> list[dict]:
 def _own_error(runs: list, deltas: list) -> dict:
     """{own, own_falls}: each run's own error (``vs_sgn``'s RMS [-], None unpaired), coarse to fine, and
     whether it falls at every step (None where a run is unpaired or a check 2 cannot be judged)."""
-    own = [(r.get("vs_sgn") or {}).get("rms") for r in runs]
+    own = [own_error(r) for r in runs]
     return {"own": own, "own_falls": None if None in own else _falls(deltas, own)}
 
 
@@ -148,14 +148,16 @@ def _shared_samples(runs: list, deltas: list):
     times = [_sample_times(r) for r in runs]
     if len(runs) < 2 or any(t is None for t in times):
         return None
-    if all(len(t) == len(times[0]) and np.allclose(t, times[0], rtol=0.0, atol=T_MATCH) for t in times):
+    shared = times[0]
+    for t in times[1:]:
+        shared = shared[common_samples(shared, t)[0]]
+    if all(len(t) == len(shared) for t in times):  # every run has the shared times and no other
         return None
-    shared = [t for t in times[0] if all(np.min(np.abs(u - t)) < T_MATCH for u in times[1:])]
-    if not shared:
+    if not len(shared):
         return {"t": [], "sigma_II": None, "falls": None}
     sig = []
     for run, t in zip(runs, times):
-        keep = [int(np.argmin(np.abs(t - ts))) for ts in shared]
+        keep = common_samples(t, shared)[0]
         sp = run["speeds"]
         sig.append(wave.sigma_II(np.asarray(sp["c_m_s"], float)[keep], np.asarray(sp["A_m"], float)[keep],
                                  run["depth_used_m"], run["c0_m_s"]))

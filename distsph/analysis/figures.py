@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from . import wave
+from .settling import own_error
 
 DPI = 100
 GAUGE_FROM_RIGHT = 4.0
@@ -177,11 +178,6 @@ def _sigma_II(summary: dict):
     return summary["sigma_II"]
 
 
-def _scheme_error(summary: dict):
-    """The RMS of an SPH run's settling less its SGN reference's (settling.py), or None unpaired."""
-    return (summary.get("vs_sgn") or {}).get("rms")
-
-
 def series(summaries: list, value=_sigma_II) -> dict:
     """{label: [(delta [mm], value)]}: one series per column height H' and scheme (``summary["scheme"]``).
 
@@ -237,7 +233,7 @@ def _fig5(summaries: list):
     if marked:
         d, sig = np.array(marked).T
         ax.plot(d, sig, "x", color="red", ms=10, ls="none", label="another dam break than the finest run")
-    errors = series(summaries, _scheme_error)
+    errors = series(summaries, own_error)
     for label, points in errors.items():
         d, err = np.array(points).T
         ax.plot(d, err, "o--", mfc="none", label=f"{label}: own error")

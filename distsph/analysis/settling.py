@@ -33,6 +33,8 @@ records them (``column_filled``), else the nominal H' (a nominal 0.17 m beside a
 dx 7.93 mm the lattice fills 0.1665 m, 2 % under the nominal: only the filled heights pair it."""
 MIN_SHARED = 4
 """Fewest sample times two records must share to pair where neither record's times hold the other's."""
+T_MATCH = 1e-6
+"""[s]: sample times closer than this are one sample (the summaries' t_s carry float64 rounding)."""
 
 
 def pair_with_sgn(summaries: list) -> None:
@@ -76,13 +78,22 @@ def _shared(t: list, t_ref: list):
     10.56 s and the SPH crest from 7.92 to 11.22 s (5 of 6 shared). Records
     sampled at other times, or sharing less, do not pair.
     """
-    t, t_ref = np.asarray(t, float), np.asarray(t_ref, float)
-    close = np.abs(t[:, None] - t_ref[None, :]) <= 1e-6
-    mine, theirs = np.nonzero(close)
-    shorter = min(t.size, t_ref.size)
+    mine, theirs = common_samples(t, t_ref)
+    shorter = min(len(t), len(t_ref))
     held = mine.size == shorter
     enough = mine.size >= MIN_SHARED and 3 * mine.size >= 2 * shorter
     return (mine, theirs) if mine.size and (held or enough) else None
+
+
+def common_samples(t, t_ref) -> tuple:
+    """(indices into t, indices into t_ref) of the sample times [s] the two share (within T_MATCH)."""
+    t, t_ref = np.asarray(t, float), np.asarray(t_ref, float)
+    return np.nonzero(np.abs(t[:, None] - t_ref[None, :]) <= T_MATCH)
+
+
+def own_error(summary: dict) -> float | None:
+    """The scheme's own error of a summary, the RMS of its ``vs_sgn`` [-] (None: not paired)."""
+    return (summary.get("vs_sgn") or {}).get("rms")
 
 
 def _finite(value) -> float | None:
