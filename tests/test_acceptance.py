@@ -183,10 +183,10 @@ def test_a_record_cut_short_is_judged_again_over_the_samples_every_run_shares():
 
 
 def test_beyond_the_checks_the_schemes_own_error_is_asked_to_fall():
-    # series B's smaller column: sigma_II 0.00262, 0.00255, 0.00290 while the own error falls 0.062, 0.032, 0.025 %
+    # series B's smaller column: sigma_II 0.00262, 0.00255, 0.00269 while the own error falls 0.062, 0.032, 0.025 %
     own = {"coarse": 0.00062, "mid": 0.00032, "fine": 0.00025}
     runs = [{**_run(n, d, s, 0.011, 0.0094), "vs_sgn": {"rms": own[n]}}
-            for n, d, s in (("coarse", 0.0173, 0.00262), ("mid", 0.0087, 0.00255), ("fine", 0.0058, 0.00290))]
+            for n, d, s in (("coarse", 0.0173, 0.00262), ("mid", 0.0087, 0.00255), ("fine", 0.0058, 0.00269))]
     (row,) = acceptance.checks(runs)
     assert (row["falls"], row["own"], row["own_falls"]) == (False, [0.00062, 0.00032, 0.00025], True)
     text = "\n".join(acceptance.markdown_lines(runs))

@@ -29,14 +29,14 @@ def test_a_number_off_by_more_than_its_last_digit_is_named(table):
     module, header, rows, by_name = table
     row = next(r for r in rows if r[1].startswith("q03h17_2d"))
     col = header.index("sigma_II")
-    assert row[col] == "0.00290"
-    for shown, holds in (("0.0029", True), ("0.00291", False), ("0.0030", False)):
+    assert row[col] == "0.00269"
+    for shown, holds in (("0.0027", True), ("0.00270", False), ("0.0026", False)):
         changed = row[:col] + [shown] + row[col + 1:]
         where, wrong = module.check_row(header, changed, by_name["q03h17_2d"])
         assert (wrong == []) is holds, shown
         if not holds:
             assert where is None and wrong[0][:2] == ("sigma_II", shown)
-    own = header.index("own error [%]")  # q03h17_2d's: 0.0252 %, paired with sgn_h17_l396
+    own = header.index("own error [%]")  # q03h17_2d's: 0.0247 %, paired with sgn_h17_l396
     assert module.check_row(header, row[:own] + ["0.031"] + row[own + 1:], by_name["q03h17_2d"])[1][0][0] == \
         "own error [%]"
     assert module.check_row(header, row, [])[1] == [("run", row[1], "no summary of this name")]
