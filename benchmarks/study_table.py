@@ -1,11 +1,13 @@
-"""Check the solitary study's table against the summaries it is copied from.
+"""Check the solitary study's tables against the summaries they are copied from.
 
 ``docs/solitary_study.md`` ("## The runs") gathers every run of issue 5 in one
-table, each number said to come from a ``summary_*.json`` under
-``docs/results/``. Copied by hand over many sessions, a number can drift from
-its source. This script reads the table, finds every committed summary of each
-row's run (by name), and checks each numeric cell against it at the precision
-the cell shows (0.0026 holds 0.00255 to 0.00265):
+table, and ``README.md`` the wide kernel's runs in the paper's stretch in
+another (under "The wide kernel in 2D"), each number said to come from a
+``summary_*.json`` under ``docs/results/``. Copied by hand over many sessions,
+a number can drift from its source. This script reads each table, finds every
+committed summary of each row's run (by name, the ``run`` column), and checks
+each numeric cell against it at the precision the cell shows (0.0026 holds
+0.00255 to 0.00265); a column of another header is not checked:
 
     column [m]          column_height (as asked)
     dx [mm]             dx x 1000
@@ -39,6 +41,7 @@ from distsph.analysis.report import load_summary  # noqa: E402
 from distsph.analysis.settling import own_error, pair_with_sgn  # noqa: E402
 
 SECTION = "## The runs"
+TABLES = (("docs/solitary_study.md", SECTION), ("README.md", "- The wide kernel in 2D ("))  # (file, line the table follows)
 
 
 def _half(s):
@@ -60,17 +63,23 @@ CELLS = {
 OWN = "own error [%]"
 
 
-def read_table(doc: Path) -> tuple[list, list]:
-    """(header, rows) of the first Markdown table after SECTION; each row a list of cell strings."""
+def read_table(doc: Path, marker: str = SECTION) -> tuple[list, list]:
+    """(header, rows) of the first Markdown table (indented or not) after the first line that starts with
+    ``marker``; each row a list of cell strings."""
     lines = doc.read_text().splitlines()
-    start = lines.index(SECTION)
+    start = next(i for i, line in enumerate(lines) if line.strip().startswith(marker))
     table = []
     for line in lines[start + 1:]:
-        if line.startswith("|"):
+        if line.strip().startswith("|"):
             table.append([c.strip() for c in line.strip().strip("|").split("|")])
         elif table:
             break
     return table[0], [r for r in table[2:] if len(r) == len(table[0])]
+
+
+def run_name(header: list, row: list) -> str:
+    """The row's run: the first word of its ``run`` cell (bold marks and notes after it dropped)."""
+    return row[header.index("run")].replace("*", "").split()[0]
 
 
 def agrees(cell: str, value) -> bool | None:
@@ -117,25 +126,26 @@ def check_row(header: list, row: list, candidates: list) -> tuple[str | None, li
             return s["summary_file"], []
         if best is None or len(wrong) < len(best):
             best = wrong
-    return None, best or [("run", row[1], "no summary of this name")]
+    return None, best or [("run", row[header.index("run")], "no summary of this name")]
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--doc", type=Path, default=ROOT / "docs" / "solitary_study.md")
-    ap.add_argument("--results", type=Path, default=ROOT / "docs" / "results")
+    ap.add_argument("--root", type=Path, default=ROOT, help="checkout whose TABLES and docs/results are read")
     args = ap.parse_args(argv)
-    header, rows = read_table(args.doc)
-    by_name = load_all(args.results)
-    bad = 0
-    print("| run | summary that holds every cell | mismatches |\n| --- | --- | --- |")
-    for row in rows:
-        name = row[1].replace("*", "").split()[0]
-        where, wrong = check_row(header, row, by_name.get(name, []))
-        bad += bool(wrong)
-        shown = Path(where).relative_to(ROOT) if where and Path(where).is_relative_to(ROOT) else where
-        print(f"| {name} | {shown or '-'} | {'; '.join(f'{c} {v!r}: found {f}' for c, v, f in wrong)} |")
-    print(f"\n{len(rows) - bad} of {len(rows)} rows hold in a summary")
+    by_name = load_all(args.root / "docs" / "results")
+    bad = total = 0
+    print("| table | run | summary that holds every cell | mismatches |\n| --- | --- | --- | --- |")
+    for doc, marker in TABLES:
+        header, rows = read_table(args.root / doc, marker)
+        for row in rows:
+            name = run_name(header, row)
+            where, wrong = check_row(header, row, by_name.get(name, []))
+            bad += bool(wrong)
+            total += 1
+            shown = Path(where).relative_to(args.root) if where and Path(where).is_relative_to(args.root) else where
+            print(f"| {doc} | {name} | {shown or '-'} | {'; '.join(f'{c} {v!r}: found {f}' for c, v, f in wrong)} |")
+    print(f"\n{total - bad} of {total} rows hold in a summary")
     return 1 if bad else 0
 
 

@@ -1,4 +1,5 @@
-"""benchmarks/study_table.py: every number of docs/solitary_study.md's table is that of a committed summary."""
+"""benchmarks/study_table.py: every number of docs/solitary_study.md's table, and of README.md's wide-kernel
+table, is that of a committed summary."""
 
 import importlib.util
 
@@ -20,9 +21,24 @@ def test_every_row_of_the_study_table_holds_in_one_summary(table):
     module, header, rows, by_name = table
     assert len(rows) >= 35 and header[1] == "run"
     for row in rows:
-        name = row[1].replace("*", "").split()[0]
+        name = module.run_name(header, row)
         where, wrong = module.check_row(header, row, by_name.get(name, []))
         assert wrong == [] and where.endswith(f"summary_{name}.json"), (name, wrong)
+
+
+def test_every_row_of_the_readme_wide_kernel_table_holds_in_one_summary(table):
+    module, _, _, by_name = table
+    (doc, marker), = [t for t in module.TABLES if t[0] == "README.md"]
+    header, rows = module.read_table(ROOT / doc, marker)
+    assert len(rows) >= 13 and header[0] == "run" and "wall [s]" in header
+    for row in rows:
+        where, wrong = module.check_row(header, row, by_name.get(module.run_name(header, row), []))
+        assert wrong == [], (row[0], wrong)
+    # the H100 run of q10h24_2d took 117.465 s (mach_dx396_h24): 118, as the table once said, is named
+    row = next(r for r in rows if r[0] == "q10h24_2d" and r[header.index("card")] == "H100")
+    wall = header.index("wall [s]")
+    where, wrong = module.check_row(header, row[:wall] + ["118"] + row[wall + 1:], by_name["q10h24_2d"])
+    assert where is None and [w[:2] for w in wrong] == [("wall [s]", "118")]
 
 
 def test_a_number_off_by_more_than_its_last_digit_is_named(table):
