@@ -43,12 +43,14 @@ from .walls import make_wall_accel
 
 def make_derivative_kernel(scalar, *, walls: tuple[str, ...], diffusion: str, reach: int = 1,
                            periodic_y: bool = False, mirror: bool = False, max_registers: int = 0,
-                           packed: bool = False, viscosity: bool = False):
+                           packed: bool = False, viscosity: bool = False, fast_math: bool = False):
     """The derivative kernel; ``walls`` are the penalty walls, ``mirror`` adds the ghost-wall pairs.
 
     ``max_registers`` > 0 caps the registers per thread on CUDA (``__maxnreg__``;
     ``numerics.cuda_max_registers``); the CPU build ignores it. ``packed`` reads the
-    neighbours' positions relative to the grid origin (``numerics.pair_positions``).
+    neighbours' positions relative to the grid origin (``numerics.pair_positions``). ``fast_math``
+    builds the kernel's module with nvcc's ``--use_fast_math`` (``numerics.fast_math``: approximate
+    division, square root and exp); Warp's CPU build ignores it.
     """
     S = scalar
     V = wp.types.vector(3, S)
@@ -70,7 +72,8 @@ def make_derivative_kernel(scalar, *, walls: tuple[str, ...], diffusion: str, re
     with_mirror = mirror
     with_viscosity = viscosity
 
-    @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=max_registers or None)
+    @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=max_registers or None,
+               module_options={"fast_math": bool(fast_math)})
     def derivatives(p: P, grid: Grid, nb: Nb, x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=V),
                     drho: wp.array(dtype=S), grad: wp.array(dtype=V),
                     acc: wp.array(dtype=V), ddrho: wp.array(dtype=S), dt_min: wp.array(dtype=S), mir: Mirrors,

@@ -27,12 +27,13 @@ from .params import params_struct
 
 def make_gradient_kernel(scalar, *, reach: int = 1, dim: int = 3, periodic_y: bool = False,
                          mirror: bool = False, max_registers: int = 0,
-                         packed: bool = False):
+                         packed: bool = False, fast_math: bool = False):
     """The gradient kernel; ``mirror`` adds the pairs with mirror images across the walls.
 
     ``max_registers`` > 0 caps the registers per thread on CUDA (``__maxnreg__``;
     ``numerics.cuda_max_registers``); the CPU build ignores it. ``packed`` reads the
-    neighbours' positions relative to the grid origin (``numerics.pair_positions``).
+    neighbours' positions relative to the grid origin (``numerics.pair_positions``). ``fast_math``:
+    as ``forces.make_derivative_kernel``'s (``numerics.fast_math``; CUDA builds only).
     """
     with_mirror = mirror
     S = scalar
@@ -47,7 +48,8 @@ def make_gradient_kernel(scalar, *, reach: int = 1, dim: int = 3, periodic_y: bo
     width, row_range, row_origin = make_row_range(reach, periodic_y)
     row_point, pair, pair_drho, pair_x = make_pair_access(scalar, packed)
 
-    @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=max_registers or None)
+    @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=max_registers or None,
+               module_options={"fast_math": bool(fast_math)})
     def renormalized_gradient(p: P, grid: Grid, nb: Nb, x: wp.array(dtype=wp.vec3d), drho: wp.array(dtype=S),
                               grad: wp.array(dtype=V),
                               n_fallback: wp.array(dtype=wp.int32), mir: Mirrors):

@@ -125,6 +125,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
                               "relative to the rank's grid origin packed with drho in the arithmetic precision "
                               "(one load per candidate; in float32 differences good to ~6e-8 of the slab's extent)",
                               choices=("float64", "relative")),
+        "fast_math": Key(False, bool, "build the two neighbour kernels with nvcc's --use_fast_math on a GPU "
+                         "(approximate division, sqrt and exp; its speed and accuracy: benchmarks/results/"
+                         "gpu_notes.md); the CPU build ignores it"),
         "reorder_every": Key(20, int, "sort owned particles by cell every this many steps (0: never)", 0, 10**9),
         "det_threshold": Key(0.01, float, "renormalisation fallback: det(M_i) below this uses L_i = I "
                              "(a full support has det(M) ~ 1, a free surface ~ 0.5, a fluid corner 0.03-0.1)", 0.0, 1.0),

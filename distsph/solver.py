@@ -94,11 +94,14 @@ class Solver:
         penalty = walls if cfg.wall_contact > 0.0 else ()  # with mirrored walls: the backstop (walls.py)
         regs = cfg.numerics.cuda_max_registers
         packed = self.packed_pairs = cfg.numerics.pair_positions == "relative"
+        fast = cfg.numerics.fast_math
+        if fast and not str(self.device).startswith("cuda") and self.dist.rank == 0:
+            log.warning("numerics.fast_math is set, but Warp's CPU build ignores it: the kernels are built without")
         self.k_deriv = make_derivative_kernel(S, walls=penalty, diffusion=mode, reach=reach, periodic_y=periodic_y,
                                               mirror=mirror, max_registers=regs, packed=packed,
-                                              viscosity=cfg.physics.viscosity == "artificial")
+                                              viscosity=cfg.physics.viscosity == "artificial", fast_math=fast)
         self.k_grad = (make_gradient_kernel(S, reach=reach, dim=cfg.dim, periodic_y=periodic_y, mirror=mirror,
-                                            max_registers=regs, packed=packed)
+                                            max_registers=regs, packed=packed, fast_math=fast)
                        if mode == "renormalized" else None)
         self.k_predict, self.k_correct = make_integrator(S, walls)
         self.k_wall = make_wall_force_kernel(S, penalty)

@@ -391,6 +391,20 @@ def test_fig5_draws_one_series_per_column_and_scheme():
     assert len(ax.lines) == 5 and ax.lines[-1].get_linestyle() == "--"
 
 
+def test_fast_math_off_is_the_scheme_of_a_run_made_before_the_key_and_on_is_another():
+    """numerics.fast_math joins the scheme (a series holds it fixed) only where it is on: a run made before the
+    key existed and one made with its default are one series."""
+    old = {"physics": {"mach": 0.025}, "numerics": {"precision": "float32"}}
+    default = {"physics": {"mach": 0.025}, "numerics": {"precision": "float32", "fast_math": False}}
+    fast = {"physics": {"mach": 0.025}, "numerics": {"precision": "float32", "fast_math": True}}
+    assert report.scheme_of(old) == report.scheme_of(default) == {"physics.mach": 0.025,
+                                                                  "numerics.precision": "float32"}
+    assert report.scheme_of(fast) == {**report.scheme_of(old), "numerics.fast_math": True}
+    runs = [{"name": n, "delta": d, "sigma_II": 0.003, "column_height": 0.17, "scheme": report.scheme_of(c)}
+            for n, d, c in (("a", 0.017, old), ("b", 0.0087, default), ("c", 0.0087, fast))]
+    assert sorted(len(v) for v in figures.series(runs).values()) == [1, 2]
+
+
 def test_analyze_one_run_defaults_to_its_analysis_folder(tmp_path):
     rec = synthetic.soliton_record(amplitude=0.04, delta=0.01, dx=0.0039, duration=1.5)
     _write_run(tmp_path / "one", rec, meta=False)

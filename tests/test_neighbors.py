@@ -155,6 +155,26 @@ def test_relative_pair_positions_match_float64_ones(wp):
         assert 0.0 < np.abs(rel32 - ref).max() < 1e-5
 
 
+def test_fast_math_builds_the_two_pair_kernels_so_and_the_cpu_build_ignores_it(wp, caplog):
+    """numerics.fast_math reaches the module options of exactly the two neighbour kernels (nvcc's
+    --use_fast_math on a GPU); Warp's CPU build ignores the option, so there the dam break is bit for bit."""
+    def run(fast):
+        s = Solver(dam_break(numerics={"fast_math": fast}), Distributor(), "cpu")
+        s.populate()
+        for _ in range(10):
+            s.step()
+        order = np.argsort(s.state["gid"].numpy()[: s.state.n_own])
+        flags = (s.k_deriv.module.options["fast_math"], s.k_grad.module.options["fast_math"],
+                 s.k_predict.module.options["fast_math"])
+        return s.state["x"].numpy()[: s.state.n_own][order], flags
+
+    off, flags_off = run(False)
+    on, flags_on = run(True)
+    assert flags_off == (False, False, False) and flags_on == (True, True, False)
+    np.testing.assert_array_equal(on, off)
+    assert sum("fast_math is set, but Warp's CPU build ignores it" in r.getMessage() for r in caplog.records) == 1
+
+
 def test_support_options_set_the_neighbour_count_and_the_smoothing_length(wp):
     """resolution.neighbours N sets the lattice (an interior particle counts N to 1.2 N within delta: fewer
     neighbours, fewer pairs to evaluate) and resolution.support = delta/h the kernel's width, which stays

@@ -173,8 +173,11 @@ def back_wall_gap(s: dict) -> float | None:
 
 SCHEME_KEYS = {"physics": None, "walls": None, "resolution": ("neighbours", "support"),
                "time": ("cfl", "closing_softening", "dt_min_ratio"), "domain": ("dimension",),
-               "numerics": ("precision",)}
+               "numerics": ("precision", "fast_math")}
 """What a resolution series holds fixed: these config sections (None: all of the section's keys)."""
+SCHEME_OMITTED_AT = {"numerics.fast_math": False}
+"""Keys newer than most runs: left out of a scheme at these values, so a run made before the key existed and
+one made with its default are one scheme."""
 
 
 def scheme_of(config: dict) -> dict | None:
@@ -185,8 +188,10 @@ def scheme_of(config: dict) -> dict | None:
     for section, keys in SCHEME_KEYS.items():
         table = config.get(section, {})
         for key in keys or sorted(table):
-            if key in table:
-                out[f"{section}.{key}"] = table[key]
+            name = f"{section}.{key}"
+            at_omitted = name in SCHEME_OMITTED_AT and table.get(key) == SCHEME_OMITTED_AT[name]
+            if key in table and not at_omitted:
+                out[name] = table[key]
     return out
 
 
