@@ -4,6 +4,7 @@
     python benchmarks/solitary_batch.py start ROOT --runs FILE        (one NAME=CASE@... per line)
     python benchmarks/solitary_batch.py start ROOT --runs FILE --serial --deadline SECONDS [--resume] [--only A,B]
     python benchmarks/solitary_batch.py wait ROOT [--for SECONDS] [--ckpt] --out DIR
+    python benchmarks/solitary_batch.py unpack ROOT CALL_DIR [CALL_DIR ...] [--only A,B]
 
 ``start`` launches one ``distsph run`` per NAME in its own process session (so that
 a lent machine's call may return while the runs go on), logging to ROOT/NAME.log,
@@ -14,6 +15,12 @@ whose log says done and continues the others from their checkpoints. ``wait`` po
 later ``distsph analyze`` needs (run.h5, config.toml, log; the newest checkpoint of
 a run still going or stopped at its wall limit) into DIR/results.tar.gz and, per
 unfinished run, DIR/ckpt_NAME.tar (kept under 16 MiB a file when it fits).
+``unpack`` is the way back, on the machine the results come to: the folders
+that calls returned (each with results.tar.gz and ckpt_NAME.tar, or its pieces
+ckpt_NAME.tar.part-aa, -ab, ... that benchmarks/device/solitary.sh splits it
+into), oldest first, unpacked into ROOT (later calls' files replace earlier
+ones; a run's checkpoints are replaced by the newest returned), ready for
+``distsph analyze ROOT/NAME`` or to be carried on and resumed.
 Many small runs share one GPU well: each is bound by launch latency, not by
 the card (benchmarks/results/ notes the measured rates).
 """
@@ -21,9 +28,11 @@ the card (benchmarks/results/ notes the measured rates).
 import argparse
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tarfile
+import tempfile
 import time
 from pathlib import Path
 
@@ -148,11 +157,59 @@ def pack(root: Path, runs: dict, out: Path, ckpt: bool) -> None:
                 tar.add(ckpts[-1], arcname=f"{name}/checkpoints/{ckpts[-1].name}")
 
 
+def _members(tar: tarfile.TarFile, only: set | None) -> list:
+    """The tar's members of the runs in ``only`` (all where None); refuses a path that leaves the folder."""
+    picked = []
+    for m in tar.getmembers():
+        if m.name.startswith(("/", "..")) or "/../" in m.name or not (m.isfile() or m.isdir()):
+            raise ValueError(f"{tar.name}: refusing member {m.name!r}")
+        run = m.name.split("/")[0].removesuffix(".log")
+        if only is None or run in only:
+            picked.append(m)
+    return picked
+
+
+def _checkpoint_tar(call: Path, name: str) -> Path:
+    """ckpt_NAME.tar of a call folder, or a temporary file joined from its .part-* pieces where it was split."""
+    whole = call / f"ckpt_{name}.tar"
+    if whole.is_file():
+        return whole
+    fd, joined = tempfile.mkstemp(suffix=f"_ckpt_{name}.tar")
+    with os.fdopen(fd, "wb") as out:
+        for p in sorted(call.glob(f"ckpt_{name}.tar.part-*")):
+            out.write(p.read_bytes())
+    return Path(joined)
+
+
+def unpack(root: Path, calls: list[Path], only: set | None = None) -> dict:
+    """Unpack the call folders (oldest first) into ``root``; {run: its newest checkpoint folder, or None}."""
+    root.mkdir(parents=True, exist_ok=True)
+    runs = set()
+    for call in calls:
+        if not (call / "results.tar.gz").is_file():
+            raise FileNotFoundError(f"{call}: no results.tar.gz (not a folder a call returned)")
+        with tarfile.open(call / "results.tar.gz") as tar:
+            members = _members(tar, only)
+            tar.extractall(root, members=members)
+            runs |= {m.name.split("/")[0] for m in members if "/" in m.name}
+        names = {p.name.removeprefix("ckpt_").split(".tar")[0] for p in call.glob("ckpt_*.tar*")}
+        for name in sorted(n for n in names if only is None or n in only):
+            ckpt = _checkpoint_tar(call, name)
+            shutil.rmtree(root / name / "checkpoints", ignore_errors=True)  # the newest returned replaces it
+            try:
+                with tarfile.open(ckpt) as tar:
+                    tar.extractall(root, members=_members(tar, {name}))
+            finally:
+                if ckpt.parent != call:
+                    ckpt.unlink()
+    return {n: max((root / n / "checkpoints").glob("ckpt_*"), default=None) for n in sorted(runs)}
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
-    ap.add_argument("mode", choices=("start", "wait", "chain"))
+    ap.add_argument("mode", choices=("start", "wait", "chain", "unpack"))
     ap.add_argument("root", type=Path)
-    ap.add_argument("specs", nargs="*")
+    ap.add_argument("specs", nargs="*", help="run specs; unpack: the call folders, oldest first")
     ap.add_argument("--device", default="cuda")
     ap.add_argument("--runs", type=Path, help="file of run specs, one per line (# comments)")
     ap.add_argument("--for", dest="wait_for", type=float, default=540.0, help="wait at most this long [s]")
@@ -163,6 +220,13 @@ def main() -> int:
     ap.add_argument("--resume", action="store_true", help="serial: skip finished runs, restart the others")
     ap.add_argument("--only", help="comma-separated run names: just these, in this order")
     args = ap.parse_args()
+    if args.mode == "unpack":
+        for name, ckpt in unpack(args.root, [Path(p) for p in args.specs],
+                                 set(args.only.split(",")) if args.only else None).items():
+            log = args.root / f"{name}.log"
+            state = "done" if done(log) else f"to resume from {ckpt}" if ckpt else "stopped, no checkpoint returned"
+            print(f"{name}: {state}; {last_line(log, 't = ') if log.exists() else 'no log'}")
+        return 0
     specs = list(args.specs)
     if args.runs:
         specs += read_specs(args.runs)
