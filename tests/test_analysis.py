@@ -235,6 +235,28 @@ def test_shape_fit_matches_kdv_and_detects_a_wrong_shape():
     assert wrong.rms_over_A > 5 * fit.rms_over_A
 
 
+def test_the_trailing_depression_is_the_first_dip_behind_the_crest_deeper_than_five_percent_of_A():
+    """KdV alone has none; a 5 mm trough 2 m behind the crest is found (x, depth, span), a shallower ripple nearer
+    the crest (under 5 % of A) and a dip ahead of it are not; a cell without surface splits a trough."""
+    x = np.arange(0.0, 8.0, 0.005)
+    A, x_p = 0.025, 2.8
+    kdv = wave.kdv_profile(x, A, x_p, H)
+    assert wave.trailing_depression(x, kdv, x_p, A) is None
+    row = (kdv - 0.005 * np.exp(-((x - x_p - 2.0) / 0.3) ** 2) - 0.0005 * np.exp(-((x - x_p - 0.8) / 0.05) ** 2)
+           - 0.01 * np.exp(-((x - 1.0) / 0.1) ** 2))
+    ripple = wave.trailing_depression(x, row, x_p, A, floor=0.01)
+    assert ripple.behind == pytest.approx(0.8, abs=0.01) and -0.05 * A < ripple.depth < 0.0
+    trough = wave.trailing_depression(x, row, x_p, A)
+    assert trough.x == pytest.approx(x_p + 2.0, abs=0.01) and trough.behind == pytest.approx(2.0, abs=0.01)
+    assert trough.depth == pytest.approx(-0.005, rel=0.02)
+    assert x_p + 1.0 < trough.span[0] < x_p + 2.0 < trough.span[1]
+    cut = row.copy()
+    cut[np.argmin(np.abs(x - x_p - 2.0))] = np.nan
+    assert wave.trailing_depression(x, cut, x_p, A).span[1] < x_p + 2.0
+    assert wave.trailing_depression(x, row, x_p, A, floor=0.5) is None  # none deeper than half of A
+    assert wave.trailing_depression(x, row, x_p, float("nan")) is None
+
+
 def test_synthetic_record_sampling():
     rec = synthetic.soliton_record(amplitude=0.04, duration=1.0, quantise=True)
     layers = (rec["height"] - rec["level"]) / DX
@@ -308,6 +330,9 @@ def test_analyze_runs_writes_figures_json_and_report(tmp_path):
     assert "(c - c2)/c2 [%]" in text and "- **full**: t = " in text and "- **short**: t =" not in text
     assert "speeds from peaks inside 9 to 4 m from x = L" in text and "amplitude_time.png" in text
     assert [s["name"] for s in summaries] == ["full", "short"]
+    assert full["trailing_depression"] is None  # a KdV soliton trails none
+    assert f"- **full** at t = {full['shape_fit']['t']:.2f} s: crest at x = " in text
+    assert "no trailing depression in the sample" in text
 
 
 def test_an_earlier_summary_joins_the_cross_run_figures(tmp_path):
@@ -338,11 +363,12 @@ def test_an_earlier_summary_joins_the_cross_run_figures(tmp_path):
     (near,) = report.analyze_runs([summary_file], tmp_path / "third", stretch=(6.0, 4.0))
     assert 0 < near["n_speeds"] < old["n_speeds"] and near["x_range_m"] == pytest.approx([4.13, 6.13])
     bare = dict(old)
-    del bare["track"]
+    del bare["track"], bare["trailing_depression"]  # as a summary written before either was kept
     (tmp_path / "bare.json").write_text(json.dumps(bare))
     (kept,) = report.analyze_runs([tmp_path / "bare.json"], tmp_path / "fourth", stretch=(6.0, 4.0))
     assert kept["n_speeds"] == old["n_speeds"] and not (tmp_path / "fourth" / "summary_old.json").exists()
     assert "as it was measured" in (tmp_path / "fourth" / "report.md").read_text()
+    assert "trailing depression not in this summary" in (tmp_path / "fourth" / "report.md").read_text()
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps({"name": "x", "sigma_II": 0.1}))
     with pytest.raises(ValueError, match="bad.json: not a distsph analysis summary .no delta, column_height"):

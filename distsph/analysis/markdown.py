@@ -1,4 +1,4 @@
-"""The Markdown report of ``distsph analyze``: one table row per run, the per-sample speeds, the figures.
+"""The Markdown report of ``distsph analyze``: one table row per run, the per-sample speeds, the shape, the figures.
 
 Reads only the plain summaries :mod:`report` writes (and the figure names of
 :mod:`figures`; the series checks of :mod:`acceptance`); it measures nothing.
@@ -12,6 +12,10 @@ from . import acceptance
 
 def _fmt(value, spec: str = ".4g") -> str:
     return "-" if value is None else format(value, spec)
+
+
+def _times(value, factor: float):
+    return None if value is None else factor * value
 
 
 def _devices(s: dict) -> str:
@@ -58,6 +62,27 @@ def _per_sample_lines(summaries: list) -> list:
     return lines
 
 
+def _shape_lines(summaries: list) -> list:
+    """One line per run: the KdV fit at its time and the trailing depression behind the crest (Fig. 7)."""
+    lines = ["", "The shape (Fig. 7): the KdV fit over the front half-width, and the trailing depression (the "
+             "first stretch of eta < 0 behind the crest deeper than 5 % of A, wave.trailing_depression):", ""]
+    for s in summaries:
+        fit, trough = s["shape_fit"], s.get("trailing_depression", "unknown")
+        words = (f"at t = {_fmt(fit['t'], '.2f')} s: crest at x = {_fmt(fit['x_p'], '.3f')} m, A = "
+                 f"{_fmt(_times(fit['A'], 1e3), '.1f')} mm, shape RMS {_fmt(_times(fit['rms_over_A'], 100), '.1f')}"
+                 " % of A; ")
+        if trough == "unknown":
+            words += "trailing depression not in this summary (analysed before it was measured)"
+        elif trough is None:
+            words += "no trailing depression in the sample"
+        else:
+            words += (f"trailing depression {-1e3 * trough['depth']:.1f} mm deep at x = {trough['x']:.2f} m, "
+                      f"{trough['behind']:.2f} m behind the crest (eta < 0 from {trough['span'][0]:.2f} to "
+                      f"{trough['span'][1]:.2f} m)")
+        lines.append(f"- **{s['name']}** {words}")
+    return lines
+
+
 def _percents(values) -> str:
     return ", ".join("-" if d is None else f"{100 * d:+.2f}" for d in values)
 
@@ -90,6 +115,7 @@ def report_markdown(summaries: list, study: dict) -> str:
               for s in summaries if s.get("summary_file")]
     lines += acceptance.markdown_lines(summaries)
     lines += _per_sample_lines(summaries)
+    lines += _shape_lines(summaries)
     lines += ["", "## Figures", "", f"![Fig. 4]({study['fig4']})", "", f"![Fig. 5]({study['fig5']})", "",
               f"![crest amplitude]({study['amplitude']})", ""]
     for s in summaries:

@@ -127,8 +127,11 @@ def measure_run(run: dict, *, window: int = 20, resample: str = "filter", t_fit:
     speeds = wave.wave_speed(run["time"], x_p, A, t_s=p["t_s"], window=window, resample=resample,
                              x_range=x_range)
     shape = wave.shape_fit(run["time"], run["x"], eta, p["depth"], t_fit=t_fit, refine=refine)
+    j = int(np.argmin(np.abs(run["time"] - shape.t)))  # the shape fit's sample
+    trough = wave.trailing_depression(run["x"], eta[j], shape.x_p, shape.A)
     return {"params": p, "level": level, "eta": eta, "x_p": x_p, "A": A, "t": run["time"], "speeds": speeds,
-            "x_range": x_range, "window": window, "shape": shape, "c0": wave.c0(p["g"], p["depth"]),
+            "x_range": x_range, "window": window, "shape": shape, "depression": trough,
+            "c0": wave.c0(p["g"], p["depth"]),
             "peak": {"refine": str(refine), "follow_m": follow}}
 
 
@@ -149,7 +152,8 @@ def summarize(run: dict, m: dict) -> dict:
            "window_samples": m["window"], "x_range_m": list(m["x_range"]),
            "depth_used_m": p["depth"], "depth_source": p["depth_source"], "still_level_m": m["level"],
            "level_minus_depth_m": m["level"] - p["depth"], "c0_m_s": c0,
-           "shape_fit": m["shape"]._asdict(), "t_end_s": float(run["time"][-1]) if run["time"].size else None,
+           "shape_fit": m["shape"]._asdict(),
+           "trailing_depression": None if m["depression"] is None else m["depression"]._asdict(), "t_end_s": float(run["time"][-1]) if run["time"].size else None,
            "track": {"t_s": m["t"].tolist(), "x_p_m": m["x_p"].tolist(), "A_m": m["A"].tolist()},
            "peak_tracking": m["peak"], "message": _speed_message(run, m),
            "model": model, "scheme": scheme_of(run["config"])}

@@ -404,3 +404,34 @@ def shape_fit(time, x, eta, H: float, *, t_fit: float = 6.6, refine: bool | str 
     misfit = row[cells] - kdv_profile(x[cells], A, x_p, H)
     rms = float(np.sqrt(np.mean(misfit**2))) if misfit.size else float("nan")
     return ShapeFit(float(time[j]), x_p, A, k, rms, rms / A, int(cells.sum()), (float(lo), x_p))
+
+
+class Depression(NamedTuple):
+    """The trailing depression behind the crest in one sample (:func:`trailing_depression`); lengths in m."""
+
+    depth: float
+    """lowest eta of the depression [m] (negative)"""
+    x: float
+    """where it lies [m]"""
+    behind: float
+    """its distance behind the crest, x - x_p [m]"""
+    span: tuple
+    """(x_lo, x_hi) of the cells of eta < 0 it spans [m]"""
+
+
+def trailing_depression(x, row, x_p: float, A: float, *, floor: float = 0.05) -> Depression | None:
+    """The first run of cells behind the crest (x > x_p: the wave travels towards -x) with eta < 0 whose lowest
+    point lies under -``floor`` A; None where the sample has none (paper sec. 7.2: the smaller column's wave
+    trails a depression, the KdV soliton none). A cell without surface ends a run. ``row`` eta [m] per cell."""
+    x, row = np.asarray(x, dtype=float), np.asarray(row, dtype=float)
+    if not (np.isfinite(x_p) and np.isfinite(A) and A > 0):
+        return None
+    behind = np.nonzero(x > x_p)[0]
+    below = np.isfinite(row[behind]) & (row[behind] < 0.0)
+    edges = np.diff(np.concatenate(([0], below.astype(np.int8), [0])))
+    for start, stop in zip(np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0]):
+        cells = behind[start:stop]
+        i = cells[int(np.argmin(row[cells]))]
+        if row[i] < -floor * A:
+            return Depression(float(row[i]), float(x[i]), float(x[i] - x_p), (float(x[cells[0]]), float(x[cells[-1]])))
+    return None
