@@ -181,6 +181,9 @@ def _checkpoint_tar(call: Path, name: str) -> Path:
     return Path(joined)
 
 
+_SAFE = {"filter": "data"} if hasattr(tarfile, "data_filter") else {}  # Python >= 3.11.4 checks members too
+
+
 def unpack(root: Path, calls: list[Path], only: set | None = None) -> dict:
     """Unpack the call folders (oldest first) into ``root``; {run: its newest checkpoint folder, or None}."""
     root.mkdir(parents=True, exist_ok=True)
@@ -190,7 +193,7 @@ def unpack(root: Path, calls: list[Path], only: set | None = None) -> dict:
             raise FileNotFoundError(f"{call}: no results.tar.gz (not a folder a call returned)")
         with tarfile.open(call / "results.tar.gz") as tar:
             members = _members(tar, only)
-            tar.extractall(root, members=members)
+            tar.extractall(root, members=members, **_SAFE)
             runs |= {m.name.split("/")[0] for m in members if "/" in m.name}
         names = {p.name.removeprefix("ckpt_").split(".tar")[0] for p in call.glob("ckpt_*.tar*")}
         for name in sorted(n for n in names if only is None or n in only):
@@ -198,7 +201,7 @@ def unpack(root: Path, calls: list[Path], only: set | None = None) -> dict:
             shutil.rmtree(root / name / "checkpoints", ignore_errors=True)  # the newest returned replaces it
             try:
                 with tarfile.open(ckpt) as tar:
-                    tar.extractall(root, members=_members(tar, {name}))
+                    tar.extractall(root, members=_members(tar, {name}), **_SAFE)
             finally:
                 if ckpt.parent != call:
                     ckpt.unlink()

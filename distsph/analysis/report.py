@@ -153,7 +153,8 @@ def summarize(run: dict, m: dict) -> dict:
            "depth_used_m": p["depth"], "depth_source": p["depth_source"], "still_level_m": m["level"],
            "level_minus_depth_m": m["level"] - p["depth"], "c0_m_s": c0,
            "shape_fit": m["shape"]._asdict(),
-           "trailing_depression": None if m["depression"] is None else m["depression"]._asdict(), "t_end_s": float(run["time"][-1]) if run["time"].size else None,
+           "trailing_depression": None if m["depression"] is None else m["depression"]._asdict(),
+           "t_end_s": float(run["time"][-1]) if run["time"].size else None,
            "track": {"t_s": m["t"].tolist(), "x_p_m": m["x_p"].tolist(), "A_m": m["A"].tolist()},
            "peak_tracking": m["peak"], "message": _speed_message(run, m),
            "model": model, "scheme": scheme_of(run["config"])}
