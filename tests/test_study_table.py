@@ -58,3 +58,13 @@ def test_a_number_off_by_more_than_its_last_digit_is_named(table):
     assert module.check_row(header, row, [])[1] == [("run", row[1], "no summary of this name")]
     assert (module.agrees("1,220", 1220.18), module.agrees("1,220", 1221.0), module.agrees("", 3.0)) == \
         (True, False, None)
+
+
+def test_the_wide_kernel_pages_list_of_sections_is_its_headings():
+    """docs/results/wide_kernel/README.md lists its numbered sections at the top: the list is the headings."""
+    lines = (ROOT / "docs" / "results" / "wide_kernel" / "README.md").read_text().splitlines()
+    headings = [line[3:] for line in lines if line.startswith("## ") and line[3:4].isdigit()]
+    start = next(i for i, line in enumerate(lines) if line.startswith("Sections (each a dated measurement"))
+    listed = [line for line in lines[start + 2:start + 2 + len(headings) + 1] if line]
+    assert listed == headings and len(headings) >= 29
+    assert [int(h.split(".")[0]) for h in headings] == list(range(1, len(headings) + 1))
