@@ -257,6 +257,23 @@ def test_the_trailing_depression_is_the_first_dip_behind_the_crest_deeper_than_f
     assert wave.trailing_depression(x, row, x_p, float("nan")) is None
 
 
+def test_fig7_marks_the_trailing_depression_and_shows_it():
+    x = np.arange(0.0, 8.0, 0.005)
+    A, x_p = 0.025, 2.8
+    row = wave.kdv_profile(x, A, x_p, H) - 0.005 * np.exp(-((x - x_p - 2.4) / 0.3) ** 2)
+    time = np.array([6.6])
+    fit = wave.shape_fit(time, x, row[None, :], H)
+    m = {"shape": fit, "eta": row[None, :], "params": {"depth": H},
+         "depression": wave.trailing_depression(x, row, fit.x_p, fit.A)}
+    ax = figures._fig7({"x": x, "time": time, "name": "dip"}, m).axes[0]
+    (mark,) = [ln for ln in ax.lines if ln.get_label().startswith("trailing depression (5.0 mm)")]
+    assert mark.get_xdata()[0] == pytest.approx(x_p + 2.4, abs=0.01)
+    assert ax.get_xlim()[1] > m["depression"].span[1] > x_p + 8.0 / fit.k  # widened to show all of it
+    plain = figures._fig7({"x": x, "time": time, "name": "kdv"}, dict(m, depression=None)).axes[0]
+    assert not [ln for ln in plain.lines if ln.get_label().startswith("trailing")]
+    assert plain.get_xlim()[1] == pytest.approx(fit.x_p + 8.0 / fit.k)
+
+
 def test_synthetic_record_sampling():
     rec = synthetic.soliton_record(amplitude=0.04, duration=1.0, quantise=True)
     layers = (rec["height"] - rec["level"]) / DX

@@ -82,17 +82,22 @@ def _fig6(run: dict, m: dict):
 
 
 def _fig7(run: dict, m: dict):
-    """eta at the fit time against the fitted KdV sech^2 (paper Fig. 7)."""
+    """eta at the fit time against the fitted KdV sech^2 (paper Fig. 7), the trailing depression marked."""
     fig, ax = _axes()
-    fit, x = m["shape"], run["x"]
+    fit, x, trough = m["shape"], run["x"], m.get("depression")
     j = int(np.argmin(np.abs(run["time"] - fit.t)))
-    ax.plot(x, m["eta"][j], "-", lw=1.2, label="SPH")
+    ax.plot(x, m["eta"][j], "-", lw=1.2, label=(run.get("meta") or {}).get("model", "SPH"))
     if np.isfinite(fit.k):
         ax.plot(x, wave.kdv_profile(x, fit.A, fit.x_p, m["params"]["depth"]), "--", lw=1.0, label="KdV")
         ax.axvspan(*fit.front, color="0.9", label="front region")
-        ax.set_xlim(max(x[0], fit.x_p - 8.0 / fit.k), min(x[-1], fit.x_p + 8.0 / fit.k))
+        right = fit.x_p + 8.0 / fit.k if trough is None else max(fit.x_p + 8.0 / fit.k, trough.span[1] + 1.0 / fit.k)
+        ax.set_xlim(max(x[0], fit.x_p - 8.0 / fit.k), min(x[-1], right))
+    if trough is not None:
+        ax.plot([trough.x], [trough.depth], "v", ms=6, label=f"trailing depression ({-1e3 * trough.depth:.1f} mm)")
     ax.set(xlabel="x [m]", ylabel="eta [m]", title=f"{run['name']}: t = {fit.t:.3f} s")
-    ax.legend(fontsize=8)
+    lo, hi = ax.get_ylim()
+    ax.set_ylim(lo, hi + 0.4 * (hi - lo))  # room above the crest for the legend
+    ax.legend(fontsize=8, loc="upper right")
     return fig
 
 
