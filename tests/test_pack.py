@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import warp as wp
 
-from distsph.halo.pack import flag_range, pack_rows, row_width, select_range, split, unpack_rows
+from distsph.halo.pack import Scratch, flag_range, pack_rows, row_width, select_range, split, unpack_rows
 from distsph.precision import Precision
 from distsph.state import HALO, MIGRATE, ParticleState
 
@@ -23,6 +23,25 @@ def test_selection_matches_numpy(n):
         np.testing.assert_array_equal(select_range(x, n, lo, hi).numpy(), np.flatnonzero(inside))
     if n:  # only the first n_own slots count: a particle past them is never selected
         assert select_range(x, n - 1, -1.0, 2.0).shape[0] == n - 1
+
+
+def test_one_scratch_serves_every_selection_and_grows_only_when_short():
+    """The exchange's reused flags: selections of several sizes through one Scratch match NumPy; a smaller or
+    equal size keeps its arrays, a larger one reallocates them a quarter larger."""
+    scratch = Scratch()
+    rng = np.random.default_rng(7)
+    held = []
+    for n in (100, 40, 100, 0, 130, 150, 163, 170):
+        xs = rng.uniform(0.0, 1.0, (n, 3))
+        x = wp.array(xs, dtype=wp.vec3d, device="cpu")
+        for lo, hi in ((0.2, 0.7), (0.0, 1.0)):
+            inside = (xs[:, 0] >= lo) & (xs[:, 0] < hi)
+            ins, out = split(flag_range(x, n, lo, hi, scratch))
+            np.testing.assert_array_equal(ins.numpy(), np.flatnonzero(inside))
+            np.testing.assert_array_equal(out.numpy(), np.flatnonzero(~inside))
+            np.testing.assert_array_equal(select_range(x, n, lo, hi, scratch).numpy(), np.flatnonzero(inside))
+        held.append(scratch.flag.shape[0])
+    assert held == [125, 125, 125, 125, 162, 162, 203, 203]
 
 
 def _state(prec: str, n: int, seed: int) -> tuple[ParticleState, dict]:

@@ -33,7 +33,7 @@ import numpy as np
 
 from ..decomp.layout import SlabLayout
 from ..state import MIGRATE, ParticleState
-from .pack import compact, flag_range, gather_to_host, pack_rows, put, select_range, split, unpack_rows
+from .pack import Scratch, compact, flag_range, gather_to_host, pack_rows, put, select_range, split, unpack_rows
 
 _TAG_HALO = 11
 _TAG_FIELD = 12
@@ -48,6 +48,7 @@ class HaloExchange:
         self.set_layout(layout)
         self._send_idx: dict[int, object] = {}
         self._recv_slots: dict[int, tuple[int, int]] = {}
+        self._scratch = Scratch()  # the range flags of migrate and exchange, reused every evaluation
 
     def set_layout(self, layout: SlabLayout) -> None:
         self.layout = layout
@@ -58,7 +59,7 @@ class HaloExchange:
         if self.dist.size == 1:
             return 0
         lo, hi = self.layout.bounds(self.dist.rank)
-        sel = flag_range(state["x"], state.n_own, lo, hi)
+        sel = flag_range(state["x"], state.n_own, lo, hi, self._scratch)
         outgoing = [None] * self.dist.size
         if sel.count < sel.n:  # one read-back decides; nobody leaving costs no scatter
             keep, leave = split(sel)
@@ -89,7 +90,7 @@ class HaloExchange:
         payloads = {}
         for r in self.neighbours:
             lo, hi = self.layout.bounds(r)
-            idx = select_range(state["x"], state.n_own, lo - self.delta, hi + self.delta)
+            idx = select_range(state["x"], state.n_own, lo - self.delta, hi + self.delta, self._scratch)
             self._send_idx[r] = idx
             payloads[r] = pack_rows(state.arrays, idx)
         received = self._swap(payloads, _TAG_HALO)

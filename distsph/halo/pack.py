@@ -2,7 +2,9 @@
 
 ``flag_range`` marks the particles with ``lo <= x < hi`` with a flag kernel
 and an inclusive scan; the host reads one count (its last entry), and
-``split`` scatters the indices inside (and, if asked, outside). Packing
+``split`` scatters the indices inside (and, if asked, outside); a ``Scratch``
+keeps the flags and their scan between calls, so the exchange does not
+allocate them at every evaluation. Packing
 for a send is then a gather by those indices; compaction is a gather of the
 kept ones.
 """
@@ -71,11 +73,27 @@ class Selection(NamedTuple):
     count: int
 
 
-def flag_range(x: wp.array, n: int, lo: float, hi: float) -> Selection:
-    """Flag the first n particles with lo <= x < hi: one kernel, one scan, one read-back (the count)."""
+class Scratch:
+    """flag_range's work arrays (the flags and their inclusive scan), kept between calls and reallocated
+    a quarter larger only when a call needs more than they hold."""
+
+    def __init__(self):
+        self.flag = self.upto = None
+
+    def arrays(self, n: int, device) -> tuple:
+        if self.flag is None or self.flag.shape[0] < n or self.flag.device != device:
+            size = max(n + n // 4, 1)
+            self.flag = wp.empty(size, dtype=wp.int32, device=device)
+            self.upto = wp.empty(size, dtype=wp.int32, device=device)
+        return self.flag[:n], self.upto[:n]
+
+
+def flag_range(x: wp.array, n: int, lo: float, hi: float, scratch: Scratch | None = None) -> Selection:
+    """Flag the first n particles with lo <= x < hi: one kernel, one scan, one read-back (the count).
+
+    The flags live in ``scratch`` (a fresh one where None) until the next call with it."""
     device = x.device
-    flag = wp.empty(n, dtype=wp.int32, device=device)
-    upto = wp.empty(n, dtype=wp.int32, device=device)
+    flag, upto = (scratch or Scratch()).arrays(n, device)
     count = 0
     if n:
         wp.launch(_flag_range, dim=n, inputs=[x, float(lo), float(hi), flag], device=device)
@@ -88,17 +106,16 @@ def split(sel: Selection, *, outside: bool = True) -> tuple:
     """(inside, outside) indices (device, int32, ascending) of a selection; outside is None unless asked."""
     device = sel.flag.device
     ins = wp.empty(sel.count, dtype=wp.int32, device=device)
-    out = wp.empty(sel.n - sel.count, dtype=wp.int32, device=device) if outside else None
+    out = wp.empty(sel.n - sel.count if outside else 0, dtype=wp.int32, device=device)
     written = sel.n if outside else sel.count  # the slots the scatter fills
     if written:
-        wp.launch(_scatter_split, dim=sel.n, inputs=[sel.flag, sel.upto, int(outside), ins, out if outside else ins],
-                  device=device)
-    return ins, out
+        wp.launch(_scatter_split, dim=sel.n, inputs=[sel.flag, sel.upto, int(outside), ins, out], device=device)
+    return ins, (out if outside else None)
 
 
-def select_range(x: wp.array, n: int, lo: float, hi: float) -> wp.array:
+def select_range(x: wp.array, n: int, lo: float, hi: float, scratch: Scratch | None = None) -> wp.array:
     """Indices (device, int32, ascending) of the first n particles with lo <= x < hi."""
-    return split(flag_range(x, n, lo, hi), outside=False)[0]
+    return split(flag_range(x, n, lo, hi, scratch), outside=False)[0]
 
 
 # Rows: a particle's travelling fields as one float64 row (exact for float32, float64 and int32 values), so
