@@ -21,6 +21,9 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+from distsph.study.spec import launcher as spec_launcher  # noqa: E402  (mpiexec of the project, else mpirun)
+
 SCRIPT = ROOT / "tests" / "mpi_scripts" / "run_steps.py"
 CASES = (("dam", "float64"), ("dam", "float32"), ("still", "float64"), ("dam_mirror", "float64"),
          ("dam_wide", "float64"))
@@ -45,7 +48,7 @@ def main() -> int:
     ap.add_argument("ref_dir", type=Path)
     ap.add_argument("--steps", type=int, default=200)
     ap.add_argument("--make-ref", action="store_true", help="write the CPU references (run on a CPU machine)")
-    ap.add_argument("--mpirun", default="mpirun --allow-run-as-root --oversubscribe")
+    ap.add_argument("--mpirun", help="launcher of the 2-rank runs (default: distsph.study.spec.launcher())")
     ap.add_argument("--only", default="", help="comma-separated case names (default: all of CASES)")
     args = ap.parse_args()
     known = sorted({c for c, _ in CASES})
@@ -65,7 +68,8 @@ def main() -> int:
         ref = dict(np.load(args.ref_dir / f"cpu_{case}_{prec}.npz"))
         for ranks in (1, 2):
             out = args.ref_dir / f"gpu_{case}_{prec}_{ranks}.npz"
-            launcher = args.mpirun.split() + ["-n", str(ranks)] if ranks > 1 else []
+            mpi = args.mpirun.split() if args.mpirun else spec_launcher()
+            launcher = [*mpi, "-n", str(ranks)] if ranks > 1 else []
             run([*launcher, *py, case, str(args.steps), prec, str(out)], "cuda:0")
             r = compare(ref, dict(np.load(out)))
             rows.append(f"| {case} | {prec} | {ranks} | {r['particles']} | {r['same_set']} | {r['max_dx']:.2e} "

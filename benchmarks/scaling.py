@@ -50,11 +50,11 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))  # benchmarks/ is no package: distsph from this checkout (imports stay lazy: MPI)
 COMPUTE = ("forces", "cells", "integrate")
 
 
 def worker(args) -> None:
-    sys.path.insert(0, str(ROOT))
     from distsph.runtime import init_warp
 
     init_warp()
@@ -100,7 +100,6 @@ def worker(args) -> None:
 
 def stretch(case: str, sets: list[str], ranks: int) -> list[str]:
     """The overrides that stretch the channel and its fluid blocks ``ranks`` times along x."""
-    sys.path.insert(0, str(ROOT))
     from distsph.config import load_case
 
     cfg = load_case(case, sets)
@@ -112,7 +111,6 @@ def stretch(case: str, sets: list[str], ranks: int) -> list[str]:
 
 
 def run_once(args, ranks: int, out: Path, phases: bool, profile: bool = False) -> dict:
-    sys.path.insert(0, str(ROOT))
     from distsph.study.spec import launcher
 
     cmd = [*launcher(), "-n", str(ranks), sys.executable, __file__, "--worker", str(out), "--case", args.case,
