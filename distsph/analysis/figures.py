@@ -90,7 +90,9 @@ def _fig7(run: dict, m: dict):
     if np.isfinite(fit.k):
         ax.plot(x, wave.kdv_profile(x, fit.A, fit.x_p, m["params"]["depth"]), "--", lw=1.0, label="KdV")
         ax.axvspan(*fit.front, color="0.9", label="front region")
-        right = fit.x_p + 8.0 / fit.k if trough is None else max(fit.x_p + 8.0 / fit.k, trough.span[1] + 1.0 / fit.k)
+        right = fit.x_p + 8.0 / fit.k
+        if trough is not None:  # widened to the trough's far end
+            right = max(right, trough.span[1] + 1.0 / fit.k)
         ax.set_xlim(max(x[0], fit.x_p - 8.0 / fit.k), min(x[-1], right))
     if trough is not None:
         ax.plot([trough.x], [trough.depth], "v", ms=6, label=f"trailing depression ({-1e3 * trough.depth:.1f} mm)")
