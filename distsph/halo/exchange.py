@@ -25,6 +25,13 @@ particle's fields packed into one float64 row (``pack.pack_rows``: exact for
 every field type), so a send is one kernel and one device-to-host copy and a
 receive one copy and one kernel, not one of each per field. A rank
 with nothing to send still takes part in every exchange.
+
+Messages are NumPy buffers (mpi4py's upper-case ``Isend``/``Irecv``,
+``Alltoall``/``Alltoallv``), received straight into arrays of the announced
+size, not pickled objects: pickling copies every row twice more (0.84 ms
+for a 30,000-row halo of 9 columns on the CPU container, the size of a
+slab's face in case e), and a refresh needs no count at all (the rows are
+the last exchange's).
 """
 
 from __future__ import annotations
@@ -33,10 +40,12 @@ import numpy as np
 
 from ..decomp.layout import SlabLayout
 from ..state import MIGRATE, ParticleState
-from .pack import Scratch, compact, flag_range, gather_to_host, pack_rows, put, select_range, split, unpack_rows
+from .pack import (Scratch, compact, flag_range, gather_to_host, pack_rows, put, row_width, select_range, split,
+                   unpack_rows)
 
 _TAG_HALO = 11
 _TAG_FIELD = 12
+_TAG_COUNT = 100  # + the data's tag
 
 
 class HaloExchange:
@@ -60,26 +69,37 @@ class HaloExchange:
             return 0
         lo, hi = self.layout.bounds(self.dist.rank)
         sel = flag_range(state["x"], state.n_own, lo, hi, self._scratch)
-        outgoing = [None] * self.dist.size
+        rows, dest = np.empty((0, row_width(True))), np.empty(0, dtype=np.int64)
         if sel.count < sel.n:  # one read-back decides; nobody leaving costs no scatter
             keep, leave = split(sel)
             rows = pack_rows(state.arrays, leave, n_state=True)
             dest = self.layout.owner(rows[:, 0])
-            for r in np.unique(dest):
-                outgoing[r] = rows[dest == r]
             for name in MIGRATE:
                 compact(state[name], keep)
             state.n_own = keep.shape[0]
-        incoming = [p for p in self.dist.comm.alltoall(outgoing) if p is not None]
-        return self._append_owned(state, incoming)
+        return self._append_owned(state, self._alltoall_rows(rows, dest))
 
-    def _append_owned(self, state: ParticleState, parts: list[np.ndarray]) -> int:
-        n_new = sum(len(p) for p in parts)
+    def _alltoall_rows(self, rows: np.ndarray, dest: np.ndarray) -> np.ndarray:
+        """Every rank's rows for this one, by source rank (each source's in its order): counts, then rows."""
+        from mpi4py import MPI  # here, not on import: importing distsph must not initialise MPI
+
+        comm, size, width = self.dist.comm, self.dist.size, rows.shape[1]
+        order = np.argsort(dest, kind="stable")  # by destination, each destination's rows in their order
+        send = np.ascontiguousarray(rows[order])
+        counts = np.bincount(dest, minlength=size).astype(np.int64)
+        got = np.empty(size, dtype=np.int64)
+        comm.Alltoall(counts, got)
+        recv = np.empty((int(got.sum()), width))
+        comm.Alltoallv([send, counts * width, _offsets(counts) * width, MPI.DOUBLE],
+                       [recv, got * width, _offsets(got) * width, MPI.DOUBLE])
+        return recv
+
+    def _append_owned(self, state: ParticleState, rows: np.ndarray) -> int:
+        n_new = len(rows)
         state.n_halo = 0
         state.reserve(state.n_own + n_new, state.n_own + n_new)
-        for part in parts:
-            unpack_rows(state.arrays, state.n_own, part, n_state=True)
-            state.n_own += len(part)
+        unpack_rows(state.arrays, state.n_own, rows, n_state=True)
+        state.n_own += n_new
         return n_new
 
     def exchange(self, state: ParticleState) -> None:
@@ -108,19 +128,45 @@ class HaloExchange:
         """Re-send one field of the last exchange's halo particles (e.g. "grad")."""
         if self.dist.size == 1:
             return
-        payloads = {r: {name: gather_to_host(state[name], self._send_idx[r])} for r in self.neighbours}
-        received = self._swap(payloads, _TAG_FIELD)
+        payloads = {r: gather_to_host(state[name], self._send_idx[r]) for r in self.neighbours}
+        received = self._swap(payloads, _TAG_FIELD, {r: self._recv_slots[r][1] for r in self.neighbours})
         for r in self.neighbours:
-            slot, count = self._recv_slots[r]
-            if len(received[r][name]) != count:
-                raise RuntimeError(f"halo refresh of '{name}' from rank {r}: {len(received[r][name])} rows, expected {count}")
-            put(state[name], slot, received[r][name])
+            put(state[name], self._recv_slots[r][0], received[r])
 
-    def _swap(self, payloads: dict, tag: int) -> dict:
-        """Send payloads[r] to each neighbour r and receive theirs (symmetric pattern)."""
+    def _swap(self, payloads: dict[int, np.ndarray], tag: int, counts: dict[int, int] | None = None) -> dict:
+        """Send payloads[r] to each neighbour r and receive theirs (symmetric pattern) into arrays of the
+        same dtype and row shape; counts[r]: the rows r sends, or None to swap the counts first."""
+        from mpi4py import MPI
+
+        if not self.neighbours:
+            return {}
         comm = self.dist.comm
-        reqs = [comm.isend(payloads[r], dest=r, tag=tag) for r in self.neighbours]
-        received = {r: comm.recv(source=r, tag=tag) for r in self.neighbours}
-        for req in reqs:
-            req.wait()
+        if counts is None:
+            counts = self._swap_counts({r: len(p) for r, p in payloads.items()}, tag)
+        like = payloads[self.neighbours[0]]
+        received = {r: np.empty((counts[r], *like.shape[1:]), dtype=like.dtype) for r in self.neighbours}
+        reqs = [comm.Irecv(received[r], source=r, tag=tag) for r in self.neighbours]
+        reqs += [comm.Isend(np.ascontiguousarray(payloads[r]), dest=r, tag=tag) for r in self.neighbours]
+        statuses = [MPI.Status() for _ in reqs]
+        MPI.Request.Waitall(reqs, statuses)
+        for r, st in zip(self.neighbours, statuses):  # a longer message fails in MPI itself; a shorter one here
+            if st.Get_count(MPI.BYTE) != received[r].nbytes:
+                raise RuntimeError(f"halo message (tag {tag}) from rank {r}: {st.Get_count(MPI.BYTE)} bytes, "
+                                   f"expected {received[r].nbytes} ({counts[r]} rows)")
         return received
+
+    def _swap_counts(self, mine: dict[int, int], tag: int) -> dict[int, int]:
+        """Each neighbour's row count for this rank, against this rank's for it."""
+        from mpi4py import MPI
+
+        comm = self.dist.comm
+        theirs = {r: np.zeros(1, dtype=np.int64) for r in self.neighbours}
+        reqs = [comm.Irecv(theirs[r], source=r, tag=_TAG_COUNT + tag) for r in self.neighbours]
+        reqs += [comm.Isend(np.array([mine[r]], dtype=np.int64), dest=r, tag=_TAG_COUNT + tag) for r in self.neighbours]
+        MPI.Request.Waitall(reqs)
+        return {r: int(theirs[r][0]) for r in self.neighbours}
+
+
+def _offsets(counts: np.ndarray) -> np.ndarray:
+    """Exclusive prefix sum: where each rank's block starts."""
+    return np.concatenate(([0], np.cumsum(counts)[:-1])).astype(np.int64)

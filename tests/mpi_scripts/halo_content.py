@@ -1,5 +1,7 @@
 """Halo check: fill drho with rank + 1, exchange, and compare every ghost with
-what the other ranks own within delta of this slab (wrapped into one y period).
+what the other ranks own within delta of this slab (wrapped into one y period);
+then a refresh on rank 0 that expects one row more from its neighbour than it
+sent must fail naming that rank (MPI's buffers take a short message silently).
 Exits non-zero (assertion) on any mismatch."""
 
 import sys
@@ -40,7 +42,25 @@ def main():
     # every slot (owned and halo) lies in one y period: the neighbour loops shift by whole widths
     y = st["x"].numpy()[: st.n_total, 1]
     assert st.n_total == n + st.n_halo and np.all((y >= 0.0) & (y < width))
+    _short_refresh_fails(s.halo, st, dist.rank)
     print(f"rank {dist.rank}: {n} owned, {st.n_halo} halo: ok")
+
+
+def _short_refresh_fails(halo, st, rank):
+    if rank == 0:
+        r = halo.neighbours[0]
+        slot, count = halo._recv_slots[r]
+        halo._recv_slots[r] = (slot, count + 1)  # room for one row more than rank r sends
+        st.reserve(st.n_own, st.n_total + 1)
+        try:
+            halo.refresh(st, "grad")
+        except RuntimeError as e:
+            assert f"from rank {r}" in str(e) and f"({count + 1} rows)" in str(e), e
+        else:
+            raise AssertionError("a short halo message was taken")
+        halo._recv_slots[r] = (slot, count)
+    else:
+        halo.refresh(st, "grad")  # the neighbours' messages are whole
 
 
 if __name__ == "__main__":
