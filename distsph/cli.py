@@ -1,9 +1,12 @@
 """Command line: ``distsph run | info | analyze | render | study``.
 
 Exit status: 0 done (or stopped at time.max_steps / time.wall_limit, with a
-checkpoint); 2 bad case file, bad option or unusable run directory (nothing
-written); 3 the run stopped because a particle was lost (the last checkpoint is
-kept); 4 stopped by SIGTERM or SIGINT, checkpointed (continue with --restart).
+checkpoint); 1 an error on one rank of several (its traceback logged, then
+MPI_Abort ends every rank instead of leaving them waiting), or an unexpected
+error of a one-rank run; 2 bad case file, bad option or unusable run directory
+(nothing written); 3 the run stopped because a particle was lost (the last
+checkpoint is kept); 4 stopped by SIGTERM or SIGINT, checkpointed (continue
+with --restart).
 """
 
 import argparse
@@ -113,8 +116,9 @@ def cmd_run(args) -> int:
     setup_logging(dist.rank, out / "log.txt")
     device = dist.choose_device(cfg.numerics.device)
     try:
-        run = Run(cfg, dist, device, out, restart=args.restart is not None)
-        run.execute()
+        with dist.abort_on_error(collective=(RunDirError, ParticleLost)):
+            run = Run(cfg, dist, device, out, restart=args.restart is not None)
+            run.execute()
     except RunDirError as exc:
         log.error("%s", exc)
         return 2

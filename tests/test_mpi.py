@@ -94,3 +94,16 @@ def test_shared_gpu_warning_only_when_ranks_outnumber_gpus():
     msg = shared_gpu_warning(3, 2)
     assert "3 ranks" in msg and "2 GPU(s)" in msg and "at most 2 rank(s) per node" in msg
     assert Distributor().local_rank_and_size() == (0, 1)
+
+
+def test_an_error_on_one_rank_ends_the_job_instead_of_hanging():
+    with pytest.raises(AssertionError) as failed:  # run_mpi's report of a non-zero exit, within its timeout
+        run_mpi(2, SCRIPTS / "abort_on_error.py", "one", timeout=120)
+    text = str(failed.value)
+    assert "rank 1 of 2: RuntimeError: boom on rank 1; aborting the job" in text
+    assert "left the barrier" not in text  # neither rank runs on: rank 0 is killed, rank 1 exits
+
+
+def test_an_error_every_rank_raises_passes_through():
+    out = run_mpi(2, SCRIPTS / "abort_on_error.py", "all", timeout=120).stdout
+    assert "rank 0: collective error passed through" in out and "rank 1: collective error passed through" in out

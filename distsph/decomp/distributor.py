@@ -8,7 +8,10 @@ Reductions treat a rank that owns nothing correctly (``min`` of nothing is
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import os
+import sys
 
 import numpy as np
 
@@ -64,6 +67,33 @@ class Distributor:
 
     def barrier(self) -> None:
         self.comm.Barrier()
+
+    @contextlib.contextmanager
+    def abort_on_error(self, collective: tuple[type[BaseException], ...] = ()):
+        """Run a block in which an error on one rank of several ends the whole job.
+
+        An exception that only some ranks raise (a write that fails on rank 0, a
+        short halo message) would leave the others waiting in their next
+        collective until the job's wall limit. Here the raising rank logs it with
+        its traceback and calls MPI_Abort (exit status 1 for the job). Exceptions
+        of the ``collective`` types, which every rank raises together (a lost
+        particle: the health counters are summed), pass through, as does every
+        exception of a one-rank run.
+        """
+        try:
+            yield
+        except collective:
+            raise
+        except Exception as exc:
+            if self.size == 1:
+                raise
+            log.critical("rank %d of %d: %s: %s; aborting the job (MPI_Abort)", self.rank, self.size,
+                         type(exc).__name__, exc, exc_info=True)
+            for h in logging.getLogger("distsph").handlers:
+                h.flush()
+            sys.stderr.flush()
+            self.comm.Abort(1)
+            os._exit(1)  # MPICH's MPI_Abort can return before the launcher kills this rank: run nothing more
 
     # Devices ------------------------------------------------------------------
     def local_rank_and_size(self) -> tuple[int, int]:
