@@ -113,10 +113,10 @@ def cmd_run(args) -> int:
         if dist.rank == 0:
             print(f"distsph: {exc}", file=sys.stderr)
         return 2
-    setup_logging(dist.rank, out / "log.txt")
-    device = dist.choose_device(cfg.numerics.device)
     try:
         with dist.abort_on_error(collective=(RunDirError, ParticleLost)):
+            setup_logging(dist.rank, out / "log.txt")  # rank 0's file
+            device = dist.choose_device(cfg.numerics.device)  # a node without the GPU asked for
             run = Run(cfg, dist, device, out, restart=args.restart is not None)
             run.execute()
     except RunDirError as exc:
