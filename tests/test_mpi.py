@@ -107,3 +107,16 @@ def test_an_error_on_one_rank_ends_the_job_instead_of_hanging():
 def test_an_error_every_rank_raises_passes_through():
     out = run_mpi(2, SCRIPTS / "abort_on_error.py", "all", timeout=120).stdout
     assert "rank 0: collective error passed through" in out and "rank 1: collective error passed through" in out
+
+
+def test_cuda_asked_without_a_gpu_is_a_case_error(tmp_path, capsys):
+    import warp as wp
+
+    from distsph import cli
+
+    if wp.get_cuda_device_count():
+        pytest.skip("this machine has a CUDA device")
+    assert cli.main(["run", "--device", "cuda", "--out", str(tmp_path / "r"), "--set", "time.max_steps=1"]) == 2
+    assert not (tmp_path / "r").exists()  # nothing written
+    err = capsys.readouterr().err
+    assert "numerics.device = 'cuda'" in err and "allowed: 'auto'" in err and "Traceback" not in err

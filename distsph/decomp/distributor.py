@@ -118,7 +118,10 @@ class Distributor:
         n_gpu = wp.get_cuda_device_count()
         if n_gpu == 0:
             if request == "cuda":
-                raise RuntimeError("numerics.device = 'cuda' but Warp sees no CUDA device")
+                from ..schema import ConfigError
+
+                raise ConfigError("numerics.device = 'cuda' (or --device cuda), but Warp sees no CUDA device here; "
+                                  "allowed: 'auto' (a GPU where there is one, else the CPU), 'cpu'")
             return "cpu"
         local, size = self.local_rank_and_size()
         warning = shared_gpu_warning(size, n_gpu)
