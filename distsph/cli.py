@@ -3,10 +3,11 @@
 Exit status: 0 done (or stopped at time.max_steps / time.wall_limit, with a
 checkpoint); 1 an error on one rank of several (its traceback logged, then
 MPI_Abort ends every rank instead of leaving them waiting), or an unexpected
-error of a one-rank run; 2 bad case file, bad option (on one rank, a CUDA device
-asked for where there is none) or unusable run directory (nothing written); 3 the run stopped because a particle was lost (the last
-checkpoint is kept); 4 stopped by SIGTERM or SIGINT, checkpointed (continue
-with --restart).
+error of a one-rank run; 2 bad case file, bad option (on one rank, a CUDA
+device asked for where there is none) or unusable run directory (nothing
+written); 3 the run stopped because a particle was lost (the last checkpoint
+is kept); 4 stopped by SIGTERM or SIGINT, checkpointed (continue with
+--restart).
 """
 
 import argparse
