@@ -109,7 +109,7 @@ def cmd_run(args) -> int:
     out = args.restart or args.out or Path("runs") / cfg.case.name
     setup_logging(dist.rank)
     with dist.abort_on_error():  # one node without the GPU asked for ends the job; one rank: exit 2
-        device = dist.choose_device(cfg.numerics.device)  # before anything is written
+        device = dist.choose_device(cfg.numerics.device, announce=False)  # before anything is written
     try:
         prepare_run_dir(out, dist, overwrite=args.overwrite, restart=args.restart is not None)
     except RunDirError as exc:
@@ -119,6 +119,8 @@ def cmd_run(args) -> int:
     try:
         with dist.abort_on_error(collective=(RunDirError, ParticleLost)):
             setup_logging(dist.rank, out / "log.txt")  # rank 0's file
+            if dist.device_warning:  # more ranks on this node than GPUs
+                log.warning("%s", dist.device_warning)
             run = Run(cfg, dist, device, out, restart=args.restart is not None)
             run.execute()
     except RunDirError as exc:

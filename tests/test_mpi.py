@@ -120,3 +120,26 @@ def test_cuda_asked_without_a_gpu_is_a_case_error(tmp_path, capsys):
     assert not (tmp_path / "r").exists()  # nothing written
     err = capsys.readouterr().err
     assert "numerics.device = 'cuda'" in err and "allowed: 'auto'" in err and "Traceback" not in err
+
+
+def test_shared_gpu_warning_waits_for_the_caller_when_not_announced(monkeypatch):
+    import logging
+
+    import warp as wp
+
+    from distsph.decomp import distributor
+
+    seen = []
+    handler = logging.Handler()
+    handler.emit = lambda record: seen.append(record.getMessage())
+    distributor.log.addHandler(handler)  # its own handler: distsph's may not propagate (setup_logging)
+    try:
+        monkeypatch.setattr(wp, "get_cuda_device_count", lambda: 1)
+        dist = distributor.Distributor()
+        monkeypatch.setattr(dist, "local_rank_and_size", lambda: (0, 2))  # two ranks on this node, one GPU
+        assert dist.choose_device("auto", announce=False) == "cuda:0"
+        assert "2 ranks on this node share its 1 GPU(s)" in dist.device_warning and not seen
+        assert dist.choose_device("auto") == "cuda:0" and "share its 1 GPU(s)" in seen[0]
+        assert dist.choose_device("cpu") == "cpu" and dist.device_warning is None
+    finally:
+        distributor.log.removeHandler(handler)

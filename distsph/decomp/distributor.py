@@ -29,6 +29,7 @@ class Distributor:
         self.comm = comm
         self.rank = comm.Get_rank()
         self.size = comm.Get_size()
+        self.device_warning: str | None = None  # set by choose_device
 
     # Reductions ---------------------------------------------------------------
     def min(self, value: float) -> float:
@@ -105,13 +106,17 @@ class Distributor:
         node.Free()
         return local, size
 
-    def choose_device(self, request: str) -> str:
+    def choose_device(self, request: str, *, announce: bool = True) -> str:
         """``cpu`` forces the CPU; ``auto``/``cuda`` map the local rank onto this node's GPUs.
 
         More ranks on a node than GPUs share cards round-robin, which works but time-slices
-        each card: the node's first rank warns (``shared_gpu_warning``).
+        each card: the node's first rank warns (``shared_gpu_warning``), now or, with
+        ``announce=False``, when the caller logs ``self.device_warning`` (e.g. once the
+        run's log file is open).
         """
         import warp as wp
+
+        self.device_warning = None
 
         if request == "cpu":
             return "cpu"
@@ -124,9 +129,9 @@ class Distributor:
                                   "allowed: 'auto' (a GPU where there is one, else the CPU), 'cpu'")
             return "cpu"
         local, size = self.local_rank_and_size()
-        warning = shared_gpu_warning(size, n_gpu)
-        if warning and local == 0:
-            log.warning(warning)
+        self.device_warning = shared_gpu_warning(size, n_gpu) if local == 0 else None
+        if announce and self.device_warning:
+            log.warning(self.device_warning)
         return f"cuda:{local % n_gpu}"
 
 
