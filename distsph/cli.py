@@ -97,6 +97,7 @@ def _load(args):
 def cmd_run(args) -> int:
     from .decomp.distributor import Distributor, setup_logging
     from .driver import Run, RunDirError, prepare_run_dir
+    from .io._collective import CollectiveIOError
     from .solver import ParticleLost
 
     if args.restart:
@@ -117,7 +118,7 @@ def cmd_run(args) -> int:
             print(f"distsph: {exc}", file=sys.stderr)
         return 2
     try:
-        with dist.abort_on_error(collective=(RunDirError, ParticleLost)):
+        with dist.abort_on_error(collective=(RunDirError, ParticleLost, CollectiveIOError)):
             setup_logging(dist.rank, out / "log.txt")  # rank 0's file
             if dist.device_warning:  # more ranks on this node than GPUs
                 log.warning("%s", dist.device_warning)

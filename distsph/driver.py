@@ -70,19 +70,27 @@ def prepare_run_dir(out: Path, dist, *, overwrite: bool, restart: bool) -> None:
     """Refuse to clobber an existing run unless asked; all ranks agree."""
     problem = None
     if dist.rank == 0:
-        if restart:
-            if not (out / "config.toml").is_file():
-                problem = f"--restart {out}: not a run directory (no config.toml)"
-        elif out.exists() and any(out.iterdir()):
-            if overwrite:
-                shutil.rmtree(out)
-            else:
-                problem = f"run directory {out} exists: pass --overwrite to replace it or --restart to continue it"
-        if problem is None:
-            out.mkdir(parents=True, exist_ok=True)
+        try:
+            problem = _run_dir_problem(out, overwrite=overwrite, restart=restart)
+        except OSError as exc:  # rank 0 alone would leave the others waiting in the bcast
+            problem = f"run directory {out}: {exc}"
     problem = dist.bcast(problem)
     if problem:
         raise RunDirError(problem)
+
+
+def _run_dir_problem(out: Path, *, overwrite: bool, restart: bool) -> str | None:
+    """Rank 0's check (and making) of the run directory: why it cannot be used, or None."""
+    if restart:
+        if not (out / "config.toml").is_file():
+            return f"--restart {out}: not a run directory (no config.toml)"
+        return None
+    if out.exists() and any(out.iterdir()):
+        if not overwrite:
+            return f"run directory {out} exists: pass --overwrite to replace it or --restart to continue it"
+        shutil.rmtree(out)
+    out.mkdir(parents=True, exist_ok=True)
+    return None
 
 
 class Run:

@@ -34,6 +34,16 @@ def test_run_writes_outputs_and_refuses_to_overwrite(tmp_path):
     assert png.suffix == ".png" and png.stat().st_size > 1000
 
 
+def test_a_run_directory_that_cannot_be_made_is_exit_2_on_every_rank(tmp_path):
+    (tmp_path / "afile").write_text("not a folder")
+    out = tmp_path / "afile" / "run"  # mkdir fails on rank 0 (NotADirectoryError)
+    cmd = ["-m", "distsph.cli", "run", ROOT / "cases" / "default.toml", "--out", out, "--set", "time.max_steps=1",
+           "--device", "cpu"]
+    with pytest.raises(AssertionError) as failed:  # run_mpi's report of a non-zero exit, within its timeout
+        run_mpi(2, *cmd, timeout=120)
+    assert "failed (2)" in str(failed.value) and f"run directory {out}:" in str(failed.value)
+
+
 def test_two_rank_run_of_the_default_case(tmp_path):
     out = tmp_path / "run2"
     run_mpi(2, "-m", "distsph.cli", "run", ROOT / "cases" / "default.toml", "--out", out,

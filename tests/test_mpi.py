@@ -110,13 +110,21 @@ def test_an_error_every_rank_raises_passes_through():
 
 
 def test_cuda_asked_without_a_gpu_is_a_case_error(tmp_path, capsys):
+    import logging
+
     import warp as wp
 
     from distsph import cli
 
     if wp.get_cuda_device_count():
         pytest.skip("this machine has a CUDA device")
-    assert cli.main(["run", "--device", "cuda", "--out", str(tmp_path / "r"), "--set", "time.max_steps=1"]) == 2
+    root = logging.getLogger("distsph")
+    kept = (list(root.handlers), root.propagate, root.level)
+    try:  # cmd_run's setup_logging replaces distsph's handlers: later tests of this process read its records
+        assert cli.main(["run", "--device", "cuda", "--out", str(tmp_path / "r"), "--set", "time.max_steps=1"]) == 2
+    finally:
+        root.handlers[:], root.propagate = kept[0], kept[1]
+        root.setLevel(kept[2])
     assert not (tmp_path / "r").exists()  # nothing written
     err = capsys.readouterr().err
     assert "numerics.device = 'cuda'" in err and "allowed: 'auto'" in err and "Traceback" not in err

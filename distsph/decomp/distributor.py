@@ -73,8 +73,8 @@ class Distributor:
     def abort_on_error(self, collective: tuple[type[BaseException], ...] = ()):
         """Run a block in which an error on one rank of several ends the whole job.
 
-        An exception that only some ranks raise (a write that fails on rank 0, a
-        short halo message) would leave the others waiting in their next
+        An exception that only some ranks raise (a short halo message, a node
+        without the GPU asked for, a fault in one rank's data) would leave the others waiting in their next
         collective until the job's wall limit. Here the raising rank logs it with
         its traceback and calls MPI_Abort (exit status 1 for the job). Exceptions
         of the ``collective`` types, which every rank raises together (a lost
@@ -88,13 +88,16 @@ class Distributor:
         except Exception as exc:
             if self.size == 1:
                 raise
-            log.critical("rank %d of %d: %s: %s; aborting the job (MPI_Abort)", self.rank, self.size,
-                         type(exc).__name__, exc, exc_info=True)
-            for h in logging.getLogger("distsph").handlers:
-                h.flush()
-            sys.stderr.flush()
-            self.comm.Abort(1)
-            os._exit(1)  # MPICH's MPI_Abort can return before the launcher kills this rank: run nothing more
+            try:
+                log.critical("rank %d of %d: %s: %s; aborting the job (MPI_Abort)", self.rank, self.size,
+                             type(exc).__name__, exc, exc_info=True)
+                for h in logging.getLogger("distsph").handlers:
+                    h.flush()
+                sys.stdout.flush()
+                sys.stderr.flush()
+            finally:  # a failing flush (a full disk) must not stop the abort
+                self.comm.Abort(1)
+                os._exit(1)  # MPICH's MPI_Abort can return before the launcher kills this rank: run nothing more
 
     # Devices ------------------------------------------------------------------
     def local_rank_and_size(self) -> tuple[int, int]:
@@ -120,6 +123,7 @@ class Distributor:
 
         if request == "cpu":
             return "cpu"
+        local, size = self.local_rank_and_size()  # collective: every rank, with a GPU or not
         n_gpu = wp.get_cuda_device_count()
         if n_gpu == 0:
             if request == "cuda":
@@ -128,7 +132,6 @@ class Distributor:
                 raise ConfigError("numerics.device = 'cuda' (or --device cuda), but Warp sees no CUDA device here; "
                                   "allowed: 'auto' (a GPU where there is one, else the CPU), 'cpu'")
             return "cpu"
-        local, size = self.local_rank_and_size()
         self.device_warning = shared_gpu_warning(size, n_gpu) if local == 0 else None
         if announce and self.device_warning:
             log.warning(self.device_warning)

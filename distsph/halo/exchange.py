@@ -137,6 +137,7 @@ class HaloExchange:
         """Send payloads[r] to each neighbour r and receive theirs (symmetric pattern) into arrays of the
         same dtype and row shape; counts[r]: the rows r sends, or None to swap the counts first."""
         from mpi4py import MPI
+        from mpi4py.util.dtlib import from_numpy_dtype
 
         if not self.neighbours:
             return {}
@@ -149,10 +150,11 @@ class HaloExchange:
         reqs += [comm.Isend(np.ascontiguousarray(payloads[r]), dest=r, tag=tag) for r in self.neighbours]
         statuses = [MPI.Status() for _ in reqs]
         MPI.Request.Waitall(reqs, statuses)
+        kind = from_numpy_dtype(like.dtype)
         for r, st in zip(self.neighbours, statuses):  # a longer message fails in MPI itself; a shorter one here
-            if st.Get_count(MPI.BYTE) != received[r].nbytes:
-                raise RuntimeError(f"halo message (tag {tag}) from rank {r}: {st.Get_count(MPI.BYTE)} bytes, "
-                                   f"expected {received[r].nbytes} ({counts[r]} rows)")
+            if st.Get_count(kind) != received[r].size:
+                raise RuntimeError(f"halo message (tag {tag}) from rank {r}: {st.Get_count(kind)} values, "
+                                   f"expected {received[r].size} ({counts[r]} rows)")
         return received
 
     def _swap_counts(self, mine: dict[int, int], tag: int) -> dict[int, int]:
