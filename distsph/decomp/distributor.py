@@ -74,12 +74,12 @@ class Distributor:
         """Run a block in which an error on one rank of several ends the whole job.
 
         An exception that only some ranks raise (a short halo message, a node
-        without the GPU asked for, a fault in one rank's data) would leave the others waiting in their next
-        collective until the job's wall limit. Here the raising rank logs it with
-        its traceback and calls MPI_Abort (exit status 1 for the job). Exceptions
-        of the ``collective`` types, which every rank raises together (a lost
-        particle: the health counters are summed), pass through, as does every
-        exception of a one-rank run.
+        without the GPU asked for, a fault in one rank's data) would leave the
+        others waiting in their next collective until the job's wall limit. Here
+        the raising rank logs it with its traceback and calls MPI_Abort (exit
+        status 1 for the job). Exceptions of the ``collective`` types, which
+        every rank raises together (a lost particle: the health counters are
+        summed), pass through, as does every exception of a one-rank run.
         """
         try:
             yield
