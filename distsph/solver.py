@@ -96,7 +96,8 @@ class Solver:
         packed = self.packed_pairs = cfg.numerics.pair_positions == "relative"
         fast = cfg.numerics.fast_math
         if fast and not str(self.device).startswith("cuda") and self.dist.rank == 0:
-            log.warning("numerics.fast_math is set, but Warp's CPU build ignores it: the kernels are built as with it off")
+            log.warning("numerics.fast_math is set, but Warp's CPU build ignores it: "
+                        "the kernels are built as with it off")
         self.k_deriv = make_derivative_kernel(S, walls=penalty, diffusion=mode, reach=reach, periodic_y=periodic_y,
                                               mirror=mirror, max_registers=regs, packed=packed,
                                               viscosity=cfg.physics.viscosity == "artificial", fast_math=fast)
