@@ -3,9 +3,9 @@
 Exit status: 0 done (or stopped at time.max_steps / time.wall_limit, with a
 checkpoint); 1 an error on one rank of several (its traceback logged, then
 MPI_Abort ends every rank instead of leaving them waiting), or an unexpected
-error of a one-rank run; 2 bad case file, bad option (on one rank, a CUDA
-device asked for where there is none) or unusable run directory (nothing
-written); 3 the run stopped because a particle was lost (the last checkpoint
+error of a one-rank run; 2 bad case file, bad option (a CUDA device asked
+for where some rank sees none: every rank agrees) or unusable run directory
+(nothing written); 3 the run stopped because a particle was lost (the last checkpoint
 is kept); 4 stopped by SIGTERM or SIGINT, checkpointed (continue with
 --restart).
 """
@@ -109,8 +109,12 @@ def cmd_run(args) -> int:
     dist = Distributor()
     out = args.restart or args.out or Path("runs") / cfg.case.name
     setup_logging(dist.rank)
-    with dist.abort_on_error():  # one node without the GPU asked for ends the job; one rank: exit 2
-        device = dist.choose_device(cfg.numerics.device, announce=False)  # before anything is written
+    try:  # before anything is written; every rank raises together (one allgather of the device counts)
+        device = dist.choose_device(cfg.numerics.device, announce=False)
+    except ConfigError as exc:  # cuda asked for where a rank sees no GPU: exit 2 on every rank, said once
+        if dist.rank == 0:
+            print(f"distsph: {exc}", file=sys.stderr)
+        return 2
     try:
         prepare_run_dir(out, dist, overwrite=args.overwrite, restart=args.restart is not None)
     except RunDirError as exc:

@@ -44,6 +44,22 @@ def test_a_run_directory_that_cannot_be_made_is_exit_2_on_every_rank(tmp_path):
     assert "failed (2)" in str(failed.value) and f"run directory {out}:" in str(failed.value)
 
 
+def test_cuda_asked_where_no_rank_has_a_gpu_is_exit_2_on_every_rank(tmp_path):
+    import warp as wp
+
+    if wp.get_cuda_device_count():
+        pytest.skip("this machine has a CUDA device")
+    out = tmp_path / "run"
+    cmd = ["-m", "distsph.cli", "run", ROOT / "cases" / "default.toml", "--out", out, "--set", "time.max_steps=1",
+           "--device", "cuda"]
+    with pytest.raises(AssertionError) as failed:  # run_mpi's report of a non-zero exit, within its timeout
+        run_mpi(2, *cmd, timeout=120)
+    text = str(failed.value)
+    assert "failed (2)" in text and "aborting" not in text and "Traceback" not in text
+    assert text.count("no CUDA device on rank(s) 0, 1 of 2; allowed: 'auto'") == 1  # said once, by rank 0
+    assert not out.exists()
+
+
 def test_two_rank_run_of_the_default_case(tmp_path):
     out = tmp_path / "run2"
     run_mpi(2, "-m", "distsph.cli", "run", ROOT / "cases" / "default.toml", "--out", out,

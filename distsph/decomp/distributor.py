@@ -73,13 +73,13 @@ class Distributor:
     def abort_on_error(self, collective: tuple[type[BaseException], ...] = ()):
         """Run a block in which an error on one rank of several ends the whole job.
 
-        An exception that only some ranks raise (a short halo message, a node
-        without the GPU asked for, a fault in one rank's data) would leave the
-        others waiting in their next collective until the job's wall limit. Here
-        the raising rank logs it with its traceback and calls MPI_Abort (exit
-        status 1 for the job). Exceptions of the ``collective`` types, which
-        every rank raises together (a lost particle: the health counters are
-        summed), pass through, as does every exception of a one-rank run.
+        An exception that only some ranks raise (a short halo message, a fault
+        in one rank's data) would leave the others waiting in their next
+        collective until the job's wall limit. Here the raising rank logs it
+        with its traceback and calls MPI_Abort (exit status 1 for the job).
+        Exceptions of the ``collective`` types, which every rank raises
+        together (a lost particle: the health counters are summed), pass
+        through, as does every exception of a one-rank run.
         """
         try:
             yield
@@ -125,17 +125,30 @@ class Distributor:
             return "cpu"
         local, size = self.local_rank_and_size()  # collective: every rank, with a GPU or not
         n_gpu = wp.get_cuda_device_count()
+        if request == "cuda":
+            self._require_gpus(n_gpu)
         if n_gpu == 0:
-            if request == "cuda":
-                from ..schema import ConfigError
-
-                raise ConfigError("numerics.device = 'cuda' (or --device cuda), but Warp sees no CUDA device here; "
-                                  "allowed: 'auto' (a GPU where there is one, else the CPU), 'cpu'")
             return "cpu"
         self.device_warning = shared_gpu_warning(size, n_gpu) if local == 0 else None
         if announce and self.device_warning:
             log.warning(self.device_warning)
         return f"cuda:{local % n_gpu}"
+
+    def _require_gpus(self, n_gpu: int) -> None:
+        """Raise ConfigError on every rank together if any rank sees no CUDA device (``cuda`` asked for).
+
+        Collective (an allgather of each rank's device count), so a job whose nodes
+        lack GPUs ends with exit 2 on every rank rather than one rank's abort.
+        """
+        lacking = [r for r, n in enumerate(self.allgather(n_gpu)) if n == 0]
+        if not lacking:
+            return
+        from ..schema import ConfigError
+
+        named = ", ".join(map(str, lacking[:8])) + (f" and {len(lacking) - 8} more" if len(lacking) > 8 else "")
+        where = "here" if self.size == 1 else f"on rank(s) {named} of {self.size}"
+        raise ConfigError(f"numerics.device = 'cuda' (or --device cuda), but Warp sees no CUDA device {where}; "
+                          "allowed: 'auto' (a GPU where there is one, else the CPU), 'cpu'")
 
 
 def shared_gpu_warning(ranks_on_node: int, n_gpu: int) -> str | None:
