@@ -53,7 +53,9 @@ def _parser() -> argparse.ArgumentParser:
                      help="run directories; a summary_NAME.json of an earlier analysis joins Fig. 4, Fig. 5 "
                           "and the report's table, re-measured from the crest track it keeps")
     ana.add_argument("--out", type=Path, help="folder for figures and report")
-    ana.add_argument("--resample", choices=("filter", "fine"), default="filter")
+    ana.add_argument("--resample", choices=("filter", "fine"), default="filter",
+                     help="speeds on the uniform grid of 20 t_s (filter: the paper's, about seven a run) "
+                          "or at every smoothed sample (fine)")
     ana.add_argument("--peak", choices=("crest", "parabola", "cellmax", "none"), default="crest",
                      help="sub-cell peak estimate (none: the paper's highest cell centre)")
     ana.add_argument("--follow", type=float, default=0.25, metavar="M",

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from distsph.analysis import acceptance, figures, report, settling, synthetic, wave
+from distsph.schema import ConfigError
 
 H, L, DELTA, DX, T_S, G = 0.103, 10.13, 0.005, 0.0019555, 0.033, 9.81
 C0 = np.sqrt(G * H)
@@ -522,7 +523,7 @@ def test_the_analysis_stretch_is_chosen_and_checked(tmp_path):
     assert 0 < near["speeds"].t.size < paper["speeds"].t.size
     assert near["speeds"].t.max() < paper["speeds"].t.max() - 1.5  # at 6 m from x = L 2.6 s before 9 m
     for bad in ((4.0, 9.0), (9.0, -1.0), (L + 1.0, 4.0)):
-        with pytest.raises(ValueError, match="analysis stretch"):
+        with pytest.raises(ConfigError, match="--stretch .*this run's tank length"):  # exit 2 from the CLI
             report.measure_run(run, stretch=bad)
 
 

@@ -188,3 +188,21 @@ def test_reference_command_says_what_the_lattice_fills_and_writes_that_experimen
     assert written.fluid[1].x[1] - written.fluid[1].x[0] == pytest.approx(33 * written.dx, abs=1e-12)
     assert cli.main(args[:-2] + ["--cell", "0.5", "--out", str(tmp_path / "bad")]) == 2
     assert "--cell 0.5" in capsys.readouterr().err and not (tmp_path / "bad").exists()
+
+
+def test_the_default_case_has_a_reference_from_its_lattice(tmp_path, capsys):
+    """The default case's fitted tank (2.002627 m) ends 2.6 mm past its column's asked 2.0 m, which the lattice
+    fills to the wall: --lattice closes that sliver (the lattice ends within dx/2 of the wall) and writes the
+    reference; the asked blocks leave it dry, refused with exit 2 and a message naming --lattice."""
+    from distsph import cli
+    from distsph.config import load_case
+
+    case = str(ROOT / "cases" / "default.toml")
+    args = ["reference", case, "--set", "time.end=0.1", "--cell", "0.01"]
+    assert cli.main(args + ["--lattice", "--out", str(tmp_path / "ref")]) == 0
+    written = load_case(tmp_path / "ref" / "config.toml", [])
+    assert written.fluid[1].x[1] == written.domain.length == pytest.approx(2.002627, abs=1e-12)
+    assert cli.main(args + ["--out", str(tmp_path / "dry")]) == 2
+    err = capsys.readouterr().err
+    assert "no fluid block covers x in [2, 2.00263] m" in err and "--lattice" in err
+    assert not (tmp_path / "dry").exists()

@@ -54,7 +54,9 @@ def lattice_overrides(cfg) -> list[str]:
     an edge falls in is filled in part (:func:`sgn.cell_means`), so a block
     holds the lattice's volume. The lattice's last cell may end up to dx/2
     past the right-hand wall or short of it; the range that reaches the wall
-    is moved to end on it, keeping its width: inward, it overlaps the block
+    (the block does, or its lattice ends within dx/2 of it: a block a fitted
+    ``domain.length`` left a sliver short, as in the default case) is moved
+    to end on it, keeping its width: inward, it overlaps the block
     before it, whose top is lower (the higher top wins there), and the
     ambient water loses a sliver (0.27 mm of its 10 m at dx = 3.96 mm);
     outward, the block before it is extended to meet it (3.2 mm at dx =
@@ -68,9 +70,9 @@ def lattice_overrides(cfg) -> list[str]:
     items, levels = [], []
     lats, length = block_lattices(cfg), cfg.domain.length
     ranges = [[lat.i0 * lat.dx, lat.i1 * lat.dx] for lat in lats]
-    for b, block in enumerate(cfg.fluid):
-        if block.x[1] < length:
-            continue  # does not reach the right-hand wall
+    for b, (block, lat) in enumerate(zip(cfg.fluid, lats)):
+        if block.x[1] < length and ranges[b][1] < length - 0.5 * lat.dx:
+            continue  # neither the block nor its lattice reaches the right-hand wall
         start, shift = ranges[b][0], ranges[b][1] - length  # > 0: past the wall, < 0: short of it
         ranges[b] = [max(0.0, start - shift), length]
         if shift < 0:  # close the gap it leaves: the block that ended where it began meets it

@@ -139,8 +139,10 @@ def _x_range(length: float, stretch) -> tuple[float, float]:
     """The stretch (far, near) [m from x = L] as an x interval [m], checked against the tank."""
     far, near = (float(v) for v in stretch)
     if not 0.0 <= near < far <= length:
-        raise ValueError(f"analysis stretch: need 0 <= near < far <= L = {length:g} m "
-                         f"(got far = {far:g} m, near = {near:g} m from the right-hand end)")
+        from ..schema import ConfigError
+
+        raise ConfigError(f"--stretch {far:g} {near:g} (FAR NEAR, metres from the right-hand end): need "
+                          f"0 <= NEAR < FAR <= L = {length:g} m, this run's tank length")
     return (length - far, length - near)
 
 

@@ -205,9 +205,12 @@ def cell_means(blocks, length: float, n: int) -> np.ndarray:
         tops = np.where((mids >= x0) & (mids < x1), np.maximum(tops, top), tops)
     dry = np.flatnonzero(tops <= 0.0)
     if dry.size:
+        from ..schema import ConfigError  # a case's geometry: exit 2 from the CLI
+
         i = dry[0]
-        raise ValueError(f"SGN dam break: no fluid block covers x in [{cuts[i]:.6g}, {cuts[i + 1]:.6g}] m; "
-                         "the fluid blocks must cover the whole bottom (no dry bed)")
+        raise ConfigError(f"SGN dam break: no fluid block covers x in [{cuts[i]:.6g}, {cuts[i + 1]:.6g}] m; "
+                          "the fluid blocks must cover the whole bottom (no dry bed): extend them to the "
+                          "walls, or start from the blocks the SPH lattice fills (distsph reference --lattice)")
     integral = np.concatenate(([0.0], np.cumsum(tops * np.diff(cuts))))
     return np.diff(np.interp(np.linspace(0.0, length, n + 1), cuts, integral)) * n / length
 
