@@ -276,6 +276,13 @@ def _no_speed(run: dict, m: dict) -> str:
     if t.size < m["window"] + 2:
         return (f"no wave speed: {t.size} samples, fewer than the {m['window']}-sample moving "
                 f"average needs (+2 for central differences)")
+    t_m, x_m = (wave.moving_average(v, m["window"])[1:-1] for v in (t, x_p))  # the speeds' samples
+    inside = np.isfinite(x_m) & (x_m >= lo) & (x_m <= hi)
+    if inside.any() and m["speeds"].resample == "filter":
+        step = m["window"] * m["params"]["t_s"]
+        return (f"no wave speed: the smoothed peak lay in the window x = [{lo:.3f}, {hi:.3f}] m only from "
+                f"t = {t_m[inside][0]:.3f} to {t_m[inside][-1]:.3f} s, between the filter's grid times "
+                f"(every {step:.3f} s); --resample fine keeps every smoothed sample")
     last = x_p[np.isfinite(x_p)]
     where = f"{last[-1]:.3f} m" if last.size else "nowhere (no surface)"
     return (f"no wave speed: the smoothed peak never lay in the window x = [{lo:.3f}, {hi:.3f}] m "
