@@ -13,6 +13,7 @@ is kept); 4 stopped by SIGTERM or SIGINT, checkpointed (continue with
 import argparse
 import logging
 import math
+import shutil
 import sys
 from pathlib import Path
 
@@ -72,6 +73,7 @@ def _parser() -> argparse.ArgumentParser:
     ref.add_argument("--cell", type=float, default=0.005, metavar="M", help="SGN cell width [m] (default 0.005)")
     ref.add_argument("--lattice", action="store_true",
                      help="start from the levels and x ranges the case's SPH lattice fills (distsph info), not the nominal ones")
+    ref.add_argument("--overwrite", action="store_true", help="replace an existing run directory")
     ref.set_defaults(func=cmd_reference)
     ren = sub.add_parser("render", help="PNG of a snapshot coloured by speed")
     ren.add_argument("run_dir", type=Path)
@@ -179,9 +181,23 @@ def info_lines(cfg) -> list[str]:
     ]
 
 
+def _readable_run(path: Path, command: str) -> None:
+    """``analyze``: a run directory with run.h5 or an earlier analysis' summary JSON; ``render``: a run
+    directory with run.h5 or vtk/run.pvd. Else a ConfigError (exit 2) naming the argument."""
+    if command == "analyze" and path.suffix == ".json":
+        if not path.is_file():
+            raise ConfigError(f"analyze {path}: no such summary file")
+        return
+    files = ["run.h5"] + (["vtk/run.pvd"] if command == "render" else [])
+    if not any((path / f).is_file() for f in files):
+        raise ConfigError(f"{command} {path}: not a run directory (no {' or '.join(files)} in it)")
+
+
 def cmd_analyze(args) -> int:
     from .analysis.report import analyze_runs
 
+    for d in args.run_dirs:  # every argument before the first is read
+        _readable_run(d, "analyze")
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     for summary in analyze_runs([str(d) for d in args.run_dirs], str(args.out) if args.out else None,
                                 resample=args.resample, refine=args.peak, t_fit=args.t_fit,
@@ -197,6 +213,10 @@ def cmd_reference(args) -> int:
     if not 0.0 < args.cell <= 0.1:
         raise ConfigError(f"--cell {args.cell!r}: the SGN cell width must be in (0, 0.1] m")
     cfg = load_case(args.case, args.set)
+    if args.out.exists() and (not args.out.is_dir() or any(args.out.iterdir())):
+        if not args.overwrite:  # an SPH run's run.h5 is never replaced silently
+            raise ConfigError(f"reference --out {args.out} exists: pass --overwrite to replace it")
+        shutil.rmtree(args.out) if args.out.is_dir() else args.out.unlink()
     if args.lattice:
         from .geometry import fill_text
 
@@ -210,6 +230,7 @@ def cmd_reference(args) -> int:
 def cmd_render(args) -> int:
     from .io.render import render_png
 
+    _readable_run(args.run_dir, "render")
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     path = render_png(args.run_dir, time=args.time, out=args.out)
     print(path)

@@ -206,3 +206,27 @@ def test_the_default_case_has_a_reference_from_its_lattice(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "no fluid block covers x in [2, 2.00263] m" in err and "--lattice" in err
     assert not (tmp_path / "dry").exists()
+
+
+def test_reference_never_replaces_a_run_silently_and_commands_refuse_what_is_not_a_run(tmp_path, capsys):
+    """reference --out onto a run directory is exit 2 without --overwrite (the run.h5 untouched); analyze and
+    render of a folder without run.h5, a missing summary, or a run without a particle snapshot are exit 2."""
+    from distsph import cli
+
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "run.h5").write_bytes(b"an SPH run's file")
+    args = ["reference", str(ROOT / "cases" / "default.toml"), "--lattice", "--set", "time.end=0.1", "--cell", "0.01",
+            "--out", str(run)]
+    assert cli.main(args) == 2
+    assert f"reference --out {run} exists: pass --overwrite" in capsys.readouterr().err
+    assert (run / "run.h5").read_bytes() == b"an SPH run's file"
+    assert cli.main(args + ["--overwrite"]) == 0 and (run / "config.toml").is_file()
+    capsys.readouterr()
+    for argv, said in ((["analyze", str(tmp_path / "none")], "not a run directory (no run.h5 in it)"),
+                       (["analyze", str(tmp_path / "summary_x.json")], "no such summary file"),
+                       (["render", str(tmp_path)], "not a run directory (no run.h5 or vtk/run.pvd in it)"),
+                       (["render", str(run)], "no particle snapshot in run.h5")):  # the SGN reference just written
+        assert cli.main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert said in err and "Traceback" not in err, (argv, err)

@@ -71,6 +71,11 @@ def _from_pvd(run_dir: Path, time: float | None) -> Snapshot:
 
 def _from_h5(run_dir: Path, time: float | None) -> Snapshot:
     with open_unlocked(run_dir / "run.h5", "r") as f:
+        if "snapshots/times" not in f or not f["snapshots/times"].shape[0]:
+            from ..schema import ConfigError  # exit 2 from the CLI: nothing to draw
+
+            raise ConfigError(f"render {run_dir}: no particle snapshot in run.h5 or vtk/ (an SGN reference, "
+                              "or output.interval = 0 with output.vtk off?)")
         times, steps = f["snapshots/times"][:], f["snapshots/steps"][:]
         i = _nearest(times, time)
         group = f[f"snapshots/{int(steps[i]):08d}"]
