@@ -13,7 +13,6 @@ is kept); 4 stopped by SIGTERM or SIGINT, checkpointed (continue with
 import argparse
 import logging
 import math
-import shutil
 import sys
 from pathlib import Path
 
@@ -114,7 +113,8 @@ def cmd_run(args) -> int:
     out = args.restart or args.out or Path("runs") / cfg.case.name
     setup_logging(dist.rank)
     try:  # before anything is written; every rank raises together (one allgather of the device counts)
-        device = dist.choose_device(cfg.numerics.device, announce=False)
+        with dist.abort_on_error(collective=(ConfigError,)):  # anything else one rank meets ends the job
+            device = dist.choose_device(cfg.numerics.device, announce=False)
     except ConfigError as exc:  # cuda asked for where a rank sees no GPU: exit 2 on every rank, said once
         if dist.rank == 0:
             print(f"distsph: {exc}", file=sys.stderr)
@@ -189,6 +189,8 @@ def _readable_run(path: Path, command: str) -> None:
             raise ConfigError(f"analyze {path}: no such summary file")
         return
     files = ["run.h5"] + (["vtk/run.pvd"] if command == "render" else [])
+    if not path.is_dir():
+        raise ConfigError(f"{command} {path}: no such run directory")
     if not any((path / f).is_file() for f in files):
         raise ConfigError(f"{command} {path}: not a run directory (no {' or '.join(files)} in it)")
 
@@ -213,17 +215,16 @@ def cmd_reference(args) -> int:
     if not 0.0 < args.cell <= 0.1:
         raise ConfigError(f"--cell {args.cell!r}: the SGN cell width must be in (0, 0.1] m")
     cfg = load_case(args.case, args.set)
-    if args.out.exists() and (not args.out.is_dir() or any(args.out.iterdir())):
-        if not args.overwrite:  # an SPH run's run.h5 is never replaced silently
-            raise ConfigError(f"reference --out {args.out} exists: pass --overwrite to replace it")
-        shutil.rmtree(args.out) if args.out.is_dir() else args.out.unlink()
+    taken = args.out.is_symlink() or args.out.exists() and (not args.out.is_dir() or any(args.out.iterdir()))
+    if taken and not args.overwrite:  # an SPH run's run.h5 is never replaced silently
+        raise ConfigError(f"reference --out {args.out} exists: pass --overwrite to replace it")
     if args.lattice:
         from .geometry import fill_text
 
         levels, widths, _ = fill_text(cfg)
         print(f"--lattice: the blocks as dx = {cfg.dx * 1e3:.4g} mm fills them: levels {levels}; widths {widths}")
         cfg = load_case(args.case, args.set + lattice_overrides(cfg))
-    write_reference(cfg, args.out, cell=args.cell)
+    write_reference(cfg, args.out, cell=args.cell, replace=taken)  # replaced only once the solve succeeds
     return 0
 
 

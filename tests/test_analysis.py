@@ -564,16 +564,20 @@ def test_fig5_marks_a_run_of_another_dam_break():
 
 def test_a_record_between_the_filters_grid_times_is_told_to_resample_fine():
     """A 1 s record (30 samples): its 9 smoothed speeds lie between t = 0.347 and 0.611 s, none on the filter's
-    grid (every 20 t_s = 0.66 s), so the report names the time the crest spent in the window and --resample."""
+    grid (every 20 t_s = 0.66 s), so the report names the times of those in the window and --resample fine;
+    a record whose speeds are all void says so; one whose crest never reaches the window says that."""
     t = np.arange(30) * T_S
     x_p = 2.0 - 1.2 * t  # the crest runs from 2 m to 0.84 m at 1.2 m/s
-    m = {"x_p": x_p, "window": 20, "x_range": (0.5, 1.5), "params": {"t_s": T_S},
-         "speeds": wave.wave_speed(t, x_p, np.full(30, 0.02), t_s=T_S, x_range=(0.5, 1.5))}
+    A = np.full(30, 0.02)
+    m = {"x_p": x_p, "A": A, "window": 20, "x_range": (0.5, 1.5), "params": {"t_s": T_S},
+         "speeds": wave.wave_speed(t, x_p, A, t_s=T_S, x_range=(0.5, 1.5))}
     assert m["speeds"].t.size == 0
     message = report._no_speed({"time": t}, m)
-    assert "lay in the window x = [0.500, 1.500] m only from t = 0.446 to 0.611 s" in message
+    assert "the smoothed speeds in the window x = [0.500, 1.500] m lie at t = 0.446 to 0.611 s" in message
     assert "every 0.660 s" in message and "--resample fine" in message
-    fine = wave.wave_speed(t, x_p, np.full(30, 0.02), t_s=T_S, x_range=(0.5, 1.5), resample="fine")
+    fine = wave.wave_speed(t, x_p, A, t_s=T_S, x_range=(0.5, 1.5), resample="fine")
     assert fine.t.size == 6 and np.allclose(fine.c, 1.2)  # what the remedy gives: t = 0.446 to 0.611 s
+    m["A"] = np.full(30, np.nan)  # no amplitude anywhere: every speed void, fine or not
+    assert "every speed there is void" in report._no_speed({"time": t}, m)
     m["x_range"] = (0.1, 0.4)  # the crest never reaches it
     assert "never lay in the window" in report._no_speed({"time": t}, m)

@@ -130,6 +130,23 @@ def test_cuda_asked_without_a_gpu_is_a_case_error(tmp_path, capsys):
     assert "numerics.device = 'cuda'" in err and "allowed: 'auto'" in err and "Traceback" not in err
 
 
+def test_cuda_asked_where_one_rank_lacks_a_gpu_is_raised_on_the_rank_that_has_one(monkeypatch):
+    """The device counts are compared across ranks: a rank with a GPU raises too, naming the ranks without."""
+    import warp as wp
+
+    from distsph.decomp import distributor
+    from distsph.schema import ConfigError
+
+    monkeypatch.setattr(wp, "get_cuda_device_count", lambda: 1)  # this rank has one
+    dist = distributor.Distributor()
+    monkeypatch.setattr(dist, "local_rank_and_size", lambda: (0, 1))
+    monkeypatch.setattr(dist, "size", 12)
+    monkeypatch.setattr(dist, "allgather", lambda n: [n] + [0] * 10 + [1])  # ranks 1 to 10 see none
+    with pytest.raises(ConfigError, match=r"no CUDA device on rank\(s\) 1, 2, 3, 4, 5, 6, 7, 8 and 2 more of 12"):
+        dist.choose_device("cuda", announce=False)
+    assert dist.choose_device("auto", announce=False) == "cuda:0"  # auto: each rank takes what it has
+
+
 def test_shared_gpu_warning_waits_for_the_caller_when_not_announced(monkeypatch):
     import logging
 

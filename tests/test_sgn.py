@@ -209,8 +209,9 @@ def test_the_default_case_has_a_reference_from_its_lattice(tmp_path, capsys):
 
 
 def test_reference_never_replaces_a_run_silently_and_commands_refuse_what_is_not_a_run(tmp_path, capsys):
-    """reference --out onto a run directory is exit 2 without --overwrite (the run.h5 untouched); analyze and
-    render of a folder without run.h5, a missing summary, or a run without a particle snapshot are exit 2."""
+    """reference --out onto a run directory is exit 2 without --overwrite (the run.h5 untouched, also where
+    --overwrite is given but the case is refused); analyze and render of a missing folder, one without run.h5,
+    a missing summary, or a run without a particle snapshot are exit 2."""
     from distsph import cli
 
     run = tmp_path / "run"
@@ -221,9 +222,13 @@ def test_reference_never_replaces_a_run_silently_and_commands_refuse_what_is_not
     assert cli.main(args) == 2
     assert f"reference --out {run} exists: pass --overwrite" in capsys.readouterr().err
     assert (run / "run.h5").read_bytes() == b"an SPH run's file"
+    nominal = [a for a in args if a != "--lattice"]  # the asked blocks: a dry sliver, refused after the check
+    assert cli.main(nominal + ["--overwrite"]) == 2 and (run / "run.h5").read_bytes() == b"an SPH run's file"
     assert cli.main(args + ["--overwrite"]) == 0 and (run / "config.toml").is_file()
     capsys.readouterr()
-    for argv, said in ((["analyze", str(tmp_path / "none")], "not a run directory (no run.h5 in it)"),
+    (tmp_path / "empty").mkdir()
+    for argv, said in ((["analyze", str(tmp_path / "none")], "no such run directory"),
+                       (["analyze", str(tmp_path / "empty")], "not a run directory (no run.h5 in it)"),
                        (["analyze", str(tmp_path / "summary_x.json")], "no such summary file"),
                        (["render", str(tmp_path)], "not a run directory (no run.h5 or vtk/run.pvd in it)"),
                        (["render", str(run)], "no particle snapshot in run.h5")):  # the SGN reference just written

@@ -20,6 +20,7 @@ experiment.
 
 from __future__ import annotations
 
+import shutil
 import time
 from pathlib import Path
 
@@ -90,8 +91,11 @@ def lattice_overrides(cfg) -> list[str]:
 
 
 def write_reference(cfg, out: Path, *, cell: float = 0.005, smooth: float | None = None,
-                    progress=print) -> Path:
-    """Run the SGN dam break of ``cfg`` on cells of ``cell`` [m] and write ``out/run.h5``."""
+                    progress=print, replace: bool = False) -> Path:
+    """Run the SGN dam break of ``cfg`` on cells of ``cell`` [m] and write ``out/run.h5``.
+
+    ``replace``: remove whatever ``out`` holds, once the solve has succeeded (a
+    refused case or an interrupted solve leaves it as it was)."""
     import h5py
 
     t0 = time.perf_counter()
@@ -99,6 +103,8 @@ def write_reference(cfg, out: Path, *, cell: float = 0.005, smooth: float | None
                                      cfg.output.sample_interval, smooth=smooth, solitons=solitons(cfg),
                                      g=cfg.physics.gravity)
     wall = time.perf_counter() - t0
+    if replace and (out.exists() or out.is_symlink()):
+        shutil.rmtree(out) if out.is_dir() and not out.is_symlink() else out.unlink()
     out.mkdir(parents=True, exist_ok=True)
     path = out / "run.h5"
     with h5py.File(path, "w") as f:

@@ -276,13 +276,17 @@ def _no_speed(run: dict, m: dict) -> str:
     if t.size < m["window"] + 2:
         return (f"no wave speed: {t.size} samples, fewer than the {m['window']}-sample moving "
                 f"average needs (+2 for central differences)")
-    t_m, x_m = (wave.moving_average(v, m["window"])[1:-1] for v in (t, x_p))  # the speeds' samples
-    inside = np.isfinite(x_m) & (x_m >= lo) & (x_m <= hi)
-    if inside.any() and m["speeds"].resample == "filter":
+    fine = wave.wave_speed(t, x_p, m["A"], t_s=m["params"]["t_s"], window=m["window"], resample="fine",
+                           x_range=(lo, hi))
+    if fine.t.size and m["speeds"].resample == "filter":
         step = m["window"] * m["params"]["t_s"]
-        return (f"no wave speed: the smoothed peak lay in the window x = [{lo:.3f}, {hi:.3f}] m only from "
-                f"t = {t_m[inside][0]:.3f} to {t_m[inside][-1]:.3f} s, between the filter's grid times "
-                f"(every {step:.3f} s); --resample fine keeps every smoothed sample")
+        return (f"no wave speed: the smoothed speeds in the window x = [{lo:.3f}, {hi:.3f}] m lie at t = "
+                f"{fine.t[0]:.3f} to {fine.t[-1]:.3f} s, where the filter's grid (every {step:.3f} s) "
+                f"has none; --resample fine keeps every smoothed sample")
+    x_m = wave.moving_average(x_p, m["window"])
+    if np.any((x_m >= lo) & (x_m <= hi)):
+        return (f"no wave speed: the smoothed peak lay in the window x = [{lo:.3f}, {hi:.3f}] m, but every "
+                "speed there is void (a NaN crest position or amplitude inside its moving average)")
     last = x_p[np.isfinite(x_p)]
     where = f"{last[-1]:.3f} m" if last.size else "nowhere (no surface)"
     return (f"no wave speed: the smoothed peak never lay in the window x = [{lo:.3f}, {hi:.3f}] m "
@@ -329,9 +333,8 @@ def analyze_runs(run_dirs, out_dir=None, *, window: int = 20, resample: str = "f
     dirs = [Path(run_dirs)] if isinstance(run_dirs, (str, Path)) else [Path(d) for d in run_dirs]
     alone = len(dirs) == 1 and dirs[0].suffix != ".json"
     out = Path(out_dir) if out_dir else (dirs[0] / "analysis" if alone else dirs[0].parent / "analysis")
-    out.mkdir(parents=True, exist_ok=True)
-    measured, summaries = [], []
-    for d in dirs:
+    measured, summaries, drawn = [], [], []
+    for d in dirs:  # every run measured (a bad --stretch refused) before anything is written
         taken = [s["name"] for s in summaries]
         if d.suffix == ".json":  # an earlier analysis' summary joins the cross-run figures
             summary, m = _from_summary(load_summary(d), taken, window=window, resample=resample, stretch=stretch)
@@ -341,11 +344,14 @@ def analyze_runs(run_dirs, out_dir=None, *, window: int = 20, resample: str = "f
             m = measure_run(run, window=window, resample=resample, t_fit=t_fit, refine=refine, follow=follow,
                             stretch=stretch)
             summary = summarize(run, m)
-            summary["figures"] = run_figures(run, m, out)
+            drawn.append((run, m, summary))
         log.info("%s: sigma_II = %s over %d speeds (%s)", summary["name"], summary["sigma_II"],
                  summary["n_speeds"], summary["resample"])
         measured.append(m)
         summaries.append(summary)
+    out.mkdir(parents=True, exist_ok=True)
+    for run, m, summary in drawn:
+        summary["figures"] = run_figures(run, m, out)
     pair_with_sgn(summaries)
     for summary, m in zip(summaries, measured):
         target = out / f"summary_{summary['name']}.json"

@@ -69,13 +69,15 @@ def _from_pvd(run_dir: Path, time: float | None) -> Snapshot:
                     np.asarray(velocity).reshape(n, 3), f"vtk/{name}")
 
 
-def _from_h5(run_dir: Path, time: float | None) -> Snapshot:
+def _from_h5(run_dir: Path, time: float | None, vtk_error: Exception) -> Snapshot:
+    from ..schema import ConfigError  # exit 2 from the CLI: nothing to draw
+
+    if not (run_dir / "run.h5").is_file():
+        raise ConfigError(f"render {run_dir}: no run.h5, and the VTK snapshots could not be read ({vtk_error!r})")
     with open_unlocked(run_dir / "run.h5", "r") as f:
         if "snapshots/times" not in f or not f["snapshots/times"].shape[0]:
-            from ..schema import ConfigError  # exit 2 from the CLI: nothing to draw
-
-            raise ConfigError(f"render {run_dir}: no particle snapshot in run.h5 or vtk/ (an SGN reference, "
-                              "or output.interval = 0 with output.vtk off?)")
+            raise ConfigError(f"render {run_dir}: no particle snapshot in run.h5 (an SGN reference, or "
+                              f"output.interval = 0?), and none readable in vtk/ ({vtk_error!r})")
         times, steps = f["snapshots/times"][:], f["snapshots/steps"][:]
         i = _nearest(times, time)
         group = f[f"snapshots/{int(steps[i]):08d}"]
@@ -90,7 +92,8 @@ def load_snapshot(run_dir: str | os.PathLike, *, time: float | None = None) -> S
         return _from_pvd(run_dir, time)
     except Exception as exc:  # noqa: BLE001 - any unreadable VTK output: try run.h5
         logger.info("no usable VTK snapshot in %s (%r); reading run.h5", run_dir, exc)
-    return _from_h5(run_dir, time)
+        vtk_error = exc
+    return _from_h5(run_dir, time, vtk_error)
 
 
 def vtk_render_env() -> dict | None:
