@@ -525,6 +525,11 @@ def test_the_analysis_stretch_is_chosen_and_checked(tmp_path):
     for bad in ((4.0, 9.0), (9.0, -1.0), (L + 1.0, 4.0)):
         with pytest.raises(ConfigError, match="--stretch .*this run's tank length"):  # exit 2 from the CLI
             report.measure_run(run, stretch=bad)
+    short = synthetic.soliton_record(amplitude=0.045, length=5.0, x_start=4.5, duration=3.0)
+    _write_run(tmp_path / "short", short, meta=False)  # a 5 m tank: the paper's 9 m stretch does not fit
+    with pytest.raises(ConfigError, match="L = 5 m"):
+        report.analyze_runs([tmp_path / "run", tmp_path / "short"], tmp_path / "both")
+    assert not (tmp_path / "both").exists()  # the first run's figures are not written before the refusal
 
 
 def test_a_run_records_the_column_its_lattice_fills():
