@@ -368,3 +368,12 @@ def test_render_png_matplotlib_from_h5(channel_run, tmp_path, monkeypatch, caplo
     width, height = png_size(out)
     assert width > 3 * height > 0 and out.stat().st_size > 5000
     assert "run.h5:/snapshots/00000005 with matplotlib" in caplog.text
+
+
+def test_render_warns_of_a_time_outside_the_snapshots(channel_run, caplog):
+    """Snapshots at 0.5 and 1.0 s: 1.3 s is within one output gap (nearest, silent), 99 s is warned of."""
+    caplog.set_level(logging.INFO, logger="distsph.io.render")
+    assert render.load_snapshot(channel_run, time=1.3).time == pytest.approx(1.0)
+    assert "outside the snapshots" not in caplog.text
+    assert render.load_snapshot(channel_run, time=99.0).time == pytest.approx(1.0)
+    assert "--time 99 s lies outside the snapshots (t = 0.5 to 1 s); drawing t = 1 s" in caplog.text

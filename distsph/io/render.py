@@ -52,9 +52,17 @@ class Snapshot:
 
 
 def _nearest(times: np.ndarray, time: float | None) -> int:
+    """The snapshot nearest ``time`` [s] (None: the last); a time outside the snapshots' span is warned of."""
     if len(times) == 0:
         raise ValueError("no output times")
-    return int(np.argmax(times)) if time is None else int(np.argmin(np.abs(times - time)))
+    if time is None:
+        return int(np.argmax(times))
+    i = int(np.argmin(np.abs(times - time)))
+    gap = np.max(np.diff(np.sort(times))) if len(times) > 1 else 0.0
+    if not times.min() - gap <= time <= times.max() + gap:
+        logger.warning("render: --time %g s lies outside the snapshots (t = %g to %g s); drawing t = %g s",
+                       time, times.min(), times.max(), times[i])
+    return i
 
 
 def _from_pvd(run_dir: Path, time: float | None) -> Snapshot:
