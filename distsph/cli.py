@@ -5,9 +5,9 @@ checkpoint); 1 an error on one rank of several (its traceback logged, then
 MPI_Abort ends every rank instead of leaving them waiting), or an unexpected
 error of a one-rank run; 2 bad case file, bad option (a CUDA device asked
 for where some rank sees none: every rank agrees) or unusable run directory
-(nothing written); 3 the run stopped because a particle was lost (the last checkpoint
-is kept); 4 stopped by SIGTERM or SIGINT, checkpointed (continue with
---restart).
+(nothing written); 3 the run stopped because a particle was lost (the last
+checkpoint is kept); 4 stopped by SIGTERM or SIGINT, checkpointed (continue
+with --restart).
 """
 
 import argparse
@@ -198,7 +198,7 @@ def _readable_run(path: Path, command: str) -> None:
 def cmd_analyze(args) -> int:
     from .analysis.report import analyze_runs
 
-    for d in args.run_dirs:  # every argument before the first is read
+    for d in args.run_dirs:  # every argument checked before any is read
         _readable_run(d, "analyze")
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     for summary in analyze_runs([str(d) for d in args.run_dirs], str(args.out) if args.out else None,
@@ -215,7 +215,7 @@ def cmd_reference(args) -> int:
     if not 0.0 < args.cell <= 0.1:
         raise ConfigError(f"--cell {args.cell!r}: the SGN cell width must be in (0, 0.1] m")
     cfg = load_case(args.case, args.set)
-    taken = args.out.is_symlink() or args.out.exists() and (not args.out.is_dir() or any(args.out.iterdir()))
+    taken = args.out.is_symlink() or (args.out.exists() and (not args.out.is_dir() or any(args.out.iterdir())))
     if taken and not args.overwrite:  # an SPH run's run.h5 is never replaced silently
         raise ConfigError(f"reference --out {args.out} exists: pass --overwrite to replace it")
     if args.lattice:

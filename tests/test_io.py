@@ -376,4 +376,4 @@ def test_render_warns_of_a_time_outside_the_snapshots(channel_run, caplog):
     assert render.load_snapshot(channel_run, time=1.3).time == pytest.approx(1.0)
     assert "outside the snapshots" not in caplog.text
     assert render.load_snapshot(channel_run, time=99.0).time == pytest.approx(1.0)
-    assert "--time 99 s lies outside the snapshots (t = 0.5 to 1 s); drawing t = 1 s" in caplog.text
+    assert "time 99 s lies outside the snapshots (t = 0.5 to 1 s); drawing t = 1 s" in caplog.text

@@ -60,7 +60,7 @@ def _nearest(times: np.ndarray, time: float | None) -> int:
     i = int(np.argmin(np.abs(times - time)))
     gap = np.max(np.diff(np.sort(times))) if len(times) > 1 else 0.0
     if not times.min() - gap <= time <= times.max() + gap:
-        logger.warning("render: --time %g s lies outside the snapshots (t = %g to %g s); drawing t = %g s",
+        logger.warning("render: time %g s lies outside the snapshots (t = %g to %g s); drawing t = %g s",
                        time, times.min(), times.max(), times[i])
     return i
 
