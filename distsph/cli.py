@@ -104,8 +104,17 @@ def cmd_run(args) -> int:
     from .solver import ParticleLost
 
     if args.restart:
-        args.case = args.case or str(args.restart / "config.toml")
+        if args.case or args.out or args.overwrite:
+            raise ConfigError(f"--restart {args.restart} continues that run with its own config.toml: give no "
+                              "CASE, --out or --overwrite (what a restart may change goes in --set)")
+        if not (args.restart / "config.toml").is_file():
+            raise ConfigError(f"--restart {args.restart}: not a run directory (no config.toml)")
+        args.case = str(args.restart / "config.toml")
     cfg = _load(args)  # validated before MPI starts or anything is written
+    if args.restart:
+        from .restart import check_restart
+
+        check_restart(cfg, args.restart)  # the checkpoint's case, a later time.end, max_steps not reached
     from .runtime import init_warp
 
     init_warp()
@@ -218,6 +227,12 @@ def cmd_reference(args) -> int:
     taken = args.out.is_symlink() or (args.out.exists() and (not args.out.is_dir() or any(args.out.iterdir())))
     if taken and not args.overwrite:  # an SPH run's run.h5 is never replaced silently
         raise ConfigError(f"reference --out {args.out} exists: pass --overwrite to replace it")
+    if taken:
+        from .driver import replace_problem
+
+        problem = replace_problem(args.out)  # a run directory only (a file or other folder is left alone)
+        if problem:
+            raise ConfigError(problem)
     if args.lattice:
         from .geometry import fill_text
 

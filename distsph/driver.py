@@ -88,8 +88,31 @@ def _run_dir_problem(out: Path, *, overwrite: bool, restart: bool) -> str | None
     if out.exists() and any(out.iterdir()):
         if not overwrite:
             return f"run directory {out} exists: pass --overwrite to replace it or --restart to continue it"
+        problem = replace_problem(out)
+        if problem:
+            return problem
         shutil.rmtree(out)
     out.mkdir(parents=True, exist_ok=True)
+    return None
+
+
+RUN_ENTRIES = ("config.toml", "log.txt", "run.h5", "h5", "vtk", "checkpoints", "analysis")  # docs/run_layout.md
+
+
+def replace_problem(out: Path) -> str | None:
+    """Why ``--overwrite`` may not remove the folder ``out``, or None: it must hold only what a run (or
+    ``distsph reference``, ``analyze``, ``render``) writes there, and not the current directory."""
+    here = Path.cwd().resolve()
+    if out.resolve() == here or out.resolve() in here.parents:
+        return f"--overwrite {out}: it holds the current directory; give the run its own --out"
+    if not out.is_dir():
+        return f"--overwrite {out}: not a folder; choose another --out"
+    foreign = sorted(p.name for p in out.iterdir()
+                     if p.name not in RUN_ENTRIES and not (p.name.startswith("render_") and p.suffix == ".png"))
+    if foreign:
+        shown = ", ".join(foreign[:5]) + (f" and {len(foreign) - 5} more" if len(foreign) > 5 else "")
+        return (f"--overwrite {out}: not a distsph run directory (it holds {shown}), so nothing in it is "
+                "removed; choose another --out")
     return None
 
 

@@ -107,8 +107,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "vtk_compression": Key("zlib", str, "VTK piece compression (none: 1.7x larger, 4x faster to write)",
                                choices=("zlib", "none")),
         "hdf5": Key(True, bool, "write the HDF5 run file"),
-        "checkpoint_interval": Key(0.0, float, "checkpoint every this much simulated time [s]; 0: off", 0.0, 1e5),
-        "checkpoint_wall": Key(1800.0, float, "checkpoint every this much wall time [s]; 0: off", 0.0, 1e7),
+        "checkpoint_interval": Key(0.0, float, "checkpoint every this much simulated time [s]; 0: off (a run still checkpoints when it stops or ends)", 0.0, 1e5),
+        "checkpoint_wall": Key(1800.0, float, "checkpoint every this much wall time [s]; 0: off (a run still checkpoints when it stops or ends)", 0.0, 1e7),
         "progress_interval": Key(5.0, float, "progress line every this much wall time [s]", 0.0, 1e5),
     },
     "numerics": {

@@ -34,6 +34,17 @@ def test_run_writes_outputs_and_refuses_to_overwrite(tmp_path):
     assert png.suffix == ".png" and png.stat().st_size > 1000
 
 
+def test_overwrite_replaces_only_a_run_directory(tmp_path):
+    """--overwrite onto a folder holding anything a run does not write is exit 2, the folder as it was."""
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "notes.txt").write_text("a user's file")
+    proc = _run(["run", "cases/default.toml", "--out", out, "--overwrite", "--set", "time.max_steps=1",
+                 "--device", "cpu"])
+    assert proc.returncode == 2 and "not a distsph run directory (it holds notes.txt)" in proc.stderr
+    assert [p.name for p in out.iterdir()] == ["notes.txt"]
+
+
 def test_a_run_directory_that_cannot_be_made_is_exit_2_on_every_rank(tmp_path):
     (tmp_path / "afile").write_text("not a folder")
     out = tmp_path / "afile" / "run"  # mkdir fails on rank 0 (NotADirectoryError)

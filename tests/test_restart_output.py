@@ -327,3 +327,24 @@ def test_render_after_rank_count_change(one_rank_restart, tmp_path):
     assert proc.returncode == 0, proc.stderr
     data = png.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 1000
+
+
+def test_a_restart_may_change_only_stop_output_and_speed_keys(runs64, tmp_path, capsys):
+    """Refused before MPI starts (exit 2, config.toml untouched): another case, --out, a changed geometry or
+    physics key, a time.end before the checkpoint, a time.max_steps already reached, a folder without a run."""
+    from distsph import cli
+
+    run = tmp_path / "run"
+    shutil.copytree(runs64["half"], run)  # checkpoint at step 16, t = T
+    before = (run / "config.toml").read_text()
+    for argv, said in (([str(CASE), "--restart", run], "give no CASE, --out or --overwrite"),
+                       (["--restart", run, "--out", tmp_path / "other"], "give no CASE, --out or --overwrite"),
+                       (["--restart", run, "--set", "resolution.delta=0.03"], "resolution.delta would differ"),
+                       (["--restart", run, "--set", "physics.mach=0.05"], "physics.mach would differ"),
+                       (["--restart", run, "--set", f"time.end={T / 2}"], "lies before the checkpoint"),
+                       (["--restart", run, "--set", "time.max_steps=3"], "time.max_steps = 3 is already reached"),
+                       (["--restart", tmp_path], "not a run directory (no config.toml)")):
+        assert cli.main(["run", *map(str, argv)]) == 2, argv
+        err = capsys.readouterr().err
+        assert said in err and "Traceback" not in err, (argv, err)
+    assert (run / "config.toml").read_text() == before

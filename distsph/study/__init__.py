@@ -113,8 +113,8 @@ def run_command(spec: StudySpec, point: Point, run_dir: Path, resume: bool = Fal
     ``resume``: continue ``run_dir`` from its latest checkpoint (``--restart``)
     instead of starting it afresh (``--out ... --overwrite``).
     """
-    where = ["--restart", str(run_dir)] if resume else ["--out", str(run_dir), "--overwrite"]
-    cmd = [sys.executable, "-m", "distsph.cli", "run", str(spec.case), *where, "--device", spec.device]
+    where = ["--restart", str(run_dir)] if resume else [str(spec.case), "--out", str(run_dir), "--overwrite"]
+    cmd = [sys.executable, "-m", "distsph.cli", "run", *where, "--device", spec.device]  # a restart: its config
     for item in spec.overrides(point):
         cmd += ["--set", item]
     if spec.ranks > 1:

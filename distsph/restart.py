@@ -1,0 +1,72 @@
+"""What ``distsph run --restart RUN_DIR [--set KEY=VALUE ...]`` may change, checked before MPI starts.
+
+A restart steps the particles of RUN_DIR's newest checkpoint on. Keys that
+shaped those particles, the scheme or the sampled record (the geometry, the
+resolution, the physics, the walls, the precision, the sampling grid and its
+interval, the gauges) must stay as the checkpoint's own configuration says:
+otherwise the run steps the old particles under another case (a different
+case file stepped the default case's 3,634 particles through its walls;
+another delta wrote surface rows of the wrong width and ended in a
+traceback) and, since a restart rewrites ``config.toml``, the run could not
+be restarted again. The stop, output and performance controls in
+``RESTART_KEYS`` may change. Each rank reads the same files, so every rank
+raises the same ``ConfigError`` (exit 2) and nothing is written.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+from .config import Config, ConfigError, config_from_dict
+
+RESTART_KEYS = {
+    "time": ("end", "max_steps", "wall_limit", "cfl", "dt_min_ratio"),
+    "output": ("interval", "vtk", "vtk_compression", "checkpoint_interval", "checkpoint_wall",
+               "progress_interval"),
+    "numerics": ("device", "graph", "cuda_max_registers", "cell_reach", "pair_positions", "fast_math",
+                 "reorder_every"),
+    "decomp": ("rebalance_threshold", "rebalance_every"),
+    "case": ("description",),
+}
+
+
+def check_restart(cfg: Config, run_dir: Path) -> None:
+    """Raise ConfigError if ``cfg`` (RUN_DIR's config.toml with the call's --set items) may not continue
+    RUN_DIR's newest checkpoint: a key outside RESTART_KEYS changed, ``time.end`` was moved to before the
+    checkpoint, or ``time.max_steps`` (counted from t = 0) is already reached. A finished run restarted
+    as it was passes (nothing is left to do)."""
+    from .io.checkpoint import latest_checkpoint, read_manifest
+
+    folder = latest_checkpoint(run_dir)
+    if folder is None:
+        raise ConfigError(f"--restart {run_dir}: no complete checkpoint in {run_dir / 'checkpoints'}")
+    info = read_manifest(folder)
+    at = f"the checkpoint {folder.name} is at step {info['step']}, t = {info['time']:.6g} s"
+    old = config_from_dict(tomllib.loads(info["config_toml"]))
+    changed = [key for key in _changed(old, cfg) if key.split(".")[1] not in RESTART_KEYS.get(key.split(".")[0], ())]
+    if changed:
+        allowed = ", ".join(f"{s}.{k}" for s, keys in RESTART_KEYS.items() for k in keys)
+        raise ConfigError(f"--restart {run_dir}: {', '.join(changed)} would differ from the case the "
+                          f"checkpoint was run with ({at}); a restart may change only {allowed}; "
+                          "start a new run (another --out) for another case")
+    if cfg.time.end != old.time.end and cfg.time.end < info["time"]:  # a finished run's last step ends past it
+        raise ConfigError(f"--restart {run_dir}: time.end = {cfg.time.end:g} s lies before the checkpoint "
+                          f"({at}); give a later time.end")
+    if 0 < cfg.time.max_steps <= info["step"]:
+        raise ConfigError(f"--restart {run_dir}: time.max_steps = {cfg.time.max_steps} is already reached "
+                          f"({at}; max_steps counts from t = 0): add --set time.max_steps=0 (no limit) or a "
+                          "larger one")
+
+
+def _changed(old: Config, new: Config) -> list[str]:
+    """The ``section.key`` names whose values differ (``fluid`` as one key)."""
+    a, b = old.as_dict(), new.as_dict()
+    keys = []
+    for section in sorted(set(a) | set(b)):
+        if section == "fluid":
+            keys += ["fluid.blocks"] if a.get(section) != b.get(section) else []
+            continue
+        sa, sb = a.get(section, {}), b.get(section, {})
+        keys += [f"{section}.{k}" for k in sorted(set(sa) | set(sb)) if sa.get(k) != sb.get(k)]
+    return keys
