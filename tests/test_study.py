@@ -320,3 +320,14 @@ def test_resumed_study_does_not_rerun_finished_points(quick):
                 (out / f"point_{k}.json").stat().st_mtime_ns) == stamp
     rows = _rows(out)
     assert len(rows) == 6 and rows[5]["status"] == "ok" and (out / "point_5" / "run.h5").is_file()
+
+
+def test_a_spec_without_case_or_metric_names_both_as_required(tmp_path, capsys):
+    path = tmp_path / "s.toml"
+    path.write_text('[axes]\n"time.cfl" = [0.2]\n')
+    assert cli.main(["study", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "'case' and 'metric' are required (metric: one of still_water, solitary)" in err
+    path.write_text(f'case = "{ROOT / "cases" / "still_water.toml"}"\n[axes]\n"time.cfl" = [0.2]\n')
+    assert cli.main(["study", str(path)]) == 2
+    assert "'metric' is required" in capsys.readouterr().err

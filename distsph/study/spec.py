@@ -88,10 +88,11 @@ def load_spec(path, out=None) -> StudySpec:
     if unknown:
         raise ConfigError(f"{where}: unknown key '{unknown[0]}' "
                           f"(allowed: {', '.join(list(SPEC_KEYS) + list(TABLE_KEYS))})")
+    missing = [k for k in ("case", "metric") if not raw.get(k)]  # before their values are checked
+    if missing:
+        raise ConfigError(f"{where}: {' and '.join(repr(k) for k in missing)} "
+                          f"{'is' if len(missing) == 1 else 'are'} required (metric: one of {', '.join(METRICS)})")
     v = {k: _spec_value(where, k, spec, raw.get(k, spec.default)) for k, spec in SPEC_KEYS.items()}
-    for k in ("case", "metric"):
-        if not v[k]:
-            raise ConfigError(f"{where}: '{k}' is required")
     axes, common = _axes(where, raw.get("axes")), _common(where, raw.get("set", {}))
     _check_tables(where, axes, common)
     name = v["name"] or path.stem
