@@ -107,8 +107,10 @@ def cmd_run(args) -> int:
         if args.case or args.out or args.overwrite:
             raise ConfigError(f"--restart {args.restart} continues that run with its own config.toml: give no "
                               "CASE, --out or --overwrite (what a restart may change goes in --set)")
-        if not (args.restart / "config.toml").is_file():
-            raise ConfigError(f"--restart {args.restart}: not a run directory (no config.toml)")
+        from .restart import not_a_run
+
+        if problem := not_a_run(args.restart):
+            raise ConfigError(problem)
         args.case = str(args.restart / "config.toml")
     cfg = _load(args)  # validated before MPI starts or anything is written
     if args.restart:
@@ -190,25 +192,9 @@ def info_lines(cfg) -> list[str]:
     ]
 
 
-def _readable_run(path: Path, command: str) -> None:
-    """``analyze``: a run directory with run.h5 or an earlier analysis' summary JSON; ``render``: a run
-    directory with run.h5 or vtk/run.pvd. Else a ConfigError (exit 2) naming the argument."""
-    if command == "analyze" and path.suffix == ".json":
-        if not path.is_file():
-            raise ConfigError(f"analyze {path}: no such summary file")
-        return
-    files = ["run.h5"] + (["vtk/run.pvd"] if command == "render" else [])
-    if not path.is_dir():
-        raise ConfigError(f"{command} {path}: no such run directory")
-    if not any((path / f).is_file() for f in files):
-        raise ConfigError(f"{command} {path}: not a run directory (no {' or '.join(files)} in it)")
-
-
 def cmd_analyze(args) -> int:
     from .analysis.report import analyze_runs
 
-    for d in args.run_dirs:  # every argument checked before any is read
-        _readable_run(d, "analyze")
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     for summary in analyze_runs([str(d) for d in args.run_dirs], str(args.out) if args.out else None,
                                 resample=args.resample, refine=args.peak, t_fit=args.t_fit,
@@ -246,7 +232,6 @@ def cmd_reference(args) -> int:
 def cmd_render(args) -> int:
     from .io.render import render_png
 
-    _readable_run(args.run_dir, "render")
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     path = render_png(args.run_dir, time=args.time, out=args.out)
     print(path)

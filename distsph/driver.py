@@ -82,9 +82,9 @@ def prepare_run_dir(out: Path, dist, *, overwrite: bool, restart: bool) -> None:
 def _run_dir_problem(out: Path, *, overwrite: bool, restart: bool) -> str | None:
     """Rank 0's check (and making) of the run directory: why it cannot be used, or None."""
     if restart:
-        if not (out / "config.toml").is_file():
-            return f"--restart {out}: not a run directory (no config.toml)"
-        return None
+        from .restart import not_a_run
+
+        return not_a_run(out)
     if out.exists() and any(out.iterdir()):
         if not overwrite:
             return f"run directory {out} exists: pass --overwrite to replace it or --restart to continue it"

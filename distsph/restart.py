@@ -31,6 +31,13 @@ RESTART_KEYS = {
 }
 
 
+def not_a_run(run_dir: Path) -> str | None:
+    """Why ``--restart RUN_DIR`` has nothing to continue (no config.toml), or None."""
+    if not (Path(run_dir) / "config.toml").is_file():
+        return f"--restart {run_dir}: not a run directory (no config.toml)"
+    return None
+
+
 def check_restart(cfg: Config, run_dir: Path) -> None:
     """Raise ConfigError if ``cfg`` (RUN_DIR's config.toml with the call's --set items) may not continue
     RUN_DIR's newest checkpoint: a key outside RESTART_KEYS changed, ``time.end`` was moved to before the

@@ -30,8 +30,14 @@ def load_run(run_dir) -> dict:
     """
     import h5py
 
+    from ..schema import ConfigError  # a wrong argument: exit 2 from the CLI
+
     run_dir = Path(run_dir)
     path = run_dir / "run.h5"
+    if not run_dir.is_dir():
+        raise ConfigError(f"{run_dir}: no such run directory")
+    if not path.is_file():
+        raise ConfigError(f"{run_dir}: not a run directory (no run.h5 in it)")
     with h5py.File(path, "r") as f:
         if "surface" not in f:
             raise ValueError(f"{path}: no /surface group (was surface sampling on?)")

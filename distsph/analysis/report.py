@@ -54,15 +54,19 @@ def load_summary(path) -> dict:
     and stretch (:func:`remeasure_summary`); an older one as it was measured
     (``x_range_m``, ``window_samples``).
     """
+    from ..schema import ConfigError  # a wrong argument: exit 2 from the CLI
+
     path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"{path}: no such summary file")
     try:
         s = json.loads(path.read_text())
     except (OSError, json.JSONDecodeError) as exc:
-        raise ValueError(f"{path}: not a readable summary JSON ({exc})") from exc
+        raise ConfigError(f"{path}: not a readable summary JSON ({exc})") from exc
     need = ("name", "sigma_II", "delta", "column_height", "speeds", "c0_m_s", "depth_used_m", "shape_fit")
     missing = [k for k in need if not isinstance(s, dict) or k not in s]
     if missing:
-        raise ValueError(f"{path}: not a distsph analysis summary (no {', '.join(missing)})")
+        raise ConfigError(f"{path}: not a distsph analysis summary (no {', '.join(missing)})")
     sp = s["speeds"]
     c, A, depth, c0 = np.asarray(sp["c_m_s"], float), np.asarray(sp["A_m"], float), s["depth_used_m"], s["c0_m_s"]
     if "c_minus_c2_over_c2" not in sp:  # summaries written before the per-sample deviations

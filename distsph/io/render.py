@@ -95,7 +95,13 @@ def _from_h5(run_dir: Path, time: float | None, vtk_error: Exception) -> Snapsho
 
 def load_snapshot(run_dir: str | os.PathLike, *, time: float | None = None) -> Snapshot:
     """Return the snapshot nearest ``time`` [s] (default: the last), VTK first, then HDF5."""
+    from ..schema import ConfigError  # a wrong argument: exit 2 from the CLI
+
     run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise ConfigError(f"render {run_dir}: no such run directory")
+    if not any((run_dir / f).is_file() for f in ("run.h5", "vtk/run.pvd")):
+        raise ConfigError(f"render {run_dir}: not a run directory (no run.h5 or vtk/run.pvd in it)")
     try:
         return _from_pvd(run_dir, time)
     except Exception as exc:  # noqa: BLE001 - any unreadable VTK output: try run.h5
