@@ -231,14 +231,8 @@ def main():
     ap.add_argument("--y-cells", type=int, default=0,
                     help="force this many cells across a periodic y period (default: the cost model)")
     ap.add_argument("--no-reference", action="store_true")
-    ap.add_argument("--lean-launch", action="store_true",
-                    help="build every kernel without Warp's grid-stride loop (wp.config.default_grid_stride = "
-                         "False: less per-thread overhead and register pressure on a GPU; a measurement, not a "
-                         "solver option)")
     ap.add_argument("--out")
     args = ap.parse_args()
-    if args.lean_launch:
-        wp.config.default_grid_stride = False
     if args.y_cells:
         import distsph.neighbors as nb
 
@@ -263,7 +257,7 @@ def table(rows, ref, args) -> str:
     commit = commit_id()
     lines = [f"# distsph throughput: {card(args.device)}", "",
              f"Warp {wp.__version__}, commit {commit}, {args.precision}, {args.steps} timed steps after 3 warm-up "
-             f"steps; options {args.set or 'defaults'}{', lean launches' if args.lean_launch else ''}"
+             f"steps; options {args.set or 'defaults'}"
              f"{f'; {args.y_cells} y cells per period' if args.y_cells else ''}.", "",
              "| case | particles | stencil rows | steps | wall s | particle-steps/s | eager particle-steps/s | "
              "neighbours | pairs/s | device B/particle (steady) | peak B/particle |",

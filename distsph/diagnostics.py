@@ -16,7 +16,7 @@ def make_diagnostics_kernel(scalar):
     S = scalar
     V = wp.types.vector(3, S)
 
-    @wp.kernel(module="unique", enable_backward=False)
+    @wp.kernel(module="unique", enable_backward=False, grid_stride=False)
     def sums(x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=V), drho: wp.array(dtype=S),
              mass: wp.array(dtype=S), g: wp.float64, rho0: wp.float64,
              out: wp.array(dtype=wp.float64), vmax: wp.array(dtype=wp.float64)):

@@ -72,8 +72,8 @@ def make_derivative_kernel(scalar, *, walls: tuple[str, ...], diffusion: str, re
     with_mirror = mirror
     with_viscosity = viscosity
 
-    @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=max_registers or None,
-               module_options={"fast_math": bool(fast_math)})
+    @wp.kernel(module="unique", enable_backward=False, grid_stride=False,
+               cuda_max_registers=max_registers or None, module_options={"fast_math": bool(fast_math)})
     def derivatives(p: P, grid: Grid, nb: Nb, x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=V),
                     drho: wp.array(dtype=S), grad: wp.array(dtype=V),
                     acc: wp.array(dtype=V), ddrho: wp.array(dtype=S), dt_min: wp.array(dtype=S), mir: Mirrors,

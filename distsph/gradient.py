@@ -48,8 +48,8 @@ def make_gradient_kernel(scalar, *, reach: int = 1, dim: int = 3, periodic_y: bo
     width, row_range, row_origin = make_row_range(reach, periodic_y)
     row_point, pair, pair_drho, pair_x = make_pair_access(scalar, packed)
 
-    @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=max_registers or None,
-               module_options={"fast_math": bool(fast_math)})
+    @wp.kernel(module="unique", enable_backward=False, grid_stride=False,
+               cuda_max_registers=max_registers or None, module_options={"fast_math": bool(fast_math)})
     def renormalized_gradient(p: P, grid: Grid, nb: Nb, x: wp.array(dtype=wp.vec3d), drho: wp.array(dtype=S),
                               grad: wp.array(dtype=V),
                               n_fallback: wp.array(dtype=wp.int32), mir: Mirrors):

@@ -33,7 +33,7 @@ import warp as wp
 from .params import params_struct
 
 
-@wp.kernel(enable_backward=False)
+@wp.kernel(enable_backward=False, grid_stride=False)
 def step_size(dt_min: wp.array(dtype=Any), cfl: wp.float64, dt: wp.array(dtype=wp.float64)):
     """dt = [cfl * dt_min [s], the same where finite and positive, else 0]."""
     raw = cfl * wp.float64(dt_min[0])
@@ -70,7 +70,7 @@ def make_integrator(scalar, walls: tuple[str, ...]):
             wp.atomic_add(health, slot, 1)
             wp.atomic_max(health, slot + 1, g)
 
-    @wp.kernel(module="unique", enable_backward=False)
+    @wp.kernel(module="unique", enable_backward=False, grid_stride=False)
     def predict(p: P, x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=V), drho: wp.array(dtype=S),
                 acc: wp.array(dtype=V), ddrho: wp.array(dtype=S), dt_s: wp.array(dtype=wp.float64),
                 v0: wp.array(dtype=V), drho0: wp.array(dtype=S),
@@ -86,7 +86,7 @@ def make_integrator(scalar, walls: tuple[str, ...]):
         v[i] = vn + half * acc[i]
         drho[i] = drho[i] + half * ddrho[i]
 
-    @wp.kernel(module="unique", enable_backward=False)
+    @wp.kernel(module="unique", enable_backward=False, grid_stride=False)
     def correct(p: P, x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=V), drho: wp.array(dtype=S),
                 acc: wp.array(dtype=V), ddrho: wp.array(dtype=S), dt_s: wp.array(dtype=wp.float64),
                 v0: wp.array(dtype=V), drho0: wp.array(dtype=S),

@@ -211,7 +211,7 @@ def periodic_y_cells(period: float, delta: float, reach: int, neighbours: float 
     return best[1], best[2]
 
 
-@wp.kernel(enable_backward=False)
+@wp.kernel(enable_backward=False, grid_stride=False)
 def cell_keys(grid: Grid, x: wp.array(dtype=wp.vec3d), keys: wp.array(dtype=wp.int32),
                vals: wp.array(dtype=wp.int32)):
     i = wp.tid()
@@ -220,7 +220,7 @@ def cell_keys(grid: Grid, x: wp.array(dtype=wp.vec3d), keys: wp.array(dtype=wp.i
     vals[i] = i
 
 
-@wp.kernel(enable_backward=False)
+@wp.kernel(enable_backward=False, grid_stride=False)
 def _lower_bounds(keys: wp.array(dtype=wp.int32), n: int, lb: wp.array(dtype=wp.int32)):
     c = wp.tid()
     lo = int(0)
@@ -239,7 +239,7 @@ def pack_relative(scalar):
     """xq[k] = (x[idx[k]] - origin, drho[idx[k]]) in the arithmetic precision (``make_pair_access``)."""
     V4 = wp.types.vector(4, scalar)
 
-    @wp.kernel(module="unique", enable_backward=False)
+    @wp.kernel(module="unique", enable_backward=False, grid_stride=False)
     def pack(x: wp.array(dtype=wp.vec3d), drho: wp.array(dtype=scalar), idx: wp.array(dtype=wp.int32),
              origin: wp.vec3d, xq: wp.array(dtype=V4)):
         k = wp.tid()

@@ -18,7 +18,7 @@ import warp as wp
 _EMPTY = -1.0e30
 
 
-@wp.kernel(enable_backward=False)
+@wp.kernel(enable_backward=False, grid_stride=False)
 def _highest(x: wp.array(dtype=wp.vec3d), inv_cell: wp.float64, nc: int, zmax: wp.array(dtype=wp.float64)):
     i = wp.tid()
     p = x[i]

@@ -76,7 +76,7 @@ def make_wall_force_kernel(scalar, walls: tuple[str, ...]):
     P = params_struct(scalar)
     wall_accel = make_wall_accel(scalar, walls)
 
-    @wp.kernel(module="unique", enable_backward=False)
+    @wp.kernel(module="unique", enable_backward=False, grid_stride=False)
     def wall_force(p: P, x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=V), mass: wp.array(dtype=S),
                    lower: wp.array(dtype=wp.float64), upper: wp.array(dtype=wp.float64)):
         i = wp.tid()

@@ -175,6 +175,30 @@ def test_fast_math_builds_the_two_pair_kernels_so_and_the_cpu_build_ignores_it(w
     assert sum("fast_math is set, but Warp's CPU build ignores it" in r.getMessage() for r in caplog.records) == 1
 
 
+def test_every_distsph_kernel_is_built_without_the_grid_stride_loop(wp):
+    """Every kernel of distsph, module-level or made per run, is a lean launch (grid_stride=False: one thread
+    per element, no grid-stride loop; 1.055 times on an H100, docs/design.md). A kernel added without it
+    fails here: the 3D periodic tank with mirrored walls, its diagnostics and the halo's pack kernels."""
+    import importlib
+
+    from warp._src.context import user_modules
+
+    for name in ("distsph.halo.pack", "distsph.halo.periodic", "distsph.sampling", "distsph.integrator"):
+        importlib.import_module(name)
+    s = Solver(tank(domain={"length": 0.3, "height": 0.3, "n_y": 4}, physics={"wall_model": "mirror"}),
+               Distributor(), "cpu")
+    s.populate()
+    s.step()
+    s.diagnostics()
+    kernels = [k for m in list(user_modules.values()) for k in list(m.kernels.values())
+               if getattr(k.func, "__module__", "").startswith("distsph")]
+    names = {k.func.__module__ for k in kernels}
+    assert {"distsph.forces", "distsph.gradient", "distsph.neighbors", "distsph.integrator", "distsph.walls",
+            "distsph.diagnostics", "distsph.halo.pack", "distsph.halo.periodic", "distsph.sampling"} <= names
+    wide = sorted(f"{k.func.__module__}.{k.key}" for k in kernels if k.options.get("grid_stride") is not False)
+    assert not wide, f"kernels built with the grid-stride loop: {wide}"
+
+
 def test_support_options_set_the_neighbour_count_and_the_smoothing_length(wp):
     """resolution.neighbours N sets the lattice (an interior particle counts N to 1.2 N within delta: fewer
     neighbours, fewer pairs to evaluate) and resolution.support = delta/h the kernel's width, which stays

@@ -19,7 +19,7 @@ import warp as wp
 from ..state import HALO, MIGRATE
 
 
-@wp.kernel(enable_backward=False)
+@wp.kernel(enable_backward=False, grid_stride=False)
 def _flag_range(x: wp.array(dtype=wp.vec3d), lo: wp.float64, hi: wp.float64, flag: wp.array(dtype=wp.int32)):
     i = wp.tid()
     xi = x[i][0]
@@ -29,7 +29,7 @@ def _flag_range(x: wp.array(dtype=wp.vec3d), lo: wp.float64, hi: wp.float64, fla
     flag[i] = f
 
 
-@wp.kernel(enable_backward=False)
+@wp.kernel(enable_backward=False, grid_stride=False)
 def _scatter_split(flag: wp.array(dtype=wp.int32), upto: wp.array(dtype=wp.int32), with_out: int,
                    inside: wp.array(dtype=wp.int32), outside: wp.array(dtype=wp.int32)):
     i = wp.tid()
@@ -49,7 +49,7 @@ def gather_kernel(dtype):
     array), which the cell list's per-step gathers do
     (tests/test_neighbors.py checks it).
     """
-    @wp.kernel(module="unique", enable_backward=False)
+    @wp.kernel(module="unique", enable_backward=False, grid_stride=False)
     def gather(src: wp.array(dtype=dtype), idx: wp.array(dtype=wp.int32), dst: wp.array(dtype=dtype)):
         i = wp.tid()
         dst[i] = src[idx[i]]
@@ -135,7 +135,7 @@ def row_kernels(scalar, n_state: bool):
     """(pack, unpack) between the fields of ROW_FIELDS (+ N_STATE if n_state) and float64 rows."""
     S, V = scalar, wp.types.vector(3, scalar)
 
-    @wp.kernel(module="unique", enable_backward=False)
+    @wp.kernel(module="unique", enable_backward=False, grid_stride=False)
     def pack(idx: wp.array(dtype=wp.int32), x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=V),
              drho: wp.array(dtype=S), mass: wp.array(dtype=S), gid: wp.array(dtype=wp.int32),
              v0: wp.array(dtype=V), drho0: wp.array(dtype=S), rows: wp.array2d(dtype=wp.float64)):
@@ -152,7 +152,7 @@ def row_kernels(scalar, n_state: bool):
                 rows[i, 9 + c] = wp.float64(v0[j][c])
             rows[i, 12] = wp.float64(drho0[j])
 
-    @wp.kernel(module="unique", enable_backward=False)
+    @wp.kernel(module="unique", enable_backward=False, grid_stride=False)
     def unpack(rows: wp.array2d(dtype=wp.float64), offset: int, x: wp.array(dtype=wp.vec3d),
                v: wp.array(dtype=V), drho: wp.array(dtype=S), mass: wp.array(dtype=S),
                gid: wp.array(dtype=wp.int32), v0: wp.array(dtype=V), drho0: wp.array(dtype=S)):

@@ -15,7 +15,7 @@ import warp as wp
 from ..state import ParticleState
 
 
-@wp.kernel(enable_backward=False)
+@wp.kernel(enable_backward=False, grid_stride=False)
 def _wrap(x: wp.array(dtype=wp.vec3d), width: wp.float64):
     i = wp.tid()
     p = x[i]
