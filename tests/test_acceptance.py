@@ -1,5 +1,7 @@
 """The report's three checks per resolution series (distsph/analysis/acceptance.py), on made-up summaries."""
 
+import pytest
+
 from distsph.analysis import acceptance, wave
 
 
@@ -199,3 +201,31 @@ def test_beyond_the_checks_the_schemes_own_error_is_asked_to_fall():
     (row,) = acceptance.checks(unpaired)
     assert (row["own"][1], row["own_falls"]) == (None, None)
     assert "own error" not in "\n".join(acceptance.markdown_lines(unpaired))
+
+
+def test_beyond_the_checks_the_speeds_of_successive_lattices_are_asked_to_converge():
+    # series B-fit: sigma_II rises at the third lattice while the lattices' speeds draw together
+    t = [3.96, 4.62, 5.28]
+    coarse = _speeds(_run("coarse", 0.0173, 0.00271, 0.011, 0.0094), t, [-0.0051, -0.0027, -0.0023])
+    mid = _speeds(_run("mid", 0.0087, 0.00259, 0.011, 0.0094), t, [-0.0047, -0.0029, -0.0021])
+    fine = _speeds(_run("fine", 0.0058, 0.00266, 0.011, 0.0094), t + [5.94], [-0.0046, -0.0030, -0.0022, 0.0])
+    (row,) = acceptance.checks([fine, coarse, mid])
+    assert row["falls"] is False and row["steps_fall"] is True
+    c = lambda e: 1 + e  # noqa: E731  (c / c2)
+    rms = lambda a, b: (sum(((c(y) - c(x)) / c(y)) ** 2 for x, y in zip(a, b)) / len(a)) ** 0.5  # noqa: E731
+    expect = [rms([-0.0051, -0.0027, -0.0023], [-0.0047, -0.0029, -0.0021]),
+              rms([-0.0047, -0.0029, -0.0021], [-0.0046, -0.0030, -0.0022])]  # fine's 5.94 s sample is not shared
+    assert row["steps"] == [pytest.approx(expect[0], rel=1e-9), pytest.approx(expect[1], rel=1e-9)]
+    text = "\n".join(acceptance.markdown_lines([coarse, mid, fine]))
+    assert (f"all runs, beyond the three checks: the per-sample speeds of successive lattices, at the times each "
+            f"pair shares, differ by (RMS, %) coarse to mid {100 * expect[0]:.2g}, mid to fine "
+            f"{100 * expect[1]:.2g}: falls with delta: yes.") in text
+    apart = _speeds(fine, [8.5, 9.0], [-0.001, 0.0])  # the pair shares no sample: not judged
+    (row,) = acceptance.checks([coarse, mid, apart])
+    assert row["steps"][1] is None and row["steps_fall"] is None
+    assert "mid to fine -" in "\n".join(acceptance.markdown_lines([coarse, mid, apart]))
+    drifting = _speeds(fine, t, [-0.0020, -0.0060, 0.0010])
+    assert acceptance.checks([coarse, mid, drifting])[0]["steps_fall"] is False
+    bare = [_run("a", 0.0173, 0.0026, 0.011, 0.0092), _run("b", 0.0087, 0.0025, 0.011, 0.0092)]
+    assert acceptance.checks(bare)[0]["steps"] == [None]
+    assert "successive lattices" not in "\n".join(acceptance.markdown_lines(bare))

@@ -175,13 +175,33 @@ def test_fast_math_builds_the_two_pair_kernels_so_and_the_cpu_build_ignores_it(w
     assert sum("fast_math is set, but Warp's CPU build ignores it" in r.getMessage() for r in caplog.records) == 1
 
 
-def test_every_distsph_kernel_is_built_without_the_grid_stride_loop(wp):
-    """Every kernel of distsph, module-level or made per run, is a lean launch (grid_stride=False: one thread
-    per element, no grid-stride loop; 1.055 times on an H100, docs/design.md). A kernel added without it
-    fails here: the 3D periodic tank with mirrored walls, its diagnostics and the halo's pack kernels."""
+def test_every_distsph_kernel_is_written_without_the_grid_stride_loop():
+    """Every ``wp.kernel`` decorator under distsph/ says grid_stride=False (a lean launch: one thread per
+    element, no grid-stride loop; 1.055 times on an H100, docs/design.md), including the kernels that only
+    some runs build (relative pair positions, the halo's migration rows)."""
+    import ast
+    from pathlib import Path
+
+    found, wide = 0, []
+    for path in sorted((Path(__file__).resolve().parent.parent / "distsph").rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Call) and ast.unparse(node.func) == "wp.kernel":
+                found += 1
+                flag = [k.value for k in node.keywords if k.arg == "grid_stride"]
+                if not (flag and isinstance(flag[0], ast.Constant) and flag[0].value is False):
+                    wide.append(f"{path.name}:{node.lineno}")
+            elif isinstance(node, (ast.FunctionDef, ast.ClassDef)):
+                wide += [f"{path.name}:{d.lineno} (bare)" for d in node.decorator_list
+                         if ast.unparse(d) == "wp.kernel"]
+    assert found >= 17 and not wide, f"kernels with the grid-stride loop: {wide}"
+
+
+def test_the_lean_flag_reaches_the_kernels_warp_builds(wp):
+    """The flag is what Warp resolves for the kernels a run builds, module-level or made per run: the 3D
+    periodic tank with mirrored walls, its diagnostics and the halo's and sampling's module kernels."""
     import importlib
 
-    from warp._src.context import user_modules
+    from warp._src.context import user_modules  # Warp's registry of kernel modules (no public accessor)
 
     for name in ("distsph.halo.pack", "distsph.halo.periodic", "distsph.sampling", "distsph.integrator"):
         importlib.import_module(name)

@@ -48,6 +48,13 @@ pools that error with the forming wave's settling, which no finer lattice
 removes, so sigma_II can stop falling while the scheme still converges
 (docs/results/wide_kernel/ section 28). Not one of the study's checks.
 
+With no reference at all, each row also gives the speeds' own convergence
+(``steps``): the RMS relative difference of the per-sample speeds of each pair
+of successive lattices, at the sample times they share, coarse to fine, and
+whether it falls (``steps_fall``, a Cauchy test of the lattices' speeds). On
+series B-fit it falls 0.081 to 0.032 % while sigma_II rises 2.9 %
+(docs/results/wide_kernel/ section 30). Not one of the study's checks.
+
 Reads only the summaries (:mod:`report`); it measures nothing.
 """
 
@@ -95,7 +102,8 @@ def checks(summaries: list) -> list[dict]:
     ``agree``: for each key, whether the recorded ones agree within ``FILL_TOL`` (None
     with fewer than two). A series is one dam break where none is False; where one is,
     ``experiments`` lists its dam breaks of two runs or more (:func:`_experiments`),
-    each as {runs, sigma_II, falls}, and is empty otherwise.
+    each as {runs, sigma_II, falls}, and is empty otherwise. ``shared``: :func:`_shared_samples`;
+    ``own``, ``own_falls``: :func:`_own_error`; ``steps``, ``steps_fall``: :func:`_successive`.
     """
     by_name = {s["name"]: s for s in summaries}  # analyze gives every run its own name
     out = []
@@ -120,8 +128,27 @@ def checks(summaries: list) -> list[dict]:
             "experiments": _experiments(runs) if False in agree.values() else [],
             "shared": _shared_samples(runs, deltas),
             **_own_error(runs, deltas),
+            **_successive(runs, deltas),
         })
     return out
+
+
+def _successive(runs: list, deltas: list) -> dict:
+    """{steps, steps_fall}: for each pair of successive runs (coarse to fine), the RMS of (c_fine -
+    c_coarse) / c_fine [-] over the sample times the pair shares (None where either records no speeds or
+    they share none), and whether those differences fall at every step (None with fewer than two, an
+    unknown one, or a delta run twice)."""
+    steps = []
+    for a, b in zip(runs, runs[1:]):
+        ta, tb = _sample_times(a), _sample_times(b)
+        if ta is None or tb is None:
+            steps.append(None)
+            continue
+        ia, ib = common_samples(ta, tb)
+        ca, cb = np.asarray(a["speeds"]["c_m_s"], float)[ia], np.asarray(b["speeds"]["c_m_s"], float)[ib]
+        steps.append(float(np.sqrt(np.mean(((cb - ca) / cb) ** 2))) if len(ia) else None)
+    known = len(steps) >= 2 and None not in steps and len(set(deltas)) == len(deltas)
+    return {"steps": steps, "steps_fall": all(b < a for a, b in zip(steps, steps[1:])) if known else None}
 
 
 def _own_error(runs: list, deltas: list) -> dict:
@@ -245,7 +272,17 @@ def markdown_lines(summaries: list) -> list:
     lines += [_fill_note(r) for r in rows if False in r["agree"].values()]
     lines += [_law_note(r) for r in rows if r["law"] is not None]
     lines += [_own_note(r) for r in rows if r["own_falls"] is not None]
+    lines += [_steps_note(r) for r in rows if any(v is not None for v in r["steps"])]
     return lines
+
+
+def _steps_note(row: dict) -> str:
+    """A line under the table: how much the speeds of successive lattices differ, and whether that falls."""
+    pairs = ", ".join(f"{a} to {b} {'-' if v is None else f'{100 * v:.2g}'}"
+                      for a, b, v in zip(row["runs"], row["runs"][1:], row["steps"]))
+    judged = "" if row["steps_fall"] is None else f": falls with delta: {_yes(row['steps_fall'])}"
+    return (f"\n{row['series']}, beyond the three checks: the per-sample speeds of successive lattices, at "
+            f"the times each pair shares, differ by (RMS, %) {pairs}{judged}.")
 
 
 def _own_note(row: dict) -> str:
