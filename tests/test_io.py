@@ -370,6 +370,26 @@ def test_render_png_matplotlib_from_h5(channel_run, tmp_path, monkeypatch, caplo
     assert "run.h5:/snapshots/00000005 with matplotlib" in caplog.text
 
 
+def test_render_warns_of_unreadable_vtk_output_and_draws_from_run_h5(channel_run, tmp_path, caplog):
+    """A damaged vtk/ (a piece missing) is warned of by name, and the snapshot comes from run.h5; a run
+    written without VTK draws from run.h5 without a warning."""
+    caplog.set_level(logging.INFO, logger="distsph.io.render")
+    run = tmp_path / "damaged"
+    shutil.copytree(channel_run, run, ignore=shutil.ignore_patterns("*.png"))
+    for piece in (run / "vtk").iterdir():
+        if piece.name != "run.pvd":
+            shutil.rmtree(piece) if piece.is_dir() else piece.unlink()
+    snap = render.load_snapshot(run, time=0.5)
+    assert snap.source.startswith("run.h5") and snap.time == pytest.approx(0.5)
+    warned = [r for r in caplog.records if r.levelno == logging.WARNING and "could not be read" in r.getMessage()]
+    assert len(warned) == 1 and "drawing from run.h5" in warned[0].getMessage()
+    caplog.clear()
+    bare = tmp_path / "no_vtk"
+    shutil.copytree(channel_run, bare, ignore=shutil.ignore_patterns("vtk", "*.png"))
+    assert render.load_snapshot(bare).source.startswith("run.h5")
+    assert not [r for r in caplog.records if r.levelno >= logging.WARNING]
+
+
 def test_render_warns_of_a_time_outside_the_snapshots(channel_run, caplog):
     """Snapshots at 0.5 and 1.0 s: 1.3 s is within one output gap (nearest, silent), 99 s is warned of."""
     caplog.set_level(logging.INFO, logger="distsph.io.render")

@@ -105,7 +105,10 @@ def load_snapshot(run_dir: str | os.PathLike, *, time: float | None = None) -> S
     try:
         return _from_pvd(run_dir, time)
     except Exception as exc:  # noqa: BLE001 - any unreadable VTK output: try run.h5
-        logger.info("no usable VTK snapshot in %s (%r); reading run.h5", run_dir, exc)
+        # A run written without VTK (output.vtk = false) is expected to come from run.h5; a vtk/run.pvd that
+        # cannot be read is damaged output the user should hear of, even where run.h5 draws instead.
+        say = logger.warning if (run_dir / "vtk" / "run.pvd").is_file() else logger.info
+        say("render %s: the VTK snapshots could not be read (%r); drawing from run.h5", run_dir, exc)
         vtk_error = exc
     return _from_h5(run_dir, time, vtk_error)
 
