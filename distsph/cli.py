@@ -195,12 +195,18 @@ def info_lines(cfg) -> list[str]:
 def cmd_analyze(args) -> int:
     from .analysis.report import analyze_runs
 
+    for option, value in (("--t-fit", args.t_fit), ("--follow", args.follow)):
+        if not (math.isfinite(value) and value >= 0):
+            raise ConfigError(f"analyze {option} {value!r}: must be a finite value >= 0 "
+                              f"({'a time [s]' if option == '--t-fit' else 'metres; 0 is the global maximum'})")
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     for summary in analyze_runs([str(d) for d in args.run_dirs], str(args.out) if args.out else None,
                                 resample=args.resample, refine=args.peak, t_fit=args.t_fit,
                                 follow=args.follow if args.follow > 0 else None, stretch=tuple(args.stretch)):
         print(f"{summary.get('name', '?')}: sigma_II = {summary.get('sigma_II')}, "
               f"rms vs c1 = {summary.get('rms_c1')}, speeds = {summary.get('n_speeds')}")
+        if summary.get("message"):  # why there are no or few speeds: said here, not only in report.md
+            print(f"  {summary['message']}")
     return 0
 
 

@@ -149,6 +149,7 @@ class Run:
 
     # Set-up -----------------------------------------------------------------
     def _restore(self, device: str) -> None:
+        from .io._collective import CollectiveIOError
         from .io.checkpoint import latest_checkpoint, read_checkpoint
 
         path = self.dist.bcast(str(latest_checkpoint(self.out)) if self.dist.rank == 0 else None)
@@ -164,8 +165,11 @@ class Run:
             if len(cuts) == self.dist.size - 1:
                 solver.set_layout(SlabLayout(cuts, self.cfg.domain.length))
         lo, hi = solver.layout.bounds(self.dist.rank)
-        fields, scalars, _ = read_checkpoint(path, self.dist.comm,
-                                             select=lambda f: (f["x"][:, 0] >= lo) & (f["x"][:, 0] < hi))
+        try:
+            fields, scalars, _ = read_checkpoint(path, self.dist.comm,
+                                                 select=lambda f: (f["x"][:, 0] >= lo) & (f["x"][:, 0] < hi))
+        except CollectiveIOError as exc:  # raised on every rank: exit 2 together, naming what is left
+            raise RunDirError(self._unreadable(Path(path), manifest["step"], exc)) from exc
         solver.load(fields)
         solver.time = float(scalars["time"])
         solver.step_count = int(scalars["step"])
@@ -199,6 +203,15 @@ class Run:
             self.h5 = HDF5RunWriter(self.out, comm, metadata=meta, surface_attrs=surface,
                                     surface_x=self.sampler.x, gauge_x=self.sampler.gauge_x,
                                     restart_time=restart_time)
+
+    def _unreadable(self, path: Path, step: int, exc: Exception) -> str:
+        """The message for a checkpoint whose pieces cannot be read, naming the newest older one."""
+        from .io.checkpoint import latest_checkpoint
+
+        older = self.dist.bcast(str(latest_checkpoint(self.out, before=step)) if self.dist.rank == 0 else None)
+        hint = (f"the older {Path(older).name} is complete: move {path.name} out of {path.parent} and "
+                f"restart again to go on from it" if older != "None" else "no older checkpoint is complete")
+        return f"--restart {self.out}: checkpoint {path.name} cannot be read ({exc}); {hint}"
 
     # The loop ---------------------------------------------------------------
     def execute(self) -> dict:
@@ -363,12 +376,26 @@ class Run:
             self.h5.update_metadata(wall_time_s=wall, particle_steps=s.particle_steps, steps=s.step_count,
                                     io_time_s=self.stats.io_time)
         self._close()
-        ended = "done" if s.time >= self.cfg.time.end * (1 - 1e-12) else "stopped before time.end (step or wall limit)"
-        log.info("%s: t = %.4f s, %d steps, %.3g particle-steps in %.1f s wall (%.3g per s), output %.1f %%",
-                 ended, s.time, s.step_count, s.particle_steps, wall, s.particle_steps / max(wall, 1e-9),
-                 100 * self.stats.io_time / max(wall, 1e-9))
+        session = wallclock.perf_counter() - self.stats.wall_start
+        since = f" since t = 0 ({session:.1f} s in this session)" if self.stats.wall_before > 0 else ""
+        log.info("%s: t = %.4f s, %d steps, %.3g particle-steps in %.1f s wall%s (%.3g per s), output %.1f %%",
+                 self._ended(), s.time, s.step_count, s.particle_steps, wall, since,
+                 s.particle_steps / max(wall, 1e-9), 100 * self.stats.io_time / max(wall, 1e-9))
         final.update(wall=wall, particle_steps=s.particle_steps, steps=s.step_count, io_time=self.stats.io_time)
         return final
+
+    def _ended(self) -> str:
+        """The last line's first words: done, or what stopped the run before time.end."""
+        s, cfg = self.solver, self.cfg.time
+        if s.time >= cfg.end * (1 - 1e-12):
+            return "done"
+        if self.signalled:
+            why = f"{self.signalled}"
+        elif cfg.max_steps > 0 and s.step_count >= cfg.max_steps:
+            why = f"time.max_steps = {cfg.max_steps}"
+        else:
+            why = f"time.wall_limit = {cfg.wall_limit:g} s"
+        return f"stopped before time.end by {why}; --restart {self.out} continues"
 
     def _close(self) -> None:
         if self.h5:

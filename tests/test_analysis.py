@@ -586,3 +586,26 @@ def test_a_record_between_the_filters_grid_times_is_told_to_resample_fine():
     assert "every speed there is void" in report._no_speed({"time": t}, m)
     m["x_range"] = (0.1, 0.4)  # the crest never reaches it
     assert "never lay in the window" in report._no_speed({"time": t}, m)
+
+
+def test_analyze_prints_why_a_run_has_no_speed_and_where_the_report_is(tmp_path, capsys, caplog):
+    """The summary's message (here: a 0.5 s SGN record, too short for the moving average) is printed, not
+    only written into report.md, and the report's path is logged."""
+    import logging
+
+    from distsph import cli
+
+    case = str(Path(__file__).resolve().parents[1] / "cases" / "default.toml")
+    assert cli.main(["reference", case, "--lattice", "--set", "time.end=0.5", "--cell", "0.01",
+                     "--out", str(tmp_path / "ref")]) == 0
+    capsys.readouterr()
+    caplog.set_level(logging.INFO, logger="distsph.analysis.report")
+    assert cli.main(["analyze", str(tmp_path / "ref"), "--stretch", "1.5", "0.3", "--out", str(tmp_path / "a")]) == 0
+    out = capsys.readouterr().out
+    assert "ref: sigma_II = None, rms vs c1 = None, speeds = 0\n  no wave speed: 16 samples, fewer than" in out
+    assert f"report: {tmp_path / 'a' / 'report.md'}" in caplog.text and (tmp_path / "a" / "report.md").is_file()
+    assert "--t-fit 6.6 s lies outside the record (t = 0 to 0.495 s): the shape is fitted at t = 0.495 s" \
+        in caplog.text  # the default t-fit, beyond a 0.5 s record
+    for option, value in (("--t-fit", "-1"), ("--follow", "-2"), ("--t-fit", "nan")):
+        assert cli.main(["analyze", str(tmp_path / "ref"), "--stretch", "1.5", "0.3", option, value]) == 2
+        assert f"analyze {option} " in capsys.readouterr().err

@@ -227,6 +227,7 @@ def test_sigterm_checkpoints_and_the_run_continues(tmp_path, ranks):
     _, err = proc.communicate(timeout=300)
     assert proc.returncode == 4, err[-2000:]
     assert "stopping on SIGTERM" in err or "stopping on a signal on another rank" in err, err[-2000:]
+    assert "stopped before time.end by SIGTERM" in err or "stopped before time.end by a signal" in err
     print(next(line for line in err.splitlines() if "stopping on" in line))
     manifest = read_manifest(latest_checkpoint(out))
     assert manifest["step"] > 0 and 0.0 < manifest["time"] < 1.0 and manifest["n_rows"] == 3634
@@ -235,6 +236,9 @@ def test_sigterm_checkpoints_and_the_run_continues(tmp_path, ranks):
                           text=True, env=child_env(), timeout=300)
     assert more.returncode == 0, more.stderr[-2000:]
     assert read_manifest(latest_checkpoint(out))["step"] == manifest["step"] + 10
+    last = more.stderr.strip().splitlines()[-1]  # the wall time is the run's since t = 0, and says so
+    assert f"stopped before time.end by time.max_steps = {manifest['step'] + 10};" in last, last
+    assert "s wall since t = 0 (" in last and "s in this session)" in last, last
 
 
 def test_wall_limit_checkpoints_and_stops_cleanly(tmp_path):
@@ -244,6 +248,8 @@ def test_wall_limit_checkpoints_and_stops_cleanly(tmp_path):
                            "--device", "cpu", "--set", "output.interval=0", "--set", "time.wall_limit=2"],
                           cwd=ROOT, capture_output=True, text=True, env=child_env(), timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
-    assert "wall limit 2 s reached" in proc.stderr and "stopped before time.end" in proc.stderr
+    assert "wall limit 2 s reached" in proc.stderr
+    assert f"stopped before time.end by time.wall_limit = 2 s; --restart {out} continues" in proc.stderr
+    assert "since t = 0" not in proc.stderr  # a first session's wall time is the run's
     manifest = read_manifest(latest_checkpoint(out))
     assert 0 < manifest["step"] and manifest["step"] % 10 == 0 and manifest["time"] < 1.0

@@ -27,6 +27,7 @@ from distsph.io.checkpoint import (
     latest_checkpoint, read_checkpoint, write_checkpoint)
 from distsph.io.hdf5 import HDF5RunWriter
 from distsph.io.vtk import VTKSeriesWriter, read_pvd
+from distsph.schema import ConfigError
 
 REPO = Path(__file__).resolve().parents[1]
 SCRIPT = REPO / "tests" / "mpi_scripts" / "io_two_rank.py"
@@ -388,6 +389,27 @@ def test_render_warns_of_unreadable_vtk_output_and_draws_from_run_h5(channel_run
     shutil.copytree(channel_run, bare, ignore=shutil.ignore_patterns("vtk", "*.png"))
     assert render.load_snapshot(bare).source.startswith("run.h5")
     assert not [r for r in caplog.records if r.levelno >= logging.WARNING]
+
+
+def test_render_takes_run_h5_where_it_holds_a_nearer_time_than_vtk(tmp_path):
+    """A run restarted with output.vtk = false keeps its later snapshots in run.h5 only: render draws those,
+    and the VTK one where both hold the time; --time nan is refused."""
+    run = tmp_path / "run"
+    position = np.stack([np.linspace(0, 1, 50), np.zeros(50), np.full(50, 0.05)], axis=1)
+    fields = {"position": position, "velocity": np.zeros_like(position, dtype=np.float32),
+              "gid": np.arange(50)}
+    vtk = VTKSeriesWriter(run, world())
+    h5 = HDF5RunWriter(run, world(), metadata={}, mode="per-rank")
+    for step, time in ((5, 0.5), (10, 1.0), (15, 1.5)):
+        if time < 1.2:  # the VTK series stops at 1.0 s
+            vtk.write(step, time, fields)
+        h5.write_snapshot(step, time, fields)
+    h5.close()
+    assert render.load_snapshot(run).source == "run.h5:/snapshots/00000015"
+    assert render.load_snapshot(run, time=1.45).time == pytest.approx(1.5)
+    assert render.load_snapshot(run, time=0.5).source.startswith("vtk/")
+    with pytest.raises(ConfigError, match="--time must be a finite time"):
+        render.load_snapshot(run, time=float("nan"))
 
 
 def test_render_warns_of_a_time_outside_the_snapshots(channel_run, caplog):

@@ -7,6 +7,7 @@ The module-scoped fixtures make each run once; the tests only read the run folde
 or copy them before restarting. About 8 short runs: ~40 s on 2 CPU cores.
 """
 
+import os
 import re
 import shutil
 import subprocess
@@ -348,3 +349,41 @@ def test_a_restart_may_change_only_stop_output_and_speed_keys(runs64, tmp_path, 
         err = capsys.readouterr().err
         assert said in err and "Traceback" not in err, (argv, err)
     assert (run / "config.toml").read_text() == before
+
+
+def test_a_damaged_checkpoint_is_named_with_the_older_one_to_go_on_from(runs64, tmp_path):
+    """A piece of the newest checkpoint cut short (a full disk, a copy broken off): --restart is exit 2 on
+    both ranks, naming the damaged checkpoint and the newest older one that is complete; moved aside, the run
+    goes on from the older one. With no older one, it says so."""
+    from conftest import mpiexec
+
+    def cut(folder):
+        for _, name, _ in read_manifest(folder)["pieces"]:
+            piece = folder / name
+            piece.write_bytes(piece.read_bytes()[:100])
+
+    def attempt(run, n_ranks=2):
+        env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+        return subprocess.run([mpiexec(), "-n", str(n_ranks), sys.executable, "-m", "distsph.cli", "run",
+                               "--restart", str(run), "--set", f"time.end={3 * T}"],
+                              capture_output=True, text=True, timeout=300, env=env)
+
+    run = tmp_path / "two"
+    shutil.copytree(runs64["full"], run)
+    newest = latest_checkpoint(run)
+    older = latest_checkpoint(run, before=read_manifest(newest)["step"])
+    assert older is not None and older != newest
+    cut(newest)
+    proc = attempt(run)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr[-3000:]
+    assert f"checkpoint {newest.name} cannot be read" in proc.stderr
+    assert f"the older {older.name} is complete: move {newest.name} out of" in proc.stderr
+    shutil.move(newest, tmp_path / newest.name)
+    assert attempt(run).returncode == 0
+    assert read_manifest(latest_checkpoint(run))["time"] >= 3 * T * (1 - 1e-9)
+
+    lone = tmp_path / "one"
+    shutil.copytree(runs64["half"], lone)
+    cut(latest_checkpoint(lone))
+    proc = attempt(lone, n_ranks=1)
+    assert proc.returncode == 2 and "no older checkpoint is complete" in proc.stderr, proc.stderr[-3000:]

@@ -131,6 +131,9 @@ def measure_run(run: dict, *, window: int = 20, resample: str = "filter", t_fit:
     speeds = wave.wave_speed(run["time"], x_p, A, t_s=p["t_s"], window=window, resample=resample,
                              x_range=x_range)
     shape = wave.shape_fit(run["time"], run["x"], eta, p["depth"], t_fit=t_fit, refine=refine)
+    if abs(shape.t - t_fit) > p["t_s"]:  # outside the record: the nearest sample is its first or last
+        log.warning("%s: --t-fit %g s lies outside the record (t = %g to %g s): the shape is fitted at "
+                    "t = %g s", run.get("name", "run"), t_fit, run["time"][0], run["time"][-1], shape.t)
     j = int(np.argmin(np.abs(run["time"] - shape.t)))  # the shape fit's sample
     trough = wave.trailing_depression(run["x"], eta[j], shape.x_p, shape.A)
     return {"params": p, "level": level, "eta": eta, "x_p": x_p, "A": A, "t": run["time"], "speeds": speeds,
@@ -363,6 +366,7 @@ def analyze_runs(run_dirs, out_dir=None, *, window: int = 20, resample: str = "f
             target.write_text(json.dumps(summary, indent=2))
     study = study_figures(measured, summaries, out)
     (out / "report.md").write_text(report_markdown(summaries, study))
+    log.info("report: %s (figures and summaries beside it)", out / "report.md")
     return summaries
 
 

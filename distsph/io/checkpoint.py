@@ -190,8 +190,9 @@ def _scalar(dataset: h5py.Dataset):
     return value.item() if dataset.shape == () else value
 
 
-def latest_checkpoint(run_dir: str | os.PathLike) -> Path | None:
-    """Return the newest complete ``RUN_DIR/checkpoints/ckpt_*`` folder, or None.
+def latest_checkpoint(run_dir: str | os.PathLike, *, before: int | None = None) -> Path | None:
+    """Return the newest complete ``RUN_DIR/checkpoints/ckpt_*`` folder (of a step under
+    ``before`` where given), or None.
 
     Ignores ``.tmp_*`` folders and folders whose manifest or pieces are missing or
     unreadable. Local (no communication): call it on one rank and broadcast, or on all.
@@ -199,8 +200,8 @@ def latest_checkpoint(run_dir: str | os.PathLike) -> Path | None:
     root = Path(run_dir) / "checkpoints"
     if not root.is_dir():
         return None
-    folders = sorted((p for p in root.iterdir() if p.is_dir() and _step_of(p) is not None),
-                     key=_step_of, reverse=True)
+    folders = sorted((p for p in root.iterdir() if p.is_dir() and _step_of(p) is not None
+                      and (before is None or _step_of(p) < before)), key=_step_of, reverse=True)
     for folder in folders:
         try:
             info = read_manifest(folder)

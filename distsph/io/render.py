@@ -1,7 +1,8 @@
 """A PNG of one snapshot: particles in the x-z plane coloured by speed |velocity| [m/s].
 
 The snapshot comes from ``RUN_DIR/vtk/run.pvd`` (the ``.pvtu`` read with pyvista) or,
-failing that, from ``RUN_DIR/run.h5``. Rendering uses off-screen pyvista/VTK when a
+failing that, from ``RUN_DIR/run.h5``; run.h5's where it holds a time nearer the one asked
+(a run restarted with ``output.vtk = false``). Rendering uses off-screen pyvista/VTK when a
 probe in a subprocess shows that VTK can render here (VTK segfaults without EGL or
 OSMesa libraries, so it is never tried in-process first), else a matplotlib scatter.
 ``DISTSPH_RENDER=matplotlib`` (or ``vtk``) forces one path; ``auto`` is the default.
@@ -13,6 +14,7 @@ most ``MAX_ASPECT`` times wider than high; the title says when it is used.
 from __future__ import annotations
 
 import logging
+import math
 import os
 import subprocess
 import sys
@@ -86,11 +88,35 @@ def _from_h5(run_dir: Path, time: float | None, vtk_error: Exception) -> Snapsho
         if "snapshots/times" not in f or not f["snapshots/times"].shape[0]:
             raise ConfigError(f"render {run_dir}: no particle snapshot in run.h5 (an SGN reference, or "
                               f"output.interval = 0?), and none readable in vtk/ ({vtk_error!r})")
-        times, steps = f["snapshots/times"][:], f["snapshots/steps"][:]
-        i = _nearest(times, time)
-        group = f[f"snapshots/{int(steps[i]):08d}"]
-        return Snapshot(float(times[i]), group["position"][()], group["velocity"][()],
-                        f"run.h5:/snapshots/{int(steps[i]):08d}")
+        return _h5_snapshot(f, _nearest(f["snapshots/times"][:], time))
+
+
+def _h5_snapshot(f, i: int) -> Snapshot:
+    """Snapshot ``i`` (in the order of /snapshots/times) of an open run.h5."""
+    step = int(f["snapshots/steps"][i])
+    group = f[f"snapshots/{step:08d}"]
+    return Snapshot(float(f["snapshots/times"][i]), group["position"][()], group["velocity"][()],
+                    f"run.h5:/snapshots/{step:08d}")
+
+
+def _nearer_in_h5(run_dir: Path, time: float | None, vtk: Snapshot) -> Snapshot | None:
+    """run.h5's snapshot where it is nearer ``time`` (None: the last) than the VTK one, else None.
+
+    A run restarted with output.vtk = false, or whose VTK series was cut, keeps later snapshots in run.h5
+    only; the VTK series alone would draw an older time."""
+    if not (run_dir / "run.h5").is_file():
+        return None
+    with open_unlocked(run_dir / "run.h5", "r") as f:
+        if "snapshots/times" not in f or not f["snapshots/times"].shape[0]:
+            return None
+        times = f["snapshots/times"][:]
+        target = float(times.max()) if time is None else time
+        i = int(np.argmin(np.abs(times - target)))
+        if not abs(times[i] - target) < abs(vtk.time - target) - 1e-9:
+            return None
+        logger.info("render %s: run.h5 has t = %g s, nearer than vtk/'s last match (t = %g s)",
+                    run_dir, times[i], vtk.time)
+        return _h5_snapshot(f, i)
 
 
 def load_snapshot(run_dir: str | os.PathLike, *, time: float | None = None) -> Snapshot:
@@ -102,15 +128,17 @@ def load_snapshot(run_dir: str | os.PathLike, *, time: float | None = None) -> S
         raise ConfigError(f"render {run_dir}: no such run directory")
     if not any((run_dir / f).is_file() for f in ("run.h5", "vtk/run.pvd")):
         raise ConfigError(f"render {run_dir}: not a run directory (no run.h5 or vtk/run.pvd in it)")
+    if time is not None and not math.isfinite(time):
+        raise ConfigError(f"render {run_dir}: --time must be a finite time [s], not {time}")
     try:
-        return _from_pvd(run_dir, time)
+        snap = _from_pvd(run_dir, time)
     except Exception as exc:  # noqa: BLE001 - any unreadable VTK output: try run.h5
         # A run written without VTK (output.vtk = false) is expected to come from run.h5; a vtk/run.pvd that
         # cannot be read is damaged output the user should hear of, even where run.h5 draws instead.
         say = logger.warning if (run_dir / "vtk" / "run.pvd").is_file() else logger.info
         say("render %s: the VTK snapshots could not be read (%r); drawing from run.h5", run_dir, exc)
-        vtk_error = exc
-    return _from_h5(run_dir, time, vtk_error)
+        return _from_h5(run_dir, time, exc)
+    return _nearer_in_h5(run_dir, time, snap) or snap
 
 
 def vtk_render_env() -> dict | None:
