@@ -138,6 +138,11 @@ class Config:
                          "in the layer beside it; the 2D solitary wave collapsed its step at h/dx = 1.19 "
                          "(t = 0.26 s) and 1.46 (t = 0.12 s), docs/results/wide_kernel/; "
                          'use physics.wall_model = "mirror" with a wide kernel')
+        out = self.output
+        if not out.hdf5 and (out.sample_interval > 0 or out.gauges):
+            notes.append("output.hdf5 = false: the surface samples and wave gauges are written only to run.h5, so "
+                         "this run keeps none (distsph analyze needs them); set output.sample_interval = 0 to "
+                         "say so, or output.hdf5 = true")
         from .geometry import wall_gap_notes  # geometry reads the config: imported here, not at the top
         return notes + wall_gap_notes(self)
 

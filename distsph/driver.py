@@ -55,15 +55,26 @@ class Clock:
 
 @dataclass
 class RunStats:
+    """Wall-time bookkeeping [s]. The run's wall time (``wall``: run.h5 /meta ``wall_time_s``, the cost a
+    study compares) is the stepping and its output after this session's first step: it leaves out the
+    set-up up to the end of that step (``setup_s``: particles, writers and the kernels' build, where a
+    cold Warp cache compiles each kernel variant on its first launch, which would charge a study's first
+    point of each physics for it), at the price of one step in a run's thousands. ``session`` and
+    ``time.wall_limit`` count the set-up, since a batch slot does."""
+
     wall_start: float = field(default_factory=wallclock.perf_counter)
     wall_before: float = 0.0  # wall time of earlier sessions (restart)
+    setup_s: float = 0.0  # this session's set-up to the end of its first step, kernel builds included
     io_time: float = 0.0
     last_progress: float = field(default_factory=wallclock.perf_counter)
     steps_at_progress: int = 0
     psteps_at_progress: float = 0.0
 
+    def session(self) -> float:
+        return wallclock.perf_counter() - self.wall_start
+
     def wall(self) -> float:
-        return self.wall_before + wallclock.perf_counter() - self.wall_start
+        return self.wall_before + self.session() - self.setup_s
 
 
 def prepare_run_dir(out: Path, dist, *, overwrite: bool, restart: bool) -> None:
@@ -248,6 +259,8 @@ class Run:
         try:
             while s.time < cfg.time.end * (1 - 1e-12) and not self._step_limit():
                 s.step()
+                if not self.stats.setup_s:
+                    self._first_step_done()
                 s.maybe_rebalance()
                 self._events()
                 self._progress()
@@ -257,6 +270,14 @@ class Run:
             raise
         final = self._finish()
         return final
+
+    def _first_step_done(self) -> None:
+        """End the session's set-up: the wall time and the progress rate count from here."""
+        st = self.stats
+        st.setup_s, st.last_progress = st.session(), wallclock.perf_counter()
+        st.steps_at_progress, st.psteps_at_progress = self.solver.step_count, self.solver.particle_steps
+        log.info("set-up and first step: %.1f s (kernel builds included; not in the run's wall time)",
+                 st.setup_s)
 
     def _kept(self) -> str:
         """What a stopped run leaves to continue from (every rank reads the shared run directory)."""
@@ -275,7 +296,7 @@ class Run:
             return True
         if s.step_count % 10:
             return False
-        over = cfg.wall_limit > 0 and wallclock.perf_counter() - self.stats.wall_start > cfg.wall_limit
+        over = cfg.wall_limit > 0 and self.stats.session() > cfg.wall_limit
         stop = self.dist.sum(np.array([over, self.signalled is not None], dtype=np.float64)) > 0
         if stop[0]:  # every rank stops at the same step
             log.warning("wall limit %.0f s reached at t = %.4f s (step %d): checkpointing; "
@@ -376,7 +397,7 @@ class Run:
             self.h5.update_metadata(wall_time_s=wall, particle_steps=s.particle_steps, steps=s.step_count,
                                     io_time_s=self.stats.io_time)
         self._close()
-        session = wallclock.perf_counter() - self.stats.wall_start
+        session = self.stats.session() - self.stats.setup_s
         since = f" since t = 0 ({session:.1f} s in this session)" if self.stats.wall_before > 0 else ""
         log.info("%s: t = %.4f s, %d steps, %.3g particle-steps in %.1f s wall%s (%.3g per s), output %.1f %%",
                  self._ended(), s.time, s.step_count, s.particle_steps, wall, since,

@@ -255,10 +255,16 @@ def _check_soliton(name: str, value, block: dict) -> list[float]:
 
 
 def _check_cross(tree) -> None:
+    name = tree["case"]["name"]
+    if not name or name in (".", "..") or "/" in name or "\\" in name:  # runs/NAME: one folder, inside runs/
+        raise ConfigError(f"'case.name' = {name!r}: must be a folder name, without '/' or '\\' "
+                          "(the run goes to runs/NAME unless --out says otherwise)")
     gauges = tree["output"]["gauges"]
     length = tree["domain"]["length"]
     for g in gauges:
-        if isinstance(g, bool) or not isinstance(g, (int, float)) or not 0.0 <= g <= length:
+        if isinstance(g, bool) or not isinstance(g, (int, float)):
+            raise ConfigError(f"'output.gauges' item {g!r} is not a number (x positions [m] in [0, {length}])")
+        if not 0.0 <= g <= length:
             raise ConfigError(f"'output.gauges' item {g!r} is out of range [0, {length}]")
     if tree["physics"]["gravity"] == 0 and tree["physics"]["sound_speed"] == 0:
         raise ConfigError("'physics.sound_speed' must be > 0 when physics.gravity = 0 (c_s = sqrt(gH)/M would be 0)")

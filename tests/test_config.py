@@ -51,6 +51,20 @@ def test_bad_values_name_the_key(tmp_path, text, key):
         load_case(case)
 
 
+@pytest.mark.parametrize("name", ["../../x", "a/b", "..", "", "a\\b"])
+def test_a_case_name_is_one_folder_name(name):
+    """case.name names the run's folder under runs/: a path in it would write elsewhere."""
+    with pytest.raises(ConfigError, match=r"'case\.name' = .*must be a folder name"):
+        load_case(ROOT / "cases" / "default.toml", [f"case.name={name!r}"])
+
+
+def test_a_gauge_that_is_not_a_number_is_said_to_be_one():
+    with pytest.raises(ConfigError, match=r"'output\.gauges' item 'a' is not a number"):
+        load_case(ROOT / "cases" / "default.toml", ['output.gauges=["a"]'])
+    with pytest.raises(ConfigError, match=r"'output\.gauges' item 5\.0 is out of range"):
+        load_case(ROOT / "cases" / "default.toml", ["output.gauges=[5.0]"])
+
+
 def test_bad_fluid_block_is_refused(tmp_path):
     case = _write(tmp_path, BASE + "[[fluid]]\nx = [0.5, 2.0]\nz = [0.0, 0.1]\n")
     with pytest.raises(ConfigError, match=r"fluid\[1\]\.x"):
@@ -228,6 +242,15 @@ def test_an_alpha_without_the_viscosity_is_named(viscosity, alpha, warned):
     notes = [n for n in cfg.advisories() if "physics.alpha" in n]
     assert bool(notes) == warned
     assert all(f"physics.alpha = {alpha:g} has no effect" in n for n in notes)
+
+
+@pytest.mark.parametrize("hdf5,interval,gauges,warned", [(False, 0.033, [], True), (False, 0.0, [0.1], True),
+                                                          (False, 0.0, [], False), (True, 0.033, [0.1], False)])
+def test_samples_without_run_h5_are_named(hdf5, interval, gauges, warned):
+    """The surface samples and gauges go only to run.h5: output.hdf5 = false with them on keeps none, said."""
+    cfg = tank(output={"hdf5": hdf5, "sample_interval": interval, "gauges": gauges})
+    notes = [n for n in cfg.advisories() if n.startswith("output.hdf5 = false")]
+    assert bool(notes) == warned
 
 
 @pytest.mark.parametrize("path", sorted((ROOT / "cases").glob("*.toml")), ids=lambda p: p.name)

@@ -7,6 +7,7 @@ still-water run (energy must not grow) is test_still_water.py.
 """
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -239,6 +240,28 @@ def test_sigterm_checkpoints_and_the_run_continues(tmp_path, ranks):
     last = more.stderr.strip().splitlines()[-1]  # the wall time is the run's since t = 0, and says so
     assert f"stopped before time.end by time.max_steps = {manifest['step'] + 10};" in last, last
     assert "s wall since t = 0 (" in last and "s in this session)" in last, last
+
+
+def test_the_runs_wall_time_leaves_out_its_set_up_and_kernel_build(tmp_path):
+    """On a cold Warp cache the kernels compile for seconds by the end of the first step: that set-up is
+    logged apart, and run.h5's wall_time_s (what a study compares) plus it fit in the process's own time."""
+    import h5py
+
+    out = tmp_path / "run"
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "distsph.cli", "run", "cases/default.toml", "--out", str(out),
+                           "--device", "cpu", "--set", "output.interval=0", "--set", "time.end=0.004"],
+                          cwd=ROOT, capture_output=True, text=True, timeout=300,
+                          env=dict(child_env(), WARP_CACHE_PATH=str(tmp_path / "cold_cache")))
+    elapsed = time.perf_counter() - t0
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    said = re.search(r"set-up and first step: ([0-9.]+) s \(kernel builds included", proc.stderr)
+    assert said, proc.stderr[-2000:]
+    setup = float(said[1])
+    assert setup > 1.0  # a cold cache compiles every kernel of the case
+    with h5py.File(out / "run.h5", "r") as f:
+        wall = float(f["meta"].attrs["wall_time_s"])
+    assert 0 < wall and wall + setup <= elapsed, (wall, setup, elapsed)
 
 
 def test_wall_limit_checkpoints_and_stops_cleanly(tmp_path):

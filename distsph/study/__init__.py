@@ -72,7 +72,9 @@ from ``analysis.report``'s ``load_run``, ``measure_run`` and ``summarize``
 (the functions behind ``analyze_runs``, without its figures).
 
 Cost columns: ``particle_steps`` and ``run_wall_s`` (the solver's wall time
-[s]) from ``run.h5`` /meta, ``psteps_per_s`` their ratio, ``wall_s`` the
+[s] after each session's first step, so without the set-up and the kernels'
+compilation on a cold cache: ``driver.RunStats``) from ``run.h5`` /meta,
+``psteps_per_s`` their ratio, ``wall_s`` the
 child's whole wall time [s] (start-up and kernel compilation included),
 ``peak_rss_mib`` the child's peak resident set size [MiB] (VmHWM, see :func:`launch`)
 (the largest single process: with several ranks, one rank, not their sum)
