@@ -47,7 +47,9 @@ def check_restart(cfg: Config, run_dir: Path) -> None:
 
     folder = latest_checkpoint(run_dir)
     if folder is None:
-        raise ConfigError(f"--restart {run_dir}: no complete checkpoint in {run_dir / 'checkpoints'}")
+        raise ConfigError(f"--restart {run_dir}: no complete checkpoint in {run_dir / 'checkpoints'} (the run "
+                          f"stopped before its first): start it again with distsph run {run_dir / 'config.toml'} "
+                          f"--out {run_dir} --overwrite")
     info = read_manifest(folder)
     at = f"the checkpoint {folder.name} is at step {info['step']}, t = {info['time']:.6g} s"
     old = config_from_dict(tomllib.loads(info["config_toml"]))

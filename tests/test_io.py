@@ -391,9 +391,10 @@ def test_render_warns_of_unreadable_vtk_output_and_draws_from_run_h5(channel_run
     assert not [r for r in caplog.records if r.levelno >= logging.WARNING]
 
 
-def test_render_takes_run_h5_where_it_holds_a_nearer_time_than_vtk(tmp_path):
+def test_render_takes_run_h5_where_it_holds_a_nearer_time_than_vtk(tmp_path, caplog):
     """A run restarted with output.vtk = false keeps its later snapshots in run.h5 only: render draws those,
-    and the VTK one where both hold the time; --time nan is refused."""
+    and the VTK one where both hold the time; a time outside is warned of against the source drawn;
+    --time nan is refused."""
     run = tmp_path / "run"
     position = np.stack([np.linspace(0, 1, 50), np.zeros(50), np.full(50, 0.05)], axis=1)
     fields = {"position": position, "velocity": np.zeros_like(position, dtype=np.float32),
@@ -408,6 +409,10 @@ def test_render_takes_run_h5_where_it_holds_a_nearer_time_than_vtk(tmp_path):
     assert render.load_snapshot(run).source == "run.h5:/snapshots/00000015"
     assert render.load_snapshot(run, time=1.45).time == pytest.approx(1.5)
     assert render.load_snapshot(run, time=0.5).source.startswith("vtk/")
+    assert render.load_snapshot(run, time=1.9).time == pytest.approx(1.5)
+    assert "outside the snapshots" not in caplog.text  # 1.9 s lies outside vtk/'s 0.5 to 1 s, not run.h5's
+    assert render.load_snapshot(run, time=99.0).time == pytest.approx(1.5)
+    assert "time 99 s lies outside the snapshots (t = 0.5 to 1.5 s); drawing t = 1.5 s" in caplog.text
     with pytest.raises(ConfigError, match="--time must be a finite time"):
         render.load_snapshot(run, time=float("nan"))
 

@@ -338,7 +338,12 @@ def test_a_restart_may_change_only_stop_output_and_speed_keys(runs64, tmp_path, 
     run = tmp_path / "run"
     shutil.copytree(runs64["half"], run)  # checkpoint at step 16, t = T
     before = (run / "config.toml").read_text()
+    early = tmp_path / "early"  # stopped before its first checkpoint: config.toml and nothing else
+    early.mkdir()
+    shutil.copy(run / "config.toml", early)
     for argv, said in (([str(CASE), "--restart", run], "give no CASE, --out or --overwrite"),
+                       (["--restart", early], f"start it again with distsph run {early / 'config.toml'} "
+                                              f"--out {early} --overwrite"),
                        (["--restart", run, "--out", tmp_path / "other"], "give no CASE, --out or --overwrite"),
                        (["--restart", run, "--set", "resolution.delta=0.03"], "resolution.delta would differ"),
                        (["--restart", run, "--set", "physics.mach=0.05"], "physics.mach would differ"),

@@ -53,30 +53,40 @@ class Snapshot:
     source: str
 
 
-def _nearest(times: np.ndarray, time: float | None) -> int:
-    """The snapshot nearest ``time`` [s] (None: the last); a time outside the snapshots' span is warned of."""
+def _nearest(times: np.ndarray, time: float | None, warn: bool = True) -> int:
+    """The snapshot nearest ``time`` [s] (None: the last); a time outside the snapshots' span is warned of
+    (``warn``)."""
     if len(times) == 0:
         raise ValueError("no output times")
     if time is None:
         return int(np.argmax(times))
     i = int(np.argmin(np.abs(times - time)))
-    gap = np.max(np.diff(np.sort(times))) if len(times) > 1 else 0.0
-    if not times.min() - gap <= time <= times.max() + gap:
-        logger.warning("render: time %g s lies outside the snapshots (t = %g to %g s); drawing t = %g s",
-                       time, times.min(), times.max(), times[i])
+    if warn:
+        _warn_outside(times, time, times[i])
     return i
 
 
-def _from_pvd(run_dir: Path, time: float | None) -> Snapshot:
+def _warn_outside(times: np.ndarray, time: float, drawn: float) -> None:
+    """Warn where ``time`` [s] lies more than one output gap outside the snapshot ``times``."""
+    gap = np.max(np.diff(np.sort(times))) if len(times) > 1 else 0.0
+    if not times.min() - gap <= time <= times.max() + gap:
+        logger.warning("render: time %g s lies outside the snapshots (t = %g to %g s); drawing t = %g s",
+                       time, times.min(), times.max(), drawn)
+
+
+def _from_pvd(run_dir: Path, time: float | None) -> tuple[Snapshot, np.ndarray]:
+    """The VTK snapshot nearest ``time`` and the series' times [s] (not warned of: the caller may take
+    run.h5's instead)."""
     import pyvista
 
     entries = read_pvd(run_dir / "vtk" / "run.pvd")
-    chosen, name = entries[_nearest(np.array([t for t, _ in entries]), time)]
+    times = np.array([t for t, _ in entries])
+    chosen, name = entries[_nearest(times, time, warn=False)]
     mesh = pyvista.read(run_dir / "vtk" / name)
     n = mesh.n_points
     velocity = mesh.point_data["velocity"] if n else np.zeros((0, 3))
     return Snapshot(chosen, np.asarray(mesh.points).reshape(n, 3),
-                    np.asarray(velocity).reshape(n, 3), f"vtk/{name}")
+                    np.asarray(velocity).reshape(n, 3), f"vtk/{name}"), times
 
 
 def _from_h5(run_dir: Path, time: float | None, vtk_error: Exception) -> Snapshot:
@@ -99,8 +109,9 @@ def _h5_snapshot(f, i: int) -> Snapshot:
                     f"run.h5:/snapshots/{step:08d}")
 
 
-def _nearer_in_h5(run_dir: Path, time: float | None, vtk: Snapshot) -> Snapshot | None:
-    """run.h5's snapshot where it is nearer ``time`` (None: the last) than the VTK one, else None.
+def _nearer_in_h5(run_dir: Path, time: float | None, vtk: Snapshot) -> tuple[Snapshot, np.ndarray] | None:
+    """run.h5's snapshot and its times [s] where it is nearer ``time`` (None: the last) than the VTK
+    one, else None.
 
     A run restarted with output.vtk = false, or whose VTK series was cut, keeps later snapshots in run.h5
     only; the VTK series alone would draw an older time."""
@@ -116,7 +127,7 @@ def _nearer_in_h5(run_dir: Path, time: float | None, vtk: Snapshot) -> Snapshot 
             return None
         logger.info("render %s: run.h5 has t = %g s, nearer than vtk/'s last match (t = %g s)",
                     run_dir, times[i], vtk.time)
-        return _h5_snapshot(f, i)
+        return _h5_snapshot(f, i), times
 
 
 def load_snapshot(run_dir: str | os.PathLike, *, time: float | None = None) -> Snapshot:
@@ -131,14 +142,17 @@ def load_snapshot(run_dir: str | os.PathLike, *, time: float | None = None) -> S
     if time is not None and not math.isfinite(time):
         raise ConfigError(f"render {run_dir}: --time must be a finite time [s], not {time}")
     try:
-        snap = _from_pvd(run_dir, time)
+        snap, times = _from_pvd(run_dir, time)
     except Exception as exc:  # noqa: BLE001 - any unreadable VTK output: try run.h5
         # A run written without VTK (output.vtk = false) is expected to come from run.h5; a vtk/run.pvd that
         # cannot be read is damaged output the user should hear of, even where run.h5 draws instead.
         say = logger.warning if (run_dir / "vtk" / "run.pvd").is_file() else logger.info
         say("render %s: the VTK snapshots could not be read (%r); drawing from run.h5", run_dir, exc)
         return _from_h5(run_dir, time, exc)
-    return _nearer_in_h5(run_dir, time, snap) or snap
+    snap, times = _nearer_in_h5(run_dir, time, snap) or (snap, times)
+    if time is not None:
+        _warn_outside(times, time, snap.time)
+    return snap
 
 
 def vtk_render_env() -> dict | None:
