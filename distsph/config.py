@@ -141,8 +141,8 @@ class Config:
         out = self.output
         if not out.hdf5 and (out.sample_interval > 0 or out.gauges):
             notes.append("output.hdf5 = false: the surface samples and wave gauges are written only to run.h5, so "
-                         "this run keeps none (distsph analyze needs them); set output.sample_interval = 0 to "
-                         "say so, or output.hdf5 = true")
+                         "this run keeps none (distsph analyze needs them); set output.sample_interval = 0 and "
+                         "output.gauges = [] to say so, or output.hdf5 = true")
         from .geometry import wall_gap_notes  # geometry reads the config: imported here, not at the top
         return notes + wall_gap_notes(self)
 
