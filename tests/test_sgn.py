@@ -231,7 +231,9 @@ def test_reference_never_replaces_a_run_silently_and_commands_refuse_what_is_not
                        (["analyze", str(tmp_path / "empty")], "not a run directory (no run.h5 in it)"),
                        (["analyze", str(tmp_path / "summary_x.json")], "no such summary file"),
                        (["render", str(tmp_path)], "not a run directory (no run.h5 or vtk/run.pvd in it)"),
-                       (["render", str(run)], "no particle snapshot in run.h5")):  # the SGN reference just written
+                       (["render", str(run)], "no particle snapshot in run.h5"),  # the SGN reference just written
+                       (["analyze", str(run / "config.toml")], f"a file, not a run directory (give its folder, {run})"),
+                       (["render", str(run / "run.h5")], f"a file, not a run directory (give its folder, {run})")):
         assert cli.main(argv) == 2, argv
         err = capsys.readouterr().err
         assert said in err and "Traceback" not in err, (argv, err)

@@ -34,6 +34,8 @@ def load_run(run_dir) -> dict:
 
     run_dir = Path(run_dir)
     path = run_dir / "run.h5"
+    if run_dir.is_file():  # e.g. RUN/config.toml or RUN/run.h5 given for RUN
+        raise ConfigError(f"{run_dir}: a file, not a run directory (give its folder, {run_dir.parent})")
     if not run_dir.is_dir():
         raise ConfigError(f"{run_dir}: no such run directory")
     if not path.is_file():

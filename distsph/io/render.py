@@ -135,6 +135,8 @@ def load_snapshot(run_dir: str | os.PathLike, *, time: float | None = None) -> S
     from ..schema import ConfigError  # a wrong argument: exit 2 from the CLI
 
     run_dir = Path(run_dir)
+    if run_dir.is_file():  # e.g. RUN/run.h5 given for RUN
+        raise ConfigError(f"render {run_dir}: a file, not a run directory (give its folder, {run_dir.parent})")
     if not run_dir.is_dir():
         raise ConfigError(f"render {run_dir}: no such run directory")
     if not any((run_dir / f).is_file() for f in ("run.h5", "vtk/run.pvd")):
