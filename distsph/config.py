@@ -238,6 +238,9 @@ def _apply_override(raw: dict, item: str) -> None:
     if "=" not in item:
         raise ConfigError(f"--set {item!r}: expected key=value")
     key, text = item.split("=", 1)
+    if "[" in key:  # fluid[1].z: a block is numbered as a key part
+        raise ConfigError(f"--set {key.strip()}: name a block's key as fluid.N.key, N counted from 0 "
+                          f"(e.g. fluid.1.z=[0.0, 0.17])")
     parts = key.strip().split(".")
     try:
         value = tomllib.loads(f"v = {text}")["v"]

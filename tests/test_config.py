@@ -58,6 +58,13 @@ def test_a_case_name_is_one_folder_name(name):
         load_case(ROOT / "cases" / "default.toml", [f"case.name={name!r}"])
 
 
+def test_a_fluid_block_key_is_set_as_fluid_n_key():
+    cfg = load_case(ROOT / "cases" / "default.toml", ["fluid.1.z=[0.0, 0.17]"])
+    assert cfg.fluid[1].z == (0.0, 0.17) or list(cfg.fluid[1].z) == [0.0, 0.17]
+    with pytest.raises(ConfigError, match=r"--set fluid\[1\]\.z: name a block's key as fluid\.N\.key"):
+        load_case(ROOT / "cases" / "default.toml", ["fluid[1].z=[0.0, 0.17]"])
+
+
 def test_a_gauge_that_is_not_a_number_is_said_to_be_one():
     with pytest.raises(ConfigError, match=r"'output\.gauges' item 'a' is not a number"):
         load_case(ROOT / "cases" / "default.toml", ['output.gauges=["a"]'])
