@@ -257,7 +257,7 @@ class Run:
             _log_fill(cfg)
             self._events(force_snapshot=True)
         try:
-            while s.time < cfg.time.end * (1 - 1e-12) and not self._step_limit():
+            while not self._reached_end() and not self._step_limit():
                 s.step()
                 if not self.stats.setup_s:
                     self._first_step_done()
@@ -405,10 +405,14 @@ class Run:
         final.update(wall=wall, particle_steps=s.particle_steps, steps=s.step_count, io_time=self.stats.io_time)
         return final
 
+    def _reached_end(self) -> bool:
+        """Whether the solver's time has reached time.end (to a relative 1e-12)."""
+        return self.solver.time >= self.cfg.time.end * (1 - 1e-12)
+
     def _ended(self) -> str:
         """The last line's first words: done, or what stopped the run before time.end."""
         s, cfg = self.solver, self.cfg.time
-        if s.time >= cfg.end * (1 - 1e-12):
+        if self._reached_end():
             return "done"
         if self.signalled:
             why = f"{self.signalled}"

@@ -32,14 +32,12 @@ def load_run(run_dir) -> dict:
 
     from ..schema import ConfigError  # a wrong argument: exit 2 from the CLI
 
+    from ..io.layout import run_dir_problem
+
     run_dir = Path(run_dir)
     path = run_dir / "run.h5"
-    if run_dir.is_file():  # e.g. RUN/config.toml or RUN/run.h5 given for RUN
-        raise ConfigError(f"{run_dir}: a file, not a run directory (give its folder, {run_dir.parent})")
-    if not run_dir.is_dir():
-        raise ConfigError(f"{run_dir}: no such run directory")
-    if not path.is_file():
-        raise ConfigError(f"{run_dir}: not a run directory (no run.h5 in it)")
+    if problem := run_dir_problem(run_dir, ("run.h5",)):
+        raise ConfigError(problem)
     with h5py.File(path, "r") as f:
         if "surface" not in f:
             raise ValueError(f"{path}: no /surface group (was surface sampling on?)")

@@ -8,6 +8,8 @@
 - ``checkpoint.py``: ``write_checkpoint``, ``latest_checkpoint``, ``read_checkpoint``:
   plain-HDF5 restart data, written aside and renamed into place.
 - ``render.py``: ``render_png``, a picture of one snapshot coloured by speed.
+- ``layout.py``: ``run_dir_problem``, whether a folder is a run directory that ``analyze`` or
+  ``render`` can read.
 
 The file layout is ``docs/run_layout.md``. Every writer takes an mpi4py
 communicator (size 1 is fine) and never imports mpi4py at module import time; a rank

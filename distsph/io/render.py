@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from .hdf5 import open_unlocked
+from .layout import run_dir_problem
 from .vtk import read_pvd
 
 logger = logging.getLogger(__name__)
@@ -135,12 +136,8 @@ def load_snapshot(run_dir: str | os.PathLike, *, time: float | None = None) -> S
     from ..schema import ConfigError  # a wrong argument: exit 2 from the CLI
 
     run_dir = Path(run_dir)
-    if run_dir.is_file():  # e.g. RUN/run.h5 given for RUN
-        raise ConfigError(f"render {run_dir}: a file, not a run directory (give its folder, {run_dir.parent})")
-    if not run_dir.is_dir():
-        raise ConfigError(f"render {run_dir}: no such run directory")
-    if not any((run_dir / f).is_file() for f in ("run.h5", "vtk/run.pvd")):
-        raise ConfigError(f"render {run_dir}: not a run directory (no run.h5 or vtk/run.pvd in it)")
+    if problem := run_dir_problem(run_dir, ("run.h5", "vtk/run.pvd")):
+        raise ConfigError(f"render {problem}")
     if time is not None and not math.isfinite(time):
         raise ConfigError(f"render {run_dir}: --time must be a finite time [s], not {time}")
     try:
