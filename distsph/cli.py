@@ -7,7 +7,8 @@ error of a one-rank run; 2 bad case file, bad option (a CUDA device asked
 for where some rank sees none: every rank agrees) or unusable run directory
 (nothing written); 3 the run stopped because a particle was lost (the last
 checkpoint is kept); 4 stopped by SIGTERM or SIGINT, checkpointed (continue
-with --restart).
+with --restart); 130 interrupted (Ctrl-C) where no checkpoint can follow: a
+run still starting (before its loop takes the signal), or another command.
 """
 
 import argparse
@@ -31,6 +32,27 @@ def main(argv=None) -> int:
     except ConfigError as exc:
         print(f"distsph: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # the run's loop turns SIGINT into a checkpoint (status 4); this is before it
+        from .decomp.distributor import launcher_rank
+
+        detail = _interrupted_run(args) if args.command == "run" else _INTERRUPTED.get(args.command, "")
+        if launcher_rank() == 0:
+            print(f"distsph {args.command}: interrupted (Ctrl-C){detail}", file=sys.stderr)
+        return 130
+
+
+def _interrupted_run(args) -> str:
+    if args.restart:
+        return f" while starting, before its first step: continue with distsph run --restart {args.restart} again"
+    return (" while starting, before its first step: no checkpoint to continue from; start it again "
+            "(with --overwrite if its run directory was made)")
+
+
+_INTERRUPTED = {
+    "study": "; finished points are kept, and the same distsph study SPEC goes on from them",
+    "analyze": "; figures and report may be partly written: analyze again",
+    "reference": "; its run directory may be partly written: make it again with --overwrite",
+}
 
 
 def _parser() -> argparse.ArgumentParser:

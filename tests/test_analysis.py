@@ -510,6 +510,18 @@ def test_a_record_stopped_before_time_end_says_whether_its_stretch_is_complete(t
     assert late["sigma_II"] == full["sigma_II"] and late["n_speeds"] == full["n_speeds"]
     assert "its stretch is cut short" in early["message"] and 0 < early["n_speeds"] < full["n_speeds"]
     assert "its stretch is complete" in (tmp_path / "analysis" / "report.md").read_text()
+    assert late["time_end_s"] == 10.0
+    # re-analysed from their summaries, the records say it again; from a summary written before
+    # time_end_s was kept, time.end comes from its message; a nearer stretch the early record holds whole
+    files = [tmp_path / "analysis" / f"summary_{n}.json" for n in ("late", "early")]
+    old = json.loads(files[0].read_text())
+    del old["time_end_s"]
+    files.append(tmp_path / "old.json")
+    files[-1].write_text(json.dumps(dict(old, name="old")))
+    again = report.analyze_runs(files, tmp_path / "again")
+    assert [s["message"] for s in again] == [late["message"], early["message"], late["message"]]
+    (near,) = report.analyze_runs([files[1]], tmp_path / "near", stretch=(6.0, 4.0))
+    assert "before time.end = 10 s; its stretch is complete" in near["message"]
 
 
 def test_the_analysis_stretch_is_chosen_and_checked(tmp_path):

@@ -88,3 +88,47 @@ def test_vtk_compression_key_reaches_the_pieces(tmp_path, compression):
     assert ('compressor="vtkZLibDataCompressor"' in piece) == (compression == "zlib")
     bad = _run(["run", "cases/default.toml", "--out", tmp_path / "bad", "--set", 'output.vtk_compression="gzip"'])
     assert bad.returncode == 2 and "output.vtk_compression" in bad.stderr and "zlib" in bad.stderr
+
+
+def _interrupt(*_args, **_kw):
+    raise KeyboardInterrupt
+
+
+def test_ctrl_c_while_a_run_starts_is_one_line_and_exit_130(tmp_path, monkeypatch, capsys):
+    """Ctrl-C before the loop takes SIGINT (Warp's start, the set-up): no traceback, what to do next."""
+    from distsph import cli, runtime
+    from distsph.decomp import distributor
+
+    monkeypatch.setattr(runtime, "init_warp", _interrupt)
+    args = ["run", str(ROOT / "cases" / "default.toml"), "--out", str(tmp_path / "r"), "--device", "cpu"]
+    monkeypatch.setattr(distributor, "launcher_rank", lambda: 0)
+    assert cli.main(args) == 130
+    err = capsys.readouterr().err
+    assert err.startswith("distsph run: interrupted (Ctrl-C) while starting") and "--overwrite" in err
+    assert "Traceback" not in err
+    monkeypatch.setattr(distributor, "launcher_rank", lambda: 1)  # another rank says nothing: rank 0 has
+    assert cli.main(args) == 130
+    assert capsys.readouterr().err == ""
+
+
+def test_the_launcher_rank_is_read_without_starting_mpi(monkeypatch):
+    from distsph.decomp.distributor import launcher_rank
+
+    monkeypatch.delitem(sys.modules, "mpi4py.MPI", raising=False)  # as before any Distributor
+    for key in ("PMI_RANK", "OMPI_COMM_WORLD_RANK", "PMIX_RANK"):
+        monkeypatch.delenv(key, raising=False)
+    assert launcher_rank() == 0  # no launcher: a one-process run
+    for key, rank in (("PMIX_RANK", 3), ("OMPI_COMM_WORLD_RANK", 2), ("PMI_RANK", 1)):  # MPICH's first
+        monkeypatch.setenv(key, str(rank))
+        assert launcher_rank() == rank
+
+
+def test_ctrl_c_in_a_study_says_its_points_are_kept(monkeypatch, capsys):
+    from distsph import cli
+
+    from distsph.decomp import distributor
+
+    monkeypatch.setattr(cli, "cmd_study", _interrupt)
+    monkeypatch.setattr(distributor, "launcher_rank", lambda: 0)
+    assert cli.main(["study", "anything.toml"]) == 130
+    assert "finished points are kept" in capsys.readouterr().err

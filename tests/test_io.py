@@ -371,6 +371,27 @@ def test_render_png_matplotlib_from_h5(channel_run, tmp_path, monkeypatch, caplo
     assert "run.h5:/snapshots/00000005 with matplotlib" in caplog.text
 
 
+def test_a_shallow_channel_drawn_to_vertical_scale_is_drawn_solid(tmp_path):
+    """A 10 m x 0.1 m lattice (dx 4 mm) is drawn at vertical scale x8: its rows land 8 spacings apart on
+    the page, and the markers must cover them (one spacing wide, they drew 25 faint separate lines)."""
+    Image = pytest.importorskip("PIL.Image")
+    dx = 0.004
+    x, z = np.meshgrid(np.arange(dx / 2, 10.0, dx), np.arange(dx / 2, 0.1, dx))
+    position = np.column_stack([x.ravel(), np.zeros(x.size), z.ravel()])
+    snap = render.Snapshot(0.0, position, np.zeros_like(position), "synthetic")
+    assert render._layout(position)[2] == pytest.approx(10.0 / (render.MAX_ASPECT * 0.096), rel=1e-3)
+    out = tmp_path / "shallow.png"
+    render._render_matplotlib(snap, out)
+    rgb = np.asarray(Image.open(out).convert("RGB"), dtype=int)
+    column = rgb[:, rgb.shape[1] // 2]  # down the middle of the channel
+    import matplotlib
+
+    colour = 255 * np.array(matplotlib.colormaps["viridis"](0.5)[:3])  # one speed: the map's middle
+    fluid = np.abs(column - colour).sum(axis=1) < 60
+    runs = np.diff(np.flatnonzero(np.diff(np.concatenate([[0], fluid.astype(int), [0]]))))[::2]
+    assert runs.max() > 150, f"runs of fluid pixels {runs.tolist()}"  # the channel's depth, unbroken
+
+
 def test_render_warns_of_unreadable_vtk_output_and_draws_from_run_h5(channel_run, tmp_path, caplog):
     """A damaged vtk/ (a piece missing) is warned of by name, and the snapshot comes from run.h5; a run
     written without VTK draws from run.h5 without a warning."""

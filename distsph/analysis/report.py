@@ -22,6 +22,7 @@ from __future__ import annotations
 import json
 import logging
 import math
+import re
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -163,7 +164,7 @@ def summarize(run: dict, m: dict) -> dict:
            "level_minus_depth_m": m["level"] - p["depth"], "c0_m_s": c0,
            "shape_fit": m["shape"]._asdict(),
            "trailing_depression": None if m["depression"] is None else m["depression"]._asdict(),
-           "t_end_s": float(run["time"][-1]) if run["time"].size else None,
+           "t_end_s": float(run["time"][-1]) if run["time"].size else None, "time_end_s": _time_end(run),
            "track": {"t_s": m["t"].tolist(), "x_p_m": m["x_p"].tolist(), "A_m": m["A"].tolist()},
            "peak_tracking": m["peak"], "message": _speed_message(run, m),
            "model": model, "scheme": scheme_of(run["config"])}
@@ -246,7 +247,10 @@ def remeasure_summary(s: dict, *, window: int, resample: str, stretch) -> tuple[
     t, x_p, A = (np.asarray(s["track"][k], float) for k in ("t_s", "x_p_m", "A_m"))
     x_range = _x_range(s["length"], stretch)
     sp = wave.wave_speed(t, x_p, A, t_s=s["t_s"], window=window, resample=resample, x_range=x_range)
-    message = "" if sp.t.size else f"no wave speed in x = [{x_range[0]:.3f}, {x_range[1]:.3f}] m"
+    short = short_record(s.get("t_end_s"), s.get("time_end_s", _end_in(s.get("message"))), s["t_s"], x_p,
+                         window, x_range[0])
+    none = "" if sp.t.size else f"no wave speed in x = [{x_range[0]:.3f}, {x_range[1]:.3f}] m"
+    message = "; ".join(v for v in (none, short) if v)
     out = dict(s, **_clean(_speed_fields(sp, s["depth_used_m"], s["c0_m_s"], s.get("model"))), window_samples=window,
                x_range_m=list(x_range), message=message)
     return out, _summary_view(s, sp, t, A, window)
@@ -261,20 +265,37 @@ def _speed_message(run: dict, m: dict) -> str:
 
 
 def _short_record(run: dict, m: dict) -> str:
-    """'' unless the record ends before the config's ``time.end`` [s] (a run stopped early); else whether
-    the stretch's speeds are all in it: the smoothed crest (the speeds' moving average) has passed the
-    stretch's far end x = L - far before the record ends, or it has not and later speeds are missing."""
-    t, end, t_s = run["time"], config_value(run["config"], "time", "end"), m["params"]["t_s"]
-    if not isinstance(end, (int, float)) or not t.size or t[-1] >= end - 1.5 * t_s:
+    """:func:`short_record` of a loaded run and its measurement."""
+    t = run["time"]
+    return short_record(float(t[-1]) if t.size else None, _time_end(run), m["params"]["t_s"], m["x_p"],
+                        m["window"], m["x_range"][0])
+
+
+def short_record(t_last, end, t_s: float, x_p, window: int, lo: float) -> str:
+    """'' unless the record ends at ``t_last`` [s] before the config's ``time.end`` ``end`` [s] (a run
+    stopped early; None: not known); else whether the stretch's speeds are all in it: the smoothed crest
+    (the speeds' moving average of ``window`` samples of ``x_p``) has passed the stretch's far end
+    x = ``lo`` [m] before the record ends, or it has not and later speeds are missing."""
+    if not isinstance(end, (int, float)) or t_last is None or t_last >= end - 1.5 * t_s:
         return ""
-    x_m = wave.moving_average(m["x_p"], m["window"])  # empty for a record shorter than the window
+    x_m = wave.moving_average(np.asarray(x_p, dtype=float), window)  # empty for a record shorter than it
     x_m = x_m[np.isfinite(x_m)]
-    lo = m["x_range"][0]
     done = x_m.size and x_m[-1] < lo
     tail = (f"its stretch is complete: the smoothed crest had passed it (x = {x_m[-1]:.3f} m < {lo:.3f} m)"
             if done else "its stretch is cut short: the smoothed crest had not passed x = "
             f"{lo:.3f} m, so later speeds are missing")
-    return f"the record ends at t = {t[-1]:.3f} s, before time.end = {end:g} s; {tail}"
+    return f"the record ends at t = {t_last:.3f} s, before time.end = {end:g} s; {tail}"
+
+
+def _time_end(run: dict):
+    end = config_value(run["config"], "time", "end")
+    return float(end) if isinstance(end, (int, float)) else None
+
+
+def _end_in(message: str | None):
+    """time.end [s] as a summary older than its ``time_end_s`` field said it in its message, else None."""
+    found = re.search(r"before time\.end = ([0-9.eE+-]+) s", message or "")
+    return float(found.group(1)) if found else None
 
 
 def _no_speed(run: dict, m: dict) -> str:

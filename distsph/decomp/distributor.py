@@ -151,6 +151,18 @@ class Distributor:
                           "allowed: 'auto' (a GPU where there is one, else the CPU), 'cpu'")
 
 
+def launcher_rank() -> int:
+    """This process's rank without initialising MPI: COMM_WORLD's where mpi4py has started it, else the
+    launcher's environment (MPICH's PMI_RANK, Open MPI's OMPI_COMM_WORLD_RANK, PMIx's PMIX_RANK), else 0."""
+    mpi = sys.modules.get("mpi4py.MPI")
+    if mpi is not None and mpi.Is_initialized() and not mpi.Is_finalized():
+        return mpi.COMM_WORLD.Get_rank()
+    for key in ("PMI_RANK", "OMPI_COMM_WORLD_RANK", "PMIX_RANK"):
+        if os.environ.get(key, "").isdigit():
+            return int(os.environ[key])
+    return 0
+
+
 def shared_gpu_warning(ranks_on_node: int, n_gpu: int) -> str | None:
     """The warning for more ranks on one node than its GPUs, else None."""
     if ranks_on_node <= n_gpu:

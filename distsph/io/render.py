@@ -182,7 +182,12 @@ def _probe_vtk() -> dict | None:
 
 
 def _layout(position: np.ndarray) -> tuple[float, float, float, float]:
-    """Return (x span [m], z span [m], vertical exaggeration, marker size [m])."""
+    """Return (x span [m], z span [m], vertical exaggeration, marker size [m of x]).
+
+    The marker is the particle spacing as drawn vertically (spacing x exaggeration): a channel drawn
+    at vertical scale x8 puts its particle rows 8 spacings apart on the page, and markers one spacing
+    wide drew them as faint separate lines (the 10 m solitary channels); this size makes the rows touch.
+    """
     n = max(len(position), 1)
     spans = np.ptp(position, axis=0) if len(position) else np.ones(3)
     span_x, span_y, span_z = (max(float(s), 1e-9) for s in spans)
@@ -191,7 +196,7 @@ def _layout(position: np.ndarray) -> tuple[float, float, float, float]:
         spacing = (span_x * span_y * span_z / n) ** (1 / 3)
     else:
         spacing = np.sqrt(span_x * span_z / n)
-    return span_x, span_z, exaggeration, spacing
+    return span_x, span_z, exaggeration, spacing * exaggeration
 
 
 def _title(snap: Snapshot, exaggeration: float) -> str:
@@ -203,14 +208,14 @@ def _render_vtk(snap: Snapshot, out: Path, env: dict) -> None:
     os.environ.update(env)
     import pyvista
 
-    span_x, span_z, exaggeration, spacing = _layout(snap.position)
+    span_x, span_z, exaggeration, marker = _layout(snap.position)
     drawn_aspect = span_x / (span_z * exaggeration)
     height = int(WIDTH_PX / drawn_aspect) + 260  # room for the title and colour bar
     cloud = pyvista.PolyData(snap.position * np.array([1.0, 1.0, exaggeration]))
     cloud["speed [m/s]"] = np.linalg.norm(snap.velocity, axis=1)
     plotter = pyvista.Plotter(off_screen=True, window_size=(WIDTH_PX, height))
     plotter.set_background("white")
-    point_px = float(np.clip(spacing * WIDTH_PX / span_x, 1.0, 8.0))
+    point_px = float(np.clip(marker * WIDTH_PX / span_x, 1.0, 8.0))
     plotter.add_mesh(cloud, scalars="speed [m/s]", cmap="viridis", point_size=point_px,
                      scalar_bar_args=dict(title="speed [m/s]", color="black", fmt="%.3g",
                                           title_font_size=16, label_font_size=14,
@@ -229,13 +234,13 @@ def _render_matplotlib(snap: Snapshot, out: Path) -> None:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    span_x, span_z, exaggeration, spacing = _layout(snap.position)
+    span_x, span_z, exaggeration, marker = _layout(snap.position)
     dpi, width_in = 150, WIDTH_PX / 150
     height_in = width_in * exaggeration * span_z / span_x + 1.6
     fig = Figure(figsize=(width_in, height_in), dpi=dpi, layout="constrained")
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
-    marker_pt = np.clip(spacing * width_in * 72 / span_x, 0.3, 6.0)
+    marker_pt = np.clip(marker * width_in * 72 / span_x, 0.3, 6.0)
     scatter = ax.scatter(snap.position[:, 0], snap.position[:, 2],
                          c=np.linalg.norm(snap.velocity, axis=1), s=marker_pt**2,
                          cmap="viridis", linewidths=0)
