@@ -7,8 +7,10 @@ error of a one-rank run; 2 bad case file, bad option (a CUDA device asked
 for where some rank sees none: every rank agrees) or unusable run directory
 (nothing written); 3 the run stopped because a particle was lost (the last
 checkpoint is kept); 4 stopped by SIGTERM or SIGINT, checkpointed (continue
-with --restart); 130 interrupted (Ctrl-C) where no checkpoint can follow: a
-run still starting (before its loop takes the signal), or another command.
+with --restart); 130 interrupted (Ctrl-C) outside a run's loop: a run still
+starting (before its loop takes the signal: nothing to continue from), a study
+(its running point ended by SIGTERM, checkpointed if stepping; the next study
+goes on), or another command.
 """
 
 import argparse
@@ -33,25 +35,30 @@ def main(argv=None) -> int:
         print(f"distsph: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:  # the run's loop turns SIGINT into a checkpoint (status 4); this is before it
-        from .decomp.distributor import launcher_rank
+        from .decomp.distributor import abort_if_parallel, launcher_rank
 
         detail = _interrupted_run(args) if args.command == "run" else _INTERRUPTED.get(args.command, "")
         if launcher_rank() == 0:
             print(f"distsph {args.command}: interrupted (Ctrl-C){detail}", file=sys.stderr)
+        abort_if_parallel(130)  # a rank still waiting in a collective would not hear of it
         return 130
 
 
 def _interrupted_run(args) -> str:
     if args.restart:
-        return f" while starting, before its first step: continue with distsph run --restart {args.restart} again"
+        return " while starting, before its first step: its checkpoints are as they were; run the same command again"
     return (" while starting, before its first step: no checkpoint to continue from; start it again "
             "(with --overwrite if its run directory was made)")
 
 
 _INTERRUPTED = {
-    "study": "; finished points are kept, and the same distsph study SPEC goes on from them",
+    "study": ("; finished points are kept and the running point was ended (checkpointed if it was stepping): "
+              "the same distsph study SPEC (and --out) goes on from them"),
     "analyze": "; figures and report may be partly written: analyze again",
-    "reference": "; its run directory may be partly written: make it again with --overwrite",
+    "reference": ("; nothing is written before the solve ends: run the same command again (a folder cut "
+                  "while run.h5 was written needs --overwrite)"),
+    "info": "; nothing was written",
+    "render": "; render again",
 }
 
 

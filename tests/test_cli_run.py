@@ -94,41 +94,70 @@ def _interrupt(*_args, **_kw):
     raise KeyboardInterrupt
 
 
+def _main(args) -> int:
+    """cli.main, a KeyboardInterrupt that escapes it a failure (pytest would end the whole session)."""
+    from distsph import cli
+
+    try:
+        return cli.main(args)
+    except KeyboardInterrupt:
+        pytest.fail(f"KeyboardInterrupt escaped distsph {args[0]}")
+
+
+class _FakeMPI:
+    """mpi4py.MPI as far as launcher_rank and abort_if_parallel read it: started, RANK of SIZE."""
+
+    def __init__(self, rank, size):
+        self.aborted, world = [], self
+        self.COMM_WORLD = type("W", (), {"Get_rank": lambda s: rank, "Get_size": lambda s: size,
+                                         "Abort": lambda s, code: world.aborted.append(code)})()
+
+    def Is_initialized(self):
+        return True
+
+    def Is_finalized(self):
+        return False
+
+
 def test_ctrl_c_while_a_run_starts_is_one_line_and_exit_130(tmp_path, monkeypatch, capsys):
-    """Ctrl-C before the loop takes SIGINT (Warp's start, the set-up): no traceback, what to do next."""
-    from distsph import cli, runtime
-    from distsph.decomp import distributor
+    """Ctrl-C before the loop takes SIGINT (Warp's start, the set-up): no traceback, what to do next; of a
+    job of several ranks rank 0 says it, and every rank ends the job (MPI_Abort)."""
+    from distsph import runtime
 
     monkeypatch.setattr(runtime, "init_warp", _interrupt)
     args = ["run", str(ROOT / "cases" / "default.toml"), "--out", str(tmp_path / "r"), "--device", "cpu"]
-    monkeypatch.setattr(distributor, "launcher_rank", lambda: 0)
-    assert cli.main(args) == 130
-    err = capsys.readouterr().err
-    assert err.startswith("distsph run: interrupted (Ctrl-C) while starting") and "--overwrite" in err
-    assert "Traceback" not in err
-    monkeypatch.setattr(distributor, "launcher_rank", lambda: 1)  # another rank says nothing: rank 0 has
-    assert cli.main(args) == 130
-    assert capsys.readouterr().err == ""
+    for rank, said in ((0, True), (1, False)):
+        mpi = _FakeMPI(rank, 2)
+        monkeypatch.setitem(sys.modules, "mpi4py.MPI", mpi)
+        assert _main(args) == 130 and mpi.aborted == [130]
+        err = capsys.readouterr().err
+        assert err.startswith("distsph run: interrupted (Ctrl-C) while starting") == said, err
+        assert ("--overwrite" in err) == said and "Traceback" not in err
 
 
 def test_the_launcher_rank_is_read_without_starting_mpi(monkeypatch):
-    from distsph.decomp.distributor import launcher_rank
+    from distsph.decomp.distributor import abort_if_parallel, launcher_rank
 
     monkeypatch.delitem(sys.modules, "mpi4py.MPI", raising=False)  # as before any Distributor
-    for key in ("PMI_RANK", "OMPI_COMM_WORLD_RANK", "PMIX_RANK"):
+    for key in ("PMI_RANK", "OMPI_COMM_WORLD_RANK", "PMIX_RANK", "SLURM_PROCID"):
         monkeypatch.delenv(key, raising=False)
     assert launcher_rank() == 0  # no launcher: a one-process run
-    for key, rank in (("PMIX_RANK", 3), ("OMPI_COMM_WORLD_RANK", 2), ("PMI_RANK", 1)):  # MPICH's first
-        monkeypatch.setenv(key, str(rank))
+    abort_if_parallel(130)  # no MPI started: returns
+    for key, rank in (("SLURM_PROCID", 4), ("PMIX_RANK", 3), ("OMPI_COMM_WORLD_RANK", 2), ("PMI_RANK", 1)):
+        monkeypatch.setenv(key, str(rank))  # each launcher's key before the ones set before it
         assert launcher_rank() == rank
+    monkeypatch.setitem(sys.modules, "mpi4py.MPI", _FakeMPI(5, 8))  # once MPI has started, its rank
+    assert launcher_rank() == 5
+    one = _FakeMPI(0, 1)
+    monkeypatch.setitem(sys.modules, "mpi4py.MPI", one)
+    abort_if_parallel(130)
+    assert one.aborted == []  # a one-rank job returns its exit status
 
 
 def test_ctrl_c_in_a_study_says_its_points_are_kept(monkeypatch, capsys):
     from distsph import cli
 
-    from distsph.decomp import distributor
-
     monkeypatch.setattr(cli, "cmd_study", _interrupt)
-    monkeypatch.setattr(distributor, "launcher_rank", lambda: 0)
-    assert cli.main(["study", "anything.toml"]) == 130
+    monkeypatch.setitem(sys.modules, "mpi4py.MPI", _FakeMPI(0, 1))
+    assert _main(["study", "anything.toml"]) == 130
     assert "finished points are kept" in capsys.readouterr().err

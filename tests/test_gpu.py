@@ -51,11 +51,21 @@ def _run(case: str, prec: str, out: Path, device: str, ranks: int) -> dict:
     return dict(np.load(out))
 
 
+def _cpu_reference(case: str, prec: str, tmp_path: Path) -> dict:
+    if REF_DIR:
+        return dict(np.load(Path(REF_DIR) / f"cpu_{case}_{prec}.npz"))
+    from distsph.runtime import init_warp
+
+    if not init_warp().is_cpu_available():  # each CPU run would fail inside Warp's compiler call
+        pytest.fail("this Warp has no CPU compiler (the GPU machine's device bundle): set DISTSPH_GPU_REF=DIR, "
+                    "the CPU references that `python benchmarks/gpu_check.py DIR --make-ref` wrote on a CPU machine")
+    return _run(case, prec, tmp_path / "cpu.npz", "cpu", 1)
+
+
 @pytest.mark.parametrize("ranks", [1, 2])
 @pytest.mark.parametrize("case,prec", gpu_check.CASES)
 def test_cuda_matches_cpu(tmp_path, case, prec, ranks):
-    ref = (dict(np.load(Path(REF_DIR) / f"cpu_{case}_{prec}.npz")) if REF_DIR
-           else _run(case, prec, tmp_path / "cpu.npz", "cpu", 1))
+    ref = _cpu_reference(case, prec, tmp_path)
     r = gpu_check.compare(ref, _run(case, prec, tmp_path / "gpu.npz", "cuda:0", ranks))
     assert r["same_set"], f"{case} {prec} on {ranks} rank(s): particles lost or added on the GPU"
     assert r["max_dx"] < TOL_DX[prec], f"{case} {prec}: positions differ by {r['max_dx']:.3e} dx"

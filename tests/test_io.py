@@ -372,7 +372,7 @@ def test_render_png_matplotlib_from_h5(channel_run, tmp_path, monkeypatch, caplo
 
 
 def test_a_shallow_channel_drawn_to_vertical_scale_is_drawn_solid(tmp_path):
-    """A 10 m x 0.1 m lattice (dx 4 mm) is drawn at vertical scale x8: its rows land 8 spacings apart on
+    """A 10 m x 0.1 m lattice (dx 4 mm) is drawn at vertical scale x13: its rows land 13 spacings apart on
     the page, and the markers must cover them (one spacing wide, they drew 25 faint separate lines)."""
     Image = pytest.importorskip("PIL.Image")
     dx = 0.004
@@ -389,7 +389,7 @@ def test_a_shallow_channel_drawn_to_vertical_scale_is_drawn_solid(tmp_path):
     colour = 255 * np.array(matplotlib.colormaps["viridis"](0.5)[:3])  # one speed: the map's middle
     fluid = np.abs(column - colour).sum(axis=1) < 60
     runs = np.diff(np.flatnonzero(np.diff(np.concatenate([[0], fluid.astype(int), [0]]))))[::2]
-    assert runs.max() > 150, f"runs of fluid pixels {runs.tolist()}"  # the channel's depth, unbroken
+    assert runs.size and runs.max() > 150, f"runs of fluid pixels {runs.tolist()}"  # the depth, unbroken
 
 
 def test_render_warns_of_unreadable_vtk_output_and_draws_from_run_h5(channel_run, tmp_path, caplog):

@@ -153,14 +153,27 @@ class Distributor:
 
 def launcher_rank() -> int:
     """This process's rank without initialising MPI: COMM_WORLD's where mpi4py has started it, else the
-    launcher's environment (MPICH's PMI_RANK, Open MPI's OMPI_COMM_WORLD_RANK, PMIx's PMIX_RANK), else 0."""
+    launcher's environment (MPICH's PMI_RANK, Open MPI's OMPI_COMM_WORLD_RANK, PMIx's PMIX_RANK, Slurm's
+    SLURM_PROCID), else 0."""
     mpi = sys.modules.get("mpi4py.MPI")
     if mpi is not None and mpi.Is_initialized() and not mpi.Is_finalized():
         return mpi.COMM_WORLD.Get_rank()
-    for key in ("PMI_RANK", "OMPI_COMM_WORLD_RANK", "PMIX_RANK"):
+    for key in ("PMI_RANK", "OMPI_COMM_WORLD_RANK", "PMIX_RANK", "SLURM_PROCID"):
         if os.environ.get(key, "").isdigit():
             return int(os.environ[key])
     return 0
+
+
+def abort_if_parallel(code: int) -> None:
+    """End every rank of a job of several with ``code`` (MPI_Abort) where MPI has started; else return.
+
+    For a command interrupted outside the run's loop: a rank that returned would wait in MPI_Finalize for
+    ranks still blocked in a collective, which cannot take Python's KeyboardInterrupt there.
+    """
+    mpi = sys.modules.get("mpi4py.MPI")
+    if mpi is not None and mpi.Is_initialized() and not mpi.Is_finalized() and mpi.COMM_WORLD.Get_size() > 1:
+        sys.stderr.flush()
+        mpi.COMM_WORLD.Abort(code)
 
 
 def shared_gpu_warning(ranks_on_node: int, n_gpu: int) -> str | None:

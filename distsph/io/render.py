@@ -186,7 +186,9 @@ def _layout(position: np.ndarray) -> tuple[float, float, float, float]:
 
     The marker is the particle spacing as drawn vertically (spacing x exaggeration): a channel drawn
     at vertical scale x8 puts its particle rows 8 spacings apart on the page, and markers one spacing
-    wide drew them as faint separate lines (the 10 m solitary channels); this size makes the rows touch.
+    wide drew them as faint separate lines (the 10 m solitary channels); this size makes the rows touch
+    up to the renderers' largest marker (8 px, 6 pt), beyond which (a 20 m channel at dx 10 mm is drawn
+    at about x25) they part again.
     """
     n = max(len(position), 1)
     spans = np.ptp(position, axis=0) if len(position) else np.ones(3)

@@ -177,9 +177,10 @@ def run_point(spec: StudySpec, point: Point, may_resume: bool = True) -> dict:
     cmd = run_command(spec, point, run_dir, resume=resume)
     try:
         done = launch(cmd, spec.out / f"{point.name}.log", spec.timeout_s, child_env(), append=resume)
-    except Stopped as stop:
-        log.error("%s: the study was stopped by a signal (exit %s); the run was ended and waited for, no record "
-                  "written: the next `distsph study` continues it from its last checkpoint", point.name, stop.code)
+    except (Stopped, KeyboardInterrupt) as stop:
+        how = f"a signal (exit {stop.code})" if isinstance(stop, Stopped) else "Ctrl-C"
+        log.error("%s: the study was stopped by %s; the run was ended and waited for, no record written: the "
+                  "next `distsph study` continues it from its last checkpoint", point.name, how)
         raise
     ok = done.exit_code == 0 and _finished(run_dir)
     record = {**_record_key(spec, point), "index": point.index, "values": point.values,
