@@ -122,14 +122,18 @@ class _FakeMPI:
 def test_ctrl_c_while_a_run_starts_is_one_line_and_exit_130(tmp_path, monkeypatch, capsys):
     """Ctrl-C before the loop takes SIGINT (Warp's start, the set-up): no traceback, what to do next; of a
     job of several ranks rank 0 says it, and every rank ends the job (MPI_Abort)."""
+    import os
+
     from distsph import runtime
 
     monkeypatch.setattr(runtime, "init_warp", _interrupt)
+    exits = []
+    monkeypatch.setattr(os, "_exit", exits.append)  # after MPI_Abort, as MPICH's can return
     args = ["run", str(ROOT / "cases" / "default.toml"), "--out", str(tmp_path / "r"), "--device", "cpu"]
     for rank, said in ((0, True), (1, False)):
         mpi = _FakeMPI(rank, 2)
         monkeypatch.setitem(sys.modules, "mpi4py.MPI", mpi)
-        assert _main(args) == 130 and mpi.aborted == [130]
+        assert _main(args) == 130 and mpi.aborted == [130] and exits[-1] == 130
         err = capsys.readouterr().err
         assert err.startswith("distsph run: interrupted (Ctrl-C) while starting") == said, err
         assert ("--overwrite" in err) == said and "Traceback" not in err

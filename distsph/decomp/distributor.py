@@ -174,6 +174,7 @@ def abort_if_parallel(code: int) -> None:
     if mpi is not None and mpi.Is_initialized() and not mpi.Is_finalized() and mpi.COMM_WORLD.Get_size() > 1:
         sys.stderr.flush()
         mpi.COMM_WORLD.Abort(code)
+        os._exit(code)  # MPICH's MPI_Abort can return before the launcher ends this rank (abort_on_error)
 
 
 def shared_gpu_warning(ranks_on_node: int, n_gpu: int) -> str | None:
