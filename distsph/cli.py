@@ -31,8 +31,11 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except ConfigError as exc:
-        print(f"distsph: {exc}", file=sys.stderr)
+    except ConfigError as exc:  # found alike on every rank (the case, the options): said once
+        from .decomp.distributor import launcher_rank
+
+        if launcher_rank() == 0:
+            print(f"distsph: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:  # the run's loop turns SIGINT into a checkpoint (status 4); this is before it
         from .decomp.distributor import abort_if_parallel, launcher_rank

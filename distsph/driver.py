@@ -139,6 +139,7 @@ class Run:
         self.checkpoint = None
         self.snapshot_step = -1    # step of the newest snapshot (-1: none yet)
         self.checkpoint_step = -1  # step of the newest checkpoint (-1: none yet)
+        self.restarted = restart
         if restart:
             self._restore(device)
         else:
@@ -253,7 +254,7 @@ class Run:
         log.info("run %s: %d particles on %d rank(s) [%s], dx = %.4g m, c_s = %.4g m/s; commit %s",
                  cfg.case.name, s.n_global, self.dist.size, self._device_words(), cfg.dx, cfg.sound_speed,
                  self.commit)
-        if s.step_count == 0:
+        if s.step_count == 0 and not self.restarted:  # a checkpoint of step 0 was written after these
             _log_fill(cfg)
             self._events(force_snapshot=True)
         try:
@@ -300,10 +301,11 @@ class Run:
         stop = self.dist.sum(np.array([over, self.signalled is not None], dtype=np.float64)) > 0
         if stop[0]:  # every rank stops at the same step
             log.warning("wall limit %.0f s reached at t = %.4f s (step %d): checkpointing; "
-                        "continue with --restart %s", cfg.wall_limit, s.time, s.step_count, self.out)
+                        "continue with distsph run --restart %s", cfg.wall_limit, s.time, s.step_count, self.out)
         if stop[1]:
             self.signalled = self.signalled or "a signal on another rank"
-            log.warning("stopping on %s at t = %.4f s (step %d): checkpointing; continue with --restart %s",
+            log.warning("stopping on %s at t = %.4f s (step %d): checkpointing; continue with "
+                        "distsph run --restart %s",
                         self.signalled, s.time, s.step_count, self.out)
         return bool(stop.any())
 
@@ -414,13 +416,15 @@ class Run:
         s, cfg = self.solver, self.cfg.time
         if self._reached_end():
             return "done"
+        more = ""
         if self.signalled:
             why = f"{self.signalled}"
         elif cfg.max_steps > 0 and s.step_count >= cfg.max_steps:
             why = f"time.max_steps = {cfg.max_steps}"
+            more = " --set time.max_steps=0"  # it counts from t = 0: the restart needs another (0: none)
         else:
             why = f"time.wall_limit = {cfg.wall_limit:g} s"
-        return f"stopped before time.end by {why}; --restart {self.out} continues"
+        return f"stopped before time.end by {why}; distsph run --restart {self.out}{more} continues"
 
     def _close(self) -> None:
         if self.h5:

@@ -229,3 +229,10 @@ def test_beyond_the_checks_the_speeds_of_successive_lattices_are_asked_to_conver
     bare = [_run("a", 0.0173, 0.0026, 0.011, 0.0092), _run("b", 0.0087, 0.0025, 0.011, 0.0092)]
     assert acceptance.checks(bare)[0]["steps"] == [None]
     assert "successive lattices" not in "\n".join(acceptance.markdown_lines(bare))
+
+
+def test_numbers_set_side_by_side_read_differently_where_they_differ():
+    """Check 3 once read "no (0.021 against 0.021)": the digits grow until neighbours that differ do."""
+    assert acceptance._distinct([0.020613, 0.020560]) == ["0.02061", "0.02056"]
+    assert acceptance._distinct([0.0058, 0.0157, None]) == ["0.0058", "0.016", "-"]
+    assert acceptance._distinct([0.0026, 0.0026]) == ["0.0026", "0.0026"]  # equal values stay short

@@ -380,6 +380,10 @@ def test_an_earlier_summary_joins_the_cross_run_figures(tmp_path):
     # another stretch re-measures the track; a summary without one is taken as it was measured
     (near,) = report.analyze_runs([summary_file], tmp_path / "third", stretch=(6.0, 4.0))
     assert 0 < near["n_speeds"] < old["n_speeds"] and near["x_range_m"] == pytest.approx([4.13, 6.13])
+    # that re-written copy holds no figures: an analysis of it points to where they were drawn
+    report.analyze_runs([tmp_path / "third" / "summary_old.json"], tmp_path / "third_again")
+    assert (f"its Fig. 6, Fig. 7 and gauge plot are drawn beside `{summary_file}`"
+            in (tmp_path / "third_again" / "report.md").read_text())
     bare = dict(old)
     del bare["track"], bare["trailing_depression"]  # as a summary written before either was kept
     (tmp_path / "bare.json").write_text(json.dumps(bare))
@@ -539,7 +543,7 @@ def test_the_analysis_stretch_is_chosen_and_checked(tmp_path):
             report.measure_run(run, stretch=bad)
     short = synthetic.soliton_record(amplitude=0.045, length=5.0, x_start=4.5, duration=3.0)
     _write_run(tmp_path / "short", short, meta=False)  # a 5 m tank: the paper's 9 m stretch does not fit
-    with pytest.raises(ConfigError, match="L = 5 m"):
+    with pytest.raises(ConfigError, match=r"L = 5 m.*scale to --stretch 4.5 2\)"):
         report.analyze_runs([tmp_path / "run", tmp_path / "short"], tmp_path / "both")
     assert not (tmp_path / "both").exists()  # the first run's figures are not written before the refusal
 

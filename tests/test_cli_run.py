@@ -23,6 +23,9 @@ def test_run_writes_outputs_and_refuses_to_overwrite(tmp_path):
     assert (out / "config.toml").is_file() and (out / "vtk" / "run.pvd").is_file()
     assert "filled levels 0.1017 m (-1.27 %), 0.2425 m (+1.04 %)" in proc.stdout + proc.stderr  # 13 and 31 layers
     assert "0.1330 m (+2.30 %) of the asked 1.87, 0.13 m" in proc.stdout + proc.stderr  # 17 lattice columns
+    # the stop line is the command that continues (max_steps counts from t = 0, so it names another)
+    assert (f"stopped before time.end by time.max_steps = 20; distsph run --restart {out} --set "
+            "time.max_steps=0 continues") in proc.stderr
     with h5py.File(out / "run.h5") as f:
         assert f["surface/height"].shape[1] == f["surface/x"].shape[0]
         assert f["snapshots/times"].shape[0] >= 2
@@ -165,3 +168,30 @@ def test_ctrl_c_in_a_study_says_its_points_are_kept(monkeypatch, capsys):
     monkeypatch.setitem(sys.modules, "mpi4py.MPI", _FakeMPI(0, 1))
     assert _main(["study", "anything.toml"]) == 130
     assert "finished points are kept" in capsys.readouterr().err
+
+
+def test_a_restart_from_a_step_0_checkpoint_samples_t_0_once(tmp_path):
+    """A run stopped at its first check (step 0, here by a wall limit; Ctrl-C at start-up does the same)
+    has written its t = 0 sample and snapshot before its checkpoint: the restart must not write them again."""
+    out = tmp_path / "s0"
+    first = _run(["run", "cases/default.toml", "--out", out, "--device", "cpu", "--set", "time.wall_limit=1e-6",
+                  "--set", "output.sample_interval=0.0005"])
+    assert first.returncode == 0 and "ckpt_00000000: step 0" in first.stderr, first.stderr
+    again = _run(["run", "--restart", out, "--set", "time.wall_limit=0", "--set", "time.end=0.002"])
+    assert again.returncode == 0, again.stderr
+    with h5py.File(out / "run.h5") as f:
+        for key in ("surface/time", "snapshots/times"):
+            t = f[key][:]
+            assert t[0] == 0.0 and (t[1:] > t[:-1]).all(), f"{key}: {t}"
+        assert f["gauges/height"].shape[0] == f["surface/time"].shape[0]
+
+
+def test_a_bad_case_is_said_once_by_rank_0(monkeypatch, capsys):
+    """A case error every rank finds alike (before MPI starts) is printed by rank 0 only, exit 2 on all."""
+    from distsph.decomp import distributor
+
+    args = ["run", str(ROOT / "cases" / "default.toml"), "--set", "time.cfll=1"]
+    for rank, said in ((0, True), (1, False)):
+        monkeypatch.setattr(distributor, "launcher_rank", lambda rank=rank: rank)
+        assert _main(args) == 2
+        assert ("time.cfll" in capsys.readouterr().err) == said

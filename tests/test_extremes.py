@@ -272,7 +272,7 @@ def test_wall_limit_checkpoints_and_stops_cleanly(tmp_path):
                           cwd=ROOT, capture_output=True, text=True, env=child_env(), timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "wall limit 2 s reached" in proc.stderr
-    assert f"stopped before time.end by time.wall_limit = 2 s; --restart {out} continues" in proc.stderr
+    assert f"stopped before time.end by time.wall_limit = 2 s; distsph run --restart {out} continues" in proc.stderr
     assert "since t = 0" not in proc.stderr  # a first session's wall time is the run's
     manifest = read_manifest(latest_checkpoint(out))
     assert 0 < manifest["step"] and manifest["step"] % 10 == 0 and manifest["time"] < 1.0

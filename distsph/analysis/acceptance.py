@@ -263,9 +263,9 @@ def markdown_lines(summaries: list) -> list:
              "| series | runs, coarse to fine | sigma_II | (1) nearer c2 in every run | (2) falls with delta "
              "| (3) finest under half the gap |", "|" + " --- |" * 6]
     for r in rows:
-        sig = ", ".join("-" if v is None else f"{v:.2g}" for v in r["sigma_II"])
+        sig = ", ".join(_distinct(r["sigma_II"]))
         one = "yes" if not r["nearer_c1"] else "**no**: " + ", ".join(r["nearer_c1"])
-        half = "" if r["half_gap"] is None else f" ({r['sigma_II'][-1]:.2g} against {r['half_gap']:.2g})"
+        half = "" if r["half_gap"] is None else " ({} against {})".format(*_distinct([r["sigma_II"][-1], r["half_gap"]]))
         lines.append(f"| {r['series']} | {', '.join(r['runs'])} | {sig} | {one} | {_yes(r['falls'])} "
                      f"| {_yes(r['separates'])}{half} |")
     lines += [_shared_note(r) for r in rows if r["shared"] is not None]
@@ -274,6 +274,16 @@ def markdown_lines(summaries: list) -> list:
     lines += [_own_note(r) for r in rows if r["own_falls"] is not None]
     lines += [_steps_note(r) for r in rows if any(v is not None for v in r["steps"])]
     return lines
+
+
+def _distinct(values: list) -> list:
+    """``values`` at 2 significant digits, or as many more (up to 5) as neighbours that differ need to read
+    differently (0.0206 against 0.0206 hid why check 3 failed); None is "-"."""
+    for digits in range(2, 6):
+        text = ["-" if v is None else f"{v:.{digits}g}" for v in values]
+        if all(a != b or u == w for a, b, u, w in zip(text, text[1:], values, values[1:])):
+            break
+    return text
 
 
 def _steps_note(row: dict) -> str:
@@ -309,8 +319,9 @@ def _shared_note(row: dict) -> str:
 def _law_note(row: dict) -> str:
     """A line under the table: does the series' finest run also tell c2 from its own equations' exact law?"""
     name, rms, half = row["law"]
+    rms, half = _distinct([rms, half])
     return (f"\n{row['series']}, beyond the three checks: at the smallest delta, the RMS against the exact "
-            f"{name} solitary-wave law is {rms:.2g} against half the law's mean distance from c2, {half:.2g}: "
+            f"{name} solitary-wave law is {rms} against half the law's mean distance from c2, {half}: "
             f"the speeds tell c2 from the {name} law: {_yes(row['tells_law'])}.")
 
 

@@ -121,8 +121,10 @@ def report_markdown(summaries: list, study: dict) -> str:
     for s in summaries:
         f = s["figures"]
         if f is None:
-            lines += [f"### {s['name']}", "", f"From the earlier analysis `{s['summary_file']}`: its Fig. 6, Fig. 7 "
-                      "and gauge plot are drawn there.", ""]
+            src, drawn = s["summary_file"], s.get("figures_from") or s["summary_file"]
+            where = "there" if drawn == src else f"beside `{drawn}`"
+            lines += [f"### {s['name']}", "", f"From the earlier analysis `{src}`: its Fig. 6, Fig. 7 "
+                      f"and gauge plot are drawn {where}.", ""]
             continue
         lines += [f"### {s['name']}", "", f"![Fig. 6]({f['fig6']})", "", f"![Fig. 7]({f['fig7']})", "",
                   f"![gauge]({f['gauge']})", ""]

@@ -48,8 +48,9 @@ COST_FIELDS = ("particle_steps", "wall_time_s", "n_particles", "devices", "cards
 def load_summary(path) -> dict:
     """An earlier analysis' ``summary_<name>.json`` as a summary of this one.
 
-    Its figures stay where they were drawn (``figures`` becomes None and
-    ``summary_file`` names the file); its speeds join Fig. 4, Fig. 5 and the
+    Its figures stay where they were drawn (``figures`` becomes None,
+    ``summary_file`` names the file and ``figures_from`` the summary beside
+    which they lie, through any re-written copies); its speeds join Fig. 4, Fig. 5 and the
     report's table. A summary with a peak track (``track``, written since
     2026-12-17) has them re-measured with this analysis' window, resampling
     and stretch (:func:`remeasure_summary`); an older one as it was measured
@@ -79,7 +80,10 @@ def load_summary(path) -> dict:
         sp["c_minus_cs_over_cs"] = per_sample
     if "back_wall_gap_dx" not in s:  # written before 2026-12-23
         s["back_wall_gap_dx"] = back_wall_gap(s)
-    return dict(s, figures=None, summary_file=str(path))
+    # where its Fig. 6, Fig. 7 and gauge plot are: beside it, or (a summary re-written by an analysis of
+    # an earlier one, figures None) where that one said they were
+    drawn = str(path) if s.get("figures") else s.get("figures_from") or s.get("summary_file") or str(path)
+    return dict(s, figures=None, summary_file=str(path), figures_from=drawn)
 
 
 def _from_summary(s: dict, taken: list, *, window: int, resample: str, stretch) -> tuple[dict, dict]:
@@ -150,7 +154,8 @@ def _x_range(length: float, stretch) -> tuple[float, float]:
         from ..schema import ConfigError
 
         raise ConfigError(f"--stretch {far:g} {near:g} (FAR NEAR, metres from the right-hand end): need "
-                          f"0 <= NEAR < FAR <= L = {length:g} m, this run's tank length")
+                          f"0 <= NEAR < FAR <= L = {length:g} m, this run's tank length (the paper's 9 and 4 m "
+                          f"of its 10 m channel scale to --stretch {0.9 * length:.3g} {0.4 * length:.3g})")
     return (length - far, length - near)
 
 
