@@ -287,6 +287,9 @@ def test_a_study_stopped_mid_point_continues_it_from_its_checkpoint(tmp_path, ra
     assert "continues it from its last checkpoint" in text and not (out / "point_0.json").exists()
     assert all(f"[{r}] stopping on " in log_path.read_text() for r in range(ranks))  # SIGTERM, or from rank 0
     assert not _running_with(str(out / "point_0")), "a rank outlived the stopped study"
+    listed = _study_cli(spec, "--out", out, "--report-only")  # runs nothing, says what the next study does
+    assert listed.returncode == 0 and "stopped with a checkpoint: the next distsph study continues it" in (
+        (out / "study.csv").read_text()), listed.stdout + listed.stderr
     again = _study_cli(spec, "--out", out)
     assert again.returncode == 0 and "point_0: continuing" in again.stdout + again.stderr, again.stdout + again.stderr
     log_text = log_path.read_text()

@@ -221,7 +221,8 @@ def run_study(spec: StudySpec, retry_failed: bool = False, report_only: bool = F
     """Run (or resume) every point, measure it, write the CSV, Markdown and Pareto plot.
 
     ``report_only``: run nothing, tabulate the points that have a record and
-    list the others as "not run" (a study cut short by a machine's time limit).
+    list the others as "not run" (a study cut short by a machine's time limit),
+    saying of a point stopped with a checkpoint that the next study continues it.
     Returns {"rows": [...], "table": Markdown table, "front": [point indices]}.
     """
     records = [previous_record(spec, p) for p in spec.points]  # all checked before anything runs
@@ -232,8 +233,10 @@ def run_study(spec: StudySpec, retry_failed: bool = False, report_only: bool = F
         if record is not None and (record["status"] == "ok" or not retry_failed or report_only):
             log.info("%s: %s earlier, not run again", point.name, "finished" if record["status"] == "ok" else "failed")
         elif report_only:
-            record = {"status": "not run", "exit_code": -1, "message": "not run", "wall_s": math.nan,
-                      "peak_rss_mib": math.nan}
+            stopped = resumable(spec, point, spec.out / point.name)
+            record = {"status": "not run", "exit_code": -1, "wall_s": math.nan, "peak_rss_mib": math.nan,
+                      "message": ("stopped with a checkpoint: the next distsph study continues it" if stopped
+                                  else "not run")}
         else:
             record = run_point(spec, point, may_resume=record is None)
         rows.append(point_row(spec, point, record))
