@@ -397,6 +397,19 @@ def test_an_earlier_summary_joins_the_cross_run_figures(tmp_path):
         report.analyze_runs([tmp_path / "new", bad], tmp_path / "fifth")
 
 
+def test_analyze_prints_its_figures_to_four_digits(tmp_path, capsys):
+    """The line analyze prints per run rounds sigma_II and the RMS against c1 (the summary keeps every digit)."""
+    from distsph import cli
+
+    _write_run(tmp_path / "run", synthetic.soliton_record(amplitude=0.045, amplitude_end=0.031, delta=0.01,
+                                                          dx=0.0039), meta=True)
+    assert cli.main(["analyze", str(tmp_path / "run"), "--out", str(tmp_path / "a")]) == 0
+    out = capsys.readouterr().out
+    s = json.loads((tmp_path / "a" / "summary_run.json").read_text())
+    assert f"run: sigma_II = {s['sigma_II']:.4g}, rms vs c1 = {s['rms_c1']:.4g}, speeds = {s['n_speeds']}\n" in out
+    assert s["n_speeds"] >= 5 and repr(s["sigma_II"]) not in out and repr(s["rms_c1"]) not in out, out
+
+
 def test_the_back_wall_gap_is_recorded_and_recovered_for_an_older_summary(tmp_path):
     """The summary's back_wall_gap_dx is geometry.end_gap of its length and dx, the gap x_wall_gaps finds in
     the config (series C's r05h24_2d_long: 0.90 dx); a summary written without it gets it on loading."""
@@ -618,7 +631,7 @@ def test_analyze_prints_why_a_run_has_no_speed_and_where_the_report_is(tmp_path,
     caplog.set_level(logging.INFO, logger="distsph.analysis.report")
     assert cli.main(["analyze", str(tmp_path / "ref"), "--stretch", "1.5", "0.3", "--out", str(tmp_path / "a")]) == 0
     out = capsys.readouterr().out
-    assert "ref: sigma_II = None, rms vs c1 = None, speeds = 0\n  no wave speed: 16 samples, fewer than" in out
+    assert "ref: sigma_II = n/a, rms vs c1 = n/a, speeds = 0\n  no wave speed: 16 samples, fewer than" in out
     assert f"report: {tmp_path / 'a' / 'report.md'}" in caplog.text and (tmp_path / "a" / "report.md").is_file()
     assert "--t-fit 6.6 s lies outside the record (t = 0 to 0.495 s): the shape is fitted at t = 0.495 s" \
         in caplog.text  # the default t-fit, beyond a 0.5 s record
