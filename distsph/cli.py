@@ -225,7 +225,7 @@ def info_lines(cfg) -> list[str]:
 
 
 def cmd_analyze(args) -> int:
-    from .analysis.report import analyze_runs
+    from .analysis.report import analyze_runs, figure_text
 
     for option, value in (("--t-fit", args.t_fit), ("--follow", args.follow)):
         if not (math.isfinite(value) and value >= 0):
@@ -235,17 +235,11 @@ def cmd_analyze(args) -> int:
     for summary in analyze_runs([str(d) for d in args.run_dirs], str(args.out) if args.out else None,
                                 resample=args.resample, refine=args.peak, t_fit=args.t_fit,
                                 follow=args.follow if args.follow > 0 else None, stretch=tuple(args.stretch)):
-        print(f"{summary.get('name', '?')}: sigma_II = {_figure(summary.get('sigma_II'))}, "
-              f"rms vs c1 = {_figure(summary.get('rms_c1'))}, speeds = {summary.get('n_speeds')}")
+        print(f"{summary.get('name', '?')}: sigma_II = {figure_text(summary.get('sigma_II'))}, "
+              f"rms vs c1 = {figure_text(summary.get('rms_c1'))}, speeds = {summary.get('n_speeds')}")
         if summary.get("message"):  # why there are no or few speeds: said here, not only in report.md
             print(f"  {summary['message']}")
     return 0
-
-
-def _figure(value) -> str:
-    """A figure of the analyze line to 4 significant digits (report.md and the summary keep them all);
-    "n/a" where the record gave none (the line below it says why)."""
-    return "n/a" if value is None else f"{value:.4g}"
 
 
 def cmd_reference(args) -> int:

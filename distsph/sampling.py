@@ -48,9 +48,12 @@ class SurfaceSampler:
         return self.zmax.numpy()
 
     def sample(self, state, dist):
-        """(surface height per cell, gauge heights) on rank 0; (None, None) elsewhere."""
+        """(surface height per cell, gauge heights) on rank 0; (None, None) elsewhere.
+
+        The gauge heights are None in a run without gauges (``output.gauges = []``), whose run.h5 has no
+        ``/gauges`` group to append them to."""
         zmax = dist.max_to_root(self.local_highest(state))
         if zmax is None:
             return None, None
         height = np.where(zmax > 0.5 * _EMPTY, zmax + self.dx, np.nan)
-        return height, height[self.gauge_cell]
+        return height, (height[self.gauge_cell] if self.gauge_cell.size else None)

@@ -217,6 +217,25 @@ def test_still_level_ignores_the_column_and_empty_cells(record_c2):
     assert level == pytest.approx(H + DX / 2, abs=1e-12)
     with pytest.raises(ValueError):
         wave.still_level(x, np.full_like(h, np.nan), length=L)
+    short = np.arange(0.01, 0.4, 0.02)  # a 0.4 m still tank: 0.25 m from each end left no cell
+    flat = np.where(short < 0.3, 0.11, np.nan)  # its cells past x = 0.3 m empty
+    assert wave.still_level(short, flat, length=0.4) == 0.11  # cells in [0.05, 0.22] m (margin L/8)
+    with pytest.raises(ValueError, match=r"no finite surface cell in \[0.25, 0.02\] m"):
+        wave.still_level(short, flat, length=0.4, margin=0.25)
+
+
+def test_a_run_with_no_still_level_is_a_clear_error(tmp_path):
+    """analyze of a record whose first sample has no surface away from the walls and the column: exit 2 naming
+    the run, the tank and the column, not a traceback."""
+    from distsph import cli
+
+    rec = synthetic.soliton_record(amplitude=0.045, amplitude_end=0.031, delta=0.01, dx=0.0039)
+    rec["height"][0, :] = np.nan
+    _write_run(tmp_path / "dry", rec, meta=True)
+    with pytest.raises(ConfigError, match=r"analyze dry: no still level to measure the wave from \(still_level: "
+                       r"no finite surface cell in .*; tank L = 10.13 m, column 0.13 m wide\)"):
+        report.analyze_runs(tmp_path / "dry", tmp_path / "out")
+    assert cli.main(["analyze", str(tmp_path / "dry"), "--out", str(tmp_path / "out")]) == 2
 
 
 def test_shape_fit_matches_kdv_and_detects_a_wrong_shape():

@@ -37,6 +37,19 @@ def test_run_writes_outputs_and_refuses_to_overwrite(tmp_path):
     assert png.suffix == ".png" and png.stat().st_size > 1000
 
 
+def test_a_case_without_gauges_samples_its_surface_and_is_analysed(tmp_path):
+    """output.gauges = [] (the default) with surface sampling on: run.h5 gets its /surface rows and no /gauges
+    (the first sample ended such a run with a traceback), and analyze reads it."""
+    out = tmp_path / "run"
+    proc = _run(["run", "cases/still_water.toml", "--out", out, "--set", "output.sample_interval=0.001",
+                 "--set", "time.max_steps=20", "--device", "cpu"])
+    assert proc.returncode == 0, proc.stderr
+    with h5py.File(out / "run.h5") as f:
+        assert "gauges" not in f and f["surface/height"].shape[0] == f["surface/time"].shape[0] >= 2
+    ana = _run(["analyze", out, "--stretch", "0.36", "0.16", "--out", tmp_path / "a"])
+    assert ana.returncode == 0 and "run: sigma_II = n/a, rms vs c1 = n/a, speeds = 0" in ana.stdout, ana.stderr
+
+
 def test_overwrite_replaces_only_a_run_directory(tmp_path):
     """--overwrite onto a folder holding anything a run does not write is exit 2, the folder as it was."""
     out = tmp_path / "mine"

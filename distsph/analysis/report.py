@@ -42,6 +42,12 @@ WINDOW_FROM_RIGHT = (9.0, 4.0)
 COST_FIELDS = ("particle_steps", "wall_time_s", "n_particles", "devices", "cards", "n_ranks", "commit")
 
 
+def figure_text(value) -> str:
+    """A figure said on the terminal, to 4 significant digits (report.md and the summaries keep them all);
+    "n/a" where a record gave none (its message says why)."""
+    return "n/a" if value is None else f"{value:.4g}"
+
+
 # --------------------------------------------------------------------------- earlier summaries
 
 
@@ -124,7 +130,13 @@ def measure_run(run: dict, *, window: int = 20, resample: str = "filter", t_fit:
     (far, near) [m from the right-hand end]: where speeds are measured.
     """
     p = run_parameters(run)
-    level = wave.still_level(run["x"], run["height"][0], length=p["length"], column_width=p["column_width"])
+    try:
+        level = wave.still_level(run["x"], run["height"][0], length=p["length"], column_width=p["column_width"])
+    except ValueError as exc:  # a first sample with no surface away from the walls and the column
+        from ..schema import ConfigError
+
+        raise ConfigError(f"analyze {run['name']}: no still level to measure the wave from ({exc}; "
+                          f"tank L = {p['length']:g} m, column {p['column_width']:g} m wide)") from None
     if p["depth"] is None:
         p["depth"], p["depth_source"] = level - 0.5 * (p["dx"] or 0.0), "still level - dx/2"
     elif p["dx"] and abs(level - p["depth"] - 0.5 * p["dx"]) > 0.5 * p["dx"]:
@@ -378,7 +390,7 @@ def analyze_runs(run_dirs, out_dir=None, *, window: int = 20, resample: str = "f
                             stretch=stretch)
             summary = summarize(run, m)
             drawn.append((run, m, summary))
-        log.info("%s: sigma_II = %s over %d speeds (%s)", summary["name"], summary["sigma_II"],
+        log.info("%s: sigma_II = %s over %d speeds (%s)", summary["name"], figure_text(summary["sigma_II"]),
                  summary["n_speeds"], summary["resample"])
         measured.append(m)
         summaries.append(summary)

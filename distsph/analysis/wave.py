@@ -342,7 +342,7 @@ def _rms_rel(c_k, c_theory, c0: float) -> float:
 
 
 def still_level(x, height_first_sample, *, length: float | None = None, column_width: float = 0.13,
-                margin: float = 0.25) -> float:
+                margin: float | None = None) -> float:
     """Still-water reference level [m] from the first surface sample.
 
     The sampled surface is the top particle plus dx (SCHEME.md), which at
@@ -352,14 +352,18 @@ def still_level(x, height_first_sample, *, length: float | None = None, column_w
     ``margin <= x <= length - column_width - margin`` [m], i.e. the undisturbed
     stretch away from the left wall and from the dam-break column at the
     right-hand end x = L (``length``; default: the last cell centre). The
-    elevation is then eta = height - level.
+    elevation is then eta = height - level. ``margin`` [m] defaults to 0.25 m,
+    or an eighth of the tank where that is less (a tank under 2 m: a still
+    tank of 0.4 m would have no stretch left).
     """
     x = np.asarray(x, dtype=float)
     h = np.asarray(height_first_sample, dtype=float)
-    right = (x[-1] if length is None else length) - column_width - margin
+    length = x[-1] if length is None else length
+    margin = min(0.25, length / 8) if margin is None else margin
+    right = length - column_width - margin
     cells = (x >= margin) & (x <= right) & np.isfinite(h)
     if not np.any(cells):
-        raise ValueError(f"still_level: no finite surface cell in [{margin}, {right}] m")
+        raise ValueError(f"still_level: no finite surface cell in [{margin:g}, {right:g}] m")
     return float(np.median(h[cells]))
 
 
