@@ -348,6 +348,15 @@ def test_render_png_from_vtk(channel_run, caplog):
     width, height = png_size(out)
     assert width > 3 * height > 0 and out.stat().st_size > 5000
     assert "from vtk/step_00000010.pvtu" in caplog.text
+    if render.vtk_render_env() is not None:  # VTK renders here: it drew this picture (no fallback)
+        assert "with pyvista/VTK" in caplog.text and "VTK rendering failed" not in caplog.text, caplog.text
+
+
+def test_the_colour_scale_starts_at_rest():
+    """Speed is never negative: the scale runs from 0 m/s (its lowest speed made a tick of 0.000915), and
+    to 1 m/s where nothing moves."""
+    assert render._speed_range(np.array([0.000915, 0.7, 1.46])) == (0.0, 1.46)
+    assert render._speed_range(np.zeros(5)) == (0.0, 1.0) and render._speed_range(np.zeros(0)) == (0.0, 1.0)
 
 
 def test_render_png_survives_a_crashing_vtk(channel_run, tmp_path, monkeypatch, caplog):
@@ -386,7 +395,7 @@ def test_a_shallow_channel_drawn_to_vertical_scale_is_drawn_solid(tmp_path):
     column = rgb[:, rgb.shape[1] // 2]  # down the middle of the channel
     import matplotlib
 
-    colour = 255 * np.array(matplotlib.colormaps["viridis"](0.5)[:3])  # one speed: the map's middle
+    colour = 255 * np.array(matplotlib.colormaps["viridis"](0.0)[:3])  # at rest: the bottom of the 0-based scale
     fluid = np.abs(column - colour).sum(axis=1) < 60
     runs = np.diff(np.flatnonzero(np.diff(np.concatenate([[0], fluid.astype(int), [0]]))))[::2]
     assert runs.size and runs.max() > 150, f"runs of fluid pixels {runs.tolist()}"  # the depth, unbroken

@@ -206,6 +206,13 @@ def _title(snap: Snapshot, exaggeration: float) -> str:
     return text + (f", vertical scale x{exaggeration:.3g}" if exaggeration > 1 else "")
 
 
+def _speed_range(speed: np.ndarray) -> tuple[float, float]:
+    """The colour scale [m/s]: from 0 (speed is never negative; the lowest speed drew a tick of 0.000915)
+    to the highest, or to 1 where nothing moves."""
+    top = float(np.max(speed)) if speed.size else 0.0
+    return 0.0, top if top > 0 else 1.0
+
+
 def _render_vtk(snap: Snapshot, out: Path, env: dict) -> None:
     os.environ.update(env)
     import pyvista
@@ -214,15 +221,21 @@ def _render_vtk(snap: Snapshot, out: Path, env: dict) -> None:
     drawn_aspect = span_x / (span_z * exaggeration)
     height = int(WIDTH_PX / drawn_aspect) + 260  # room for the title and colour bar
     cloud = pyvista.PolyData(snap.position * np.array([1.0, 1.0, exaggeration]))
-    cloud["speed [m/s]"] = np.linalg.norm(snap.velocity, axis=1)
+    cloud["speed [m/s]"] = speed = np.linalg.norm(snap.velocity, axis=1)
     plotter = pyvista.Plotter(off_screen=True, window_size=(WIDTH_PX, height))
     plotter.set_background("white")
     point_px = float(np.clip(marker * WIDTH_PX / span_x, 1.0, 8.0))
     plotter.add_mesh(cloud, scalars="speed [m/s]", cmap="viridis", point_size=point_px,
+                     clim=_speed_range(speed),
                      scalar_bar_args=dict(title="speed [m/s]", color="black", fmt="%.3g",
                                           title_font_size=16, label_font_size=14,
                                           position_x=0.25, position_y=0.02, width=0.5,
                                           height=0.12))
+    bar = plotter.scalar_bar  # VTK draws a horizontal bar's title over its tick labels: the title goes left of it
+    bar.SetTextPositionToPrecedeScalarBar()  # the tick labels under the bar
+    bar.SetTitle("")
+    plotter.add_text("speed [m/s]", position=(int(0.25 * WIDTH_PX) - 150, int(0.02 * height + 0.06 * height) - 8),
+                     font_size=10, color="black")
     plotter.add_text(_title(snap, exaggeration), position="upper_edge", font_size=12,
                      color="black")
     plotter.view_xz()
@@ -234,6 +247,7 @@ def _render_vtk(snap: Snapshot, out: Path, env: dict) -> None:
 
 def _render_matplotlib(snap: Snapshot, out: Path) -> None:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.colors import Normalize
     from matplotlib.figure import Figure
 
     span_x, span_z, exaggeration, marker = _layout(snap.position)
@@ -243,9 +257,9 @@ def _render_matplotlib(snap: Snapshot, out: Path) -> None:
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
     marker_pt = np.clip(marker * width_in * 72 / span_x, 0.3, 6.0)
-    scatter = ax.scatter(snap.position[:, 0], snap.position[:, 2],
-                         c=np.linalg.norm(snap.velocity, axis=1), s=marker_pt**2,
-                         cmap="viridis", linewidths=0)
+    speed = np.linalg.norm(snap.velocity, axis=1)
+    scatter = ax.scatter(snap.position[:, 0], snap.position[:, 2], c=speed, s=marker_pt**2,
+                         cmap="viridis", linewidths=0, norm=Normalize(*_speed_range(speed)))
     ax.set_aspect(exaggeration)
     ax.set(xlabel="x [m]", ylabel="z [m]", title=_title(snap, exaggeration))
     fig.colorbar(scatter, ax=ax, label="speed |velocity| [m/s]", orientation="horizontal",
