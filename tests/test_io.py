@@ -454,3 +454,28 @@ def test_render_warns_of_a_time_outside_the_snapshots(channel_run, caplog):
     assert "outside the snapshots" not in caplog.text
     assert render.load_snapshot(channel_run, time=99.0).time == pytest.approx(1.0)
     assert "time 99 s lies outside the snapshots (t = 0.5 to 1 s); drawing t = 1 s" in caplog.text
+
+
+def test_a_run_directory_without_its_files_says_why(tmp_path, capsys):
+    """analyze and render of a run's folder (it has config.toml) that lacks run.h5 / vtk/run.pvd name the
+    output keys its config switched off, or that the run wrote nothing yet; a folder without config.toml
+    is still "not a run directory"."""
+    from distsph import cli
+
+    def said(argv):
+        assert cli.main(argv) == 2, argv
+        return capsys.readouterr().err
+
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "config.toml").write_text("[output]\nhdf5 = false\nvtk = true\n")
+    assert (f"{run}: a run directory without run.h5: its config.toml sets output.hdf5 = false, so it wrote "
+            "none (run the case again with output.hdf5 = true)") in said(["analyze", str(run)])
+    assert "without run.h5 or vtk/run.pvd: the run stopped before its first output" in said(["render", str(run)])
+    (run / "config.toml").write_text("[output]\nhdf5 = false\nvtk = false\n")
+    assert ("its config.toml sets output.hdf5 = false and output.vtk = false, so it wrote none (run the case "
+            "again with output.hdf5 = true and output.vtk = true)") in said(["render", str(run)])
+    (run / "config.toml").write_text("not = [toml")
+    assert "the run stopped before its first output, or the files were moved" in said(["analyze", str(run)])
+    (run / "config.toml").unlink()
+    assert f"{run}: not a run directory (no run.h5 in it)" in said(["analyze", str(run)])

@@ -6,6 +6,7 @@ names its own prefix and raises the message as a ``ConfigError`` (exit 2).
 
 from __future__ import annotations
 
+import tomllib
 from pathlib import Path
 
 
@@ -16,5 +17,21 @@ def run_dir_problem(run_dir: Path, files: tuple[str, ...]) -> str | None:
     if not run_dir.is_dir():
         return f"{run_dir}: no such run directory"
     if not any((run_dir / f).is_file() for f in files):
+        if (run_dir / "config.toml").is_file():  # a run's folder: say why the file is not there
+            return f"{run_dir}: a run directory without {' or '.join(files)}: {_why_absent(run_dir, files)}"
         return f"{run_dir}: not a run directory (no {' or '.join(files)} in it)"
     return None
+
+
+def _why_absent(run_dir: Path, files: tuple[str, ...]) -> str:
+    """The run's own config.toml switched the output off, or the run stopped before writing it."""
+    try:
+        output = tomllib.loads((run_dir / "config.toml").read_text()).get("output", {})
+    except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError):
+        output = {}
+    off = [f"output.{key} = false" for key, name in (("hdf5", "run.h5"), ("vtk", "vtk/run.pvd"))
+           if name in files and output.get(key) is False]
+    if off and len(off) == len(files):
+        again = " and ".join(o.replace("false", "true") for o in off)
+        return f"its config.toml sets {' and '.join(off)}, so it wrote none (run the case again with {again})"
+    return "the run stopped before its first output, or the files were moved"
