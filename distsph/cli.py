@@ -191,7 +191,7 @@ def cmd_info(args) -> int:
 
 
 def info_lines(cfg) -> list[str]:
-    """What ``distsph info`` prints: counts, memory, step and cost estimates."""
+    """What ``distsph info`` prints: counts, memory, step and cost estimates, and the run's advisories."""
     from .geometry import count_particles, fill_text, same_fill_text, wall_gap_text
 
     n = count_particles(cfg)
@@ -221,7 +221,7 @@ def info_lines(cfg) -> list[str]:
         f"time step       ~{dt:.3e} s (CFL {cfg.time.cfl} h / c_s)",
         f"steps           ~{steps:,d} to t = {cfg.time.end:g} s",
         f"particle-steps  ~{n * steps:.3g}",
-    ]
+    ] + [f"advisory        {note}" for note in cfg.advisories()]  # what the run would warn of at its start
 
 
 def cmd_analyze(args) -> int:

@@ -270,6 +270,28 @@ def wall_gap_text(cfg) -> str:
     return f"{gaps} (a lattice that fits leaves 0.5 dx{off[0] if off else ''})"
 
 
+FILL_TOLERANCE = 0.10
+"""A block's filled top or width this far (relative) from the asked one is called too coarse (Config.advisories)."""
+
+
+def coarse_fill_notes(cfg) -> list[str]:
+    """A note for each fluid block whose lattice misses its asked top or width by more than ``FILL_TOLERANCE``.
+
+    The run goes on (the log's "filled levels" line says the same in per cent), but a block filled at,
+    say, +90 % of its height is not the case that was asked for: resolution.delta is too coarse for it.
+    """
+    notes = []
+    for b, ((top, top_got), (width, width_got)) in enumerate(zip(fill_report(cfg), width_report(cfg))):
+        off = [f"its {what} as {got:.4g} m against the asked {asked:.4g} m ({100 * (got / asked - 1.0):+.1f} %)"
+               for what, asked, got in (("top", top, top_got), ("width", width, width_got))
+               if abs(got / asked - 1.0) > FILL_TOLERANCE]
+        if off:
+            notes.append(f"fluid block {b}: the lattice (dx = {cfg.dx * 1e3:.4g} mm) fills {' and '.join(off)}, "
+                         f"more than {100 * FILL_TOLERANCE:g} % off: resolution.delta = {cfg.resolution.delta:g} m "
+                         "is too coarse for this block; lower it")
+    return notes
+
+
 def wall_gap_notes(cfg) -> list[str]:
     """A note for each outermost column outside ``WALL_GAP_RANGE`` of its wall (Config.advisories)."""
     lo, hi = WALL_GAP_RANGE

@@ -348,3 +348,20 @@ def test_fit_length_moves_the_back_wall_to_half_a_dx_and_keeps_every_particle():
     with pytest.raises(ConfigError, match="domain.fit_length: the fitted domain.length = .* does not hold"):
         load_case(case, ["resolution.delta=0.00833706", "domain.fit_length=true", "fluid.1.x=[19.999, 20.129]",
                          "domain.length=20.1291"])
+
+
+def test_a_lattice_too_coarse_for_its_blocks_is_advised_against():
+    """A block filled more than 10 % off its asked top or width (a 0.5 m delta in a 0.8 m tank: 4 particles,
+    the ambient water's top at +90 %) is named, with the setting to lower; the tests' dam break is not."""
+    from helpers import dam_break
+
+    notes = [n for n in dam_break(resolution={"delta": 0.5}).advisories() if "too coarse" in n]
+    assert len(notes) == 2, notes
+    assert notes[0].startswith("fluid block 0: the lattice (dx = 195.6 mm) fills its top as 0.1956 m against "
+                               "the asked 0.103 m (+89.9 %) and its width as 0.5867 m against the asked 0.67 m")
+    assert notes[1].startswith("fluid block 1:") and "resolution.delta = 0.5 m is too coarse" in notes[1]
+    assert not [n for n in dam_break().advisories() if "too coarse" in n]
+    from distsph.cli import info_lines  # distsph info says it before a run is started
+
+    said = [ln for ln in info_lines(dam_break(resolution={"delta": 0.5})) if ln.startswith("advisory        ")]
+    assert [ln.split(None, 1)[1] for ln in said if "too coarse" in ln] == notes
