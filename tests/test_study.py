@@ -19,6 +19,7 @@ import pytest
 
 from conftest import ROOT
 from distsph import cli, study
+from distsph.schema import ConfigError
 
 QUICK = ROOT / "studies" / "quick_still.toml"
 METRIC_COLUMNS = study.METRICS["still_water"]
@@ -140,6 +141,9 @@ def _spec(tmp_path, body, name="s.toml"):
     ('[axes]\ntime.cfl = [0.2]\n[set]\nphysics.xi = "lots"\n', "physics.xi"),
     ('error = "sigma_II"\n[axes]\n"time.cfl" = [0.2]\n', "error"),
     ('mode = "diagonal"\n[axes]\n"time.cfl" = [0.2]\n', "mode"),
+    ('stretch = [4.0, 9.0]\n[axes]\n"time.cfl" = [0.2]\n', "stretch"),
+    ('stretch = [9.0]\n[axes]\n"time.cfl" = [0.2]\n', "stretch"),
+    ('stretch = ["far", 4.0]\n[axes]\n"time.cfl" = [0.2]\n', "stretch"),
 ])
 def test_bad_spec_is_exit_2_naming_the_key(tmp_path, capsys, body, named):
     code = cli.main(["study", str(_spec(tmp_path, body))])
@@ -225,6 +229,36 @@ def test_solitary_metric_on_synthetic_runs(tmp_path, monkeypatch):
     assert float(c2["particle_steps"]) == 2e9 and float(c2["psteps_per_s"]) == 2e8
     assert float(c2["sigma_II"]) < 5e-3 < float(c1["sigma_II"]) and float(c1["rms_c1"]) < 5e-3
     assert int(c2["n_speeds"]) >= 5 and result["front"] == [0, 1]
+
+
+def test_the_solitary_metric_measures_in_the_specs_stretch(tmp_path, monkeypatch):
+    """stretch = [FAR, NEAR] is where the speeds are measured (a shorter one holds fewer), and n_speeds is a
+    whole number in study.md; a stretch past a point's tank stops the study before anything runs."""
+    script = tmp_path / "fake_run.py"
+    script.write_text(FAKE_SOLITARY_RUN)
+    monkeypatch.setattr(study, "run_command", lambda spec, point, run_dir, resume=False: [
+        sys.executable, str(script), str(run_dir), "c2", "2e9"])
+    counts = {}
+    for name, stretch in (("paper", ""), ("short", "stretch = [6.0, 4.0]\n")):
+        path = tmp_path / f"{name}.toml"
+        path.write_text(f'case = "{ROOT / "cases" / "solitary_e.toml"}"\nmetric = "solitary"\n{stretch}'
+                        '[axes]\n"time.cfl" = [0.2]\n')
+        spec = study.load_spec(path, out=tmp_path / name)
+        study.run_study(spec)
+        (row,) = _rows(spec.out)
+        counts[name] = int(row["n_speeds"])
+        table = (spec.out / "study.md").read_text().splitlines()
+        head = [c.strip() for c in table[[i for i, ln in enumerate(table) if ln.startswith("| point")][0]].split("|")]
+        first = [c.strip() for c in table[[i for i, ln in enumerate(table) if ln.startswith("| 0 |")][0]].split("|")]
+        assert first[head.index("n_speeds")] == str(counts[name]), table
+    assert spec.stretch == (6.0, 4.0) and 2 <= counts["short"] < counts["paper"], counts
+    tank = tmp_path / "tank.toml"
+    tank.write_text(f'case = "{ROOT / "cases" / "still_water.toml"}"\nmetric = "solitary"\nout = "{tmp_path / "never"}"\n'
+                    '[axes]\n"time.cfl" = [0.2]\n[set]\n"output.sample_interval" = 0.01\n')
+    with pytest.raises(ConfigError, match=r"point_0: 'stretch' = \[9, 4\] reaches past the tank's left wall "
+                       r"\(L = 0.4 m\).*scale to stretch = \[0.36, 0.16\]"):
+        study.load_spec(tank)
+    assert not (tmp_path / "never").exists()
 
 
 def test_launch_measures_each_child_and_times_out(tmp_path):

@@ -11,6 +11,7 @@ A study spec is TOML data (nothing in it is executed)::
     cost = "wall_time"                   # Pareto abscissa: particle_steps | wall_time
     error = "p_err_max"                  # Pareto ordinate: a column of the metric
     timeout_s = 0                        # kill a run after this wall time [s]; 0: no limit
+    stretch = [9.0, 4.0]                 # solitary metric: speeds from FAR to NEAR m before x = L
 
     [axes]                               # case key -> list of values (TOML values)
     "physics.density_diffusion" = ["renormalized", "molteni", "off"]
@@ -69,7 +70,10 @@ t >= t_end / 2 (t = 0 excluded):
 Solitary metrics (``metric = "solitary"``): ``sigma_II`` (RMS deviation from
 the second-order speed c2), ``rms_c1``, ``n_speeds`` and ``mean_A_over_H``
 from ``analysis.report``'s ``load_run``, ``measure_run`` and ``summarize``
-(the functions behind ``analyze_runs``, without its figures).
+(the functions behind ``analyze_runs``, without its figures), the speeds
+measured in ``stretch`` = [FAR, NEAR] metres from the right-hand end (the
+paper's [9, 4]; a 20 m channel's waves form before [14, 9]): a stretch
+past a point's tank stops the study before anything runs.
 
 Cost columns: ``particle_steps`` and ``run_wall_s`` (the solver's wall time
 [s] after each session's first step, so without the set-up and the kernels'
@@ -255,7 +259,7 @@ def point_row(spec: StudySpec, point: Point, record: dict) -> dict:
         run_dir = spec.out / point.name
         row.update(run_costs(run_dir, record["peak_rss_mib"]))
         try:
-            row.update(measure(spec.metric, run_dir))
+            row.update(measure(spec.metric, run_dir, spec.stretch))
         except (ValueError, KeyError, OSError) as exc:
             row["message"] = f"metric: {exc}"
             log.warning("%s: no metric: %s", point.name, exc)

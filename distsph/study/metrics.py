@@ -28,18 +28,19 @@ def run_costs(run_dir: Path, peak_rss_mib: float) -> dict:
             "peak_mem_mib": peak_rss_mib if on_cpu else "n/a", "devices": devices}
 
 
-def measure(metric: str, run_dir: Path) -> dict:
-    """The metric columns of one finished run."""
-    return still_water_metrics(run_dir) if metric == "still_water" else solitary_metrics(run_dir)
+def measure(metric: str, run_dir: Path, stretch: tuple[float, float] = (9.0, 4.0)) -> dict:
+    """The metric columns of one finished run; ``stretch`` [m]: the solitary metric's (FAR, NEAR)."""
+    return still_water_metrics(run_dir) if metric == "still_water" else solitary_metrics(run_dir, stretch)
 
 
-def solitary_metrics(run_dir: Path) -> dict:
-    """sigma_II, rms vs c1 (dimensionless), speed count and mean A/H of a solitary-wave run."""
+def solitary_metrics(run_dir: Path, stretch: tuple[float, float] = (9.0, 4.0)) -> dict:
+    """sigma_II, rms vs c1 (dimensionless), speed count and mean A/H of a solitary-wave run, the speeds
+    measured ``stretch`` = (FAR, NEAR) metres from the right-hand end (distsph analyze --stretch)."""
     from ..analysis.record import load_run
     from ..analysis.report import measure_run, summarize
 
     run = load_run(run_dir)
-    s = summarize(run, measure_run(run))
+    s = summarize(run, measure_run(run, stretch=stretch))
     nan = [k for k in ("sigma_II", "rms_c1") if s[k] is None]
     if nan:
         log.warning("%s: %s", run_dir.name, s["message"] or "no sigma_II")

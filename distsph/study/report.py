@@ -64,6 +64,11 @@ def _fmt(value, spec: str = ".3g") -> str:
     return "-" if value is None or not np.isfinite(value) else format(value, spec)
 
 
+def _metric_format(value) -> str:
+    """A count (n_speeds) as a whole number, a measured error to 4 significant digits (n_speeds 7 read 7.000e+00)."""
+    return "d" if isinstance(value, (int, np.integer)) and not isinstance(value, bool) else ".3e"
+
+
 def markdown_table(spec: StudySpec, rows: list[dict]) -> str:
     """The study as a Markdown table, one row per point; * marks the Pareto front."""
     names = _short_names(list(spec.axes))
@@ -74,7 +79,7 @@ def markdown_table(spec: StudySpec, rows: list[dict]) -> str:
     for r in rows:
         cells = ([str(r["point"])] + [str(r[k]) for k in names] + [r["status"], _fmt(r["n_particles"], ".0f"),
                  _fmt(r["particle_steps"]), _fmt(r["run_wall_s"], ".3g"), _fmt(r["psteps_per_s"]),
-                 _fmt(r["peak_mem_mib"], ".0f")] + [_fmt(r[m], ".3e") for m in metrics]
+                 _fmt(r["peak_mem_mib"], ".0f")] + [_fmt(r[m], _metric_format(r[m])) for m in metrics]
                  + ["*" if r["pareto"] else ""])
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)

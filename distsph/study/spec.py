@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import math
 import sys
 import tomllib
 from dataclasses import dataclass, field, replace
@@ -35,6 +36,8 @@ SPEC_KEYS = {
     "cost": Key("particle_steps", str, "Pareto abscissa", choices=("particle_steps", "wall_time")),
     "error": Key("", str, "Pareto ordinate: a metric column (default: the metric's first)"),
     "timeout_s": Key(0.0, float, "kill a run after this wall time [s]; 0: no limit", 0.0, 1e7),
+    "stretch": Key([9.0, 4.0], list, "solitary metric: where the speeds are measured, [FAR, NEAR] metres from "
+                   "the right-hand end x = L (distsph analyze --stretch; the paper's 9 to 4 m)"),
 }
 TABLE_KEYS = ("axes", "set")
 COST_COLUMNS = {"particle_steps": "particle_steps", "wall_time": "run_wall_s"}
@@ -72,6 +75,7 @@ class StudySpec:
     timeout_s: float
     axes: dict
     common: tuple
+    stretch: tuple = (9.0, 4.0)
     points: tuple = field(default=())
 
     def overrides(self, point: Point) -> list[str]:
@@ -100,10 +104,21 @@ def load_spec(path, out=None) -> StudySpec:
                      device=v["device"], out=Path(out or v["out"] or Path("studies") / name),
                      metric=v["metric"], mode=v["mode"], cost=v["cost"],
                      error=_error_column(where, v["metric"], v["error"]), timeout_s=v["timeout_s"],
-                     axes=axes, common=tuple(f"{k}={toml_value(x)}" for k, x in common.items()))
+                     axes=axes, common=tuple(f"{k}={toml_value(x)}" for k, x in common.items()),
+                     stretch=_stretch(where, v["stretch"]))
     spec = _with_points(spec)
     _check_launcher(where, spec.ranks)
     return spec
+
+
+def _stretch(where: str, value: list) -> tuple[float, float]:
+    """[FAR, NEAR] as two finite numbers with 0 <= NEAR < FAR [m]; each point's tank is checked later."""
+    ok = (len(value) == 2 and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+          and all(math.isfinite(v) for v in value) and 0.0 <= value[1] < value[0])
+    if not ok:
+        raise ConfigError(f"{where}: 'stretch' = {value!r}: need [FAR, NEAR], two numbers with 0 <= NEAR < FAR "
+                          "(metres from the right-hand end; the paper's [9.0, 4.0])")
+    return float(value[0]), float(value[1])
 
 
 def _read_toml(path: Path) -> dict:
@@ -229,3 +244,8 @@ def _check_outputs(spec: StudySpec, point: Point, cfg) -> None:
                           f"(0, time.end/4 = {cfg.time.end / 4:g}] for the still-water metric")
     if spec.metric == "solitary" and cfg.output.sample_interval <= 0:
         raise ConfigError(f"{where}: 'output.sample_interval' must be > 0 for the solitary metric")
+    length = cfg.domain.length
+    if spec.metric == "solitary" and spec.stretch[0] > length:
+        raise ConfigError(f"{where}: 'stretch' = [{spec.stretch[0]:g}, {spec.stretch[1]:g}] reaches past the "
+                          f"tank's left wall (L = {length:g} m): FAR must be <= L (the paper's 9 and 4 m of its "
+                          f"10 m channel scale to stretch = [{0.9 * length:.3g}, {0.4 * length:.3g}])")
