@@ -19,6 +19,7 @@ import math
 import sys
 from pathlib import Path
 
+from .analysis.wave import PAPER_STRETCH
 from .config import ConfigError, load_case
 
 log = logging.getLogger("distsph.cli")
@@ -92,7 +93,7 @@ def _parser() -> argparse.ArgumentParser:
                      help="sub-cell peak estimate (none: the paper's highest cell centre)")
     ana.add_argument("--follow", type=float, default=0.25, metavar="M",
                      help="search the peak within M metres of the previous one (0: global maximum, the paper's)")
-    ana.add_argument("--stretch", type=float, nargs=2, default=(9.0, 4.0), metavar=("FAR", "NEAR"),
+    ana.add_argument("--stretch", type=float, nargs=2, default=PAPER_STRETCH, metavar=("FAR", "NEAR"),
                      help="measure speeds from FAR to NEAR metres from the right-hand end (default: the paper's 9 4)")
     ana.add_argument("--t-fit", type=float, default=6.6, metavar="S",
                      help="time of the KdV shape fit (Fig. 7) [s] (default: the paper's 6.6)")

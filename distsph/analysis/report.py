@@ -37,8 +37,6 @@ from .settling import pair_with_sgn
 
 log = logging.getLogger(__name__)
 
-WINDOW_FROM_RIGHT = (9.0, 4.0)
-"""The paper's analysis stretch: 9 m to 4 m measured from the right-hand end x = L [m]."""
 COST_FIELDS = ("particle_steps", "wall_time_s", "n_particles", "devices", "cards", "n_ranks", "commit")
 
 
@@ -120,7 +118,7 @@ FOLLOW_DEFAULT = 0.25
 
 def measure_run(run: dict, *, window: int = 20, resample: str = "filter", t_fit: float = 6.6,
                 refine: bool | str = PEAK_DEFAULT, follow: float | None = FOLLOW_DEFAULT,
-                stretch: tuple[float, float] = WINDOW_FROM_RIGHT) -> dict:
+                stretch: tuple[float, float] = wave.PAPER_STRETCH) -> dict:
     """Still level, elevation, peak track, speeds and shape fit of one run (SCHEME.md).
 
     ``refine`` and ``follow`` [m] choose the peak tracking (wave.track_peak); the
@@ -167,7 +165,7 @@ def _x_range(length: float, stretch) -> tuple[float, float]:
 
         raise ConfigError(f"--stretch {far:g} {near:g} (FAR NEAR, metres from the right-hand end): need "
                           f"0 <= NEAR < FAR <= L = {length:g} m, this run's tank length (the paper's 9 and 4 m "
-                          f"of its 10 m channel scale to --stretch {0.9 * length:.3g} {0.4 * length:.3g})")
+                          "of its 10 m channel scale to --stretch {:.3g} {:.3g})".format(*wave.scaled_stretch(length)))
     return (length - far, length - near)
 
 
@@ -365,7 +363,7 @@ def _clean(value):
 def analyze_runs(run_dirs, out_dir=None, *, window: int = 20, resample: str = "filter",
                  t_fit: float = 6.6, refine: bool | str = PEAK_DEFAULT,
                  follow: float | None = FOLLOW_DEFAULT,
-                 stretch: tuple[float, float] = WINDOW_FROM_RIGHT) -> list[dict]:
+                 stretch: tuple[float, float] = wave.PAPER_STRETCH) -> list[dict]:
     """Analyse runs and write figures, ``summary_<name>.json`` and ``report.md``.
 
     ``run_dirs``: one run directory or a list; an entry ending in ``.json``

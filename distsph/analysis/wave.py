@@ -20,6 +20,14 @@ from . import euler_soliton
 
 log = logging.getLogger(__name__)
 
+PAPER_STRETCH = (9.0, 4.0)
+"""The paper's analysis stretch (FAR, NEAR): 9 m to 4 m measured from the right-hand end x = L [m]."""
+
+
+def scaled_stretch(length: float) -> tuple[float, float]:
+    """The paper's stretch in proportion to a tank of length ``length`` [m] (its channel is 10 m long)."""
+    return PAPER_STRETCH[0] / 10.0 * length, PAPER_STRETCH[1] / 10.0 * length
+
 GRAVITY = 9.81
 """Default gravitational acceleration g [m/s^2] (SCHEME.md, dam-break channel)."""
 

@@ -30,6 +30,7 @@ from .vtk import read_pvd
 logger = logging.getLogger(__name__)
 
 MAX_ASPECT = 8.0          # widest drawn width / height
+_BAR = dict(position_x=0.25, position_y=0.02, width=0.5, height=0.12)  # VTK colour bar, window fractions
 WIDTH_PX = 1800           # picture width [pixels]
 _PROBE = """
 import pyvista
@@ -228,13 +229,12 @@ def _render_vtk(snap: Snapshot, out: Path, env: dict) -> None:
     plotter.add_mesh(cloud, scalars="speed [m/s]", cmap="viridis", point_size=point_px,
                      clim=_speed_range(speed),
                      scalar_bar_args=dict(title="speed [m/s]", color="black", fmt="%.3g",
-                                          title_font_size=16, label_font_size=14,
-                                          position_x=0.25, position_y=0.02, width=0.5,
-                                          height=0.12))
+                                          title_font_size=16, label_font_size=14, **_BAR))
     bar = plotter.scalar_bar  # VTK draws a horizontal bar's title over its tick labels: the title goes left of it
     bar.SetTextPositionToPrecedeScalarBar()  # the tick labels under the bar
     bar.SetTitle("")
-    plotter.add_text("speed [m/s]", position=(int(0.25 * WIDTH_PX) - 150, int(0.02 * height + 0.06 * height) - 8),
+    middle = (_BAR["position_y"] + _BAR["height"] / 2) * height  # the bar's middle, pixels from the bottom
+    plotter.add_text("speed [m/s]", position=(int(_BAR["position_x"] * WIDTH_PX) - 150, int(middle) - 8),
                      font_size=10, color="black")
     plotter.add_text(_title(snap, exaggeration), position="upper_edge", font_size=12,
                      color="black")

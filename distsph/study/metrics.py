@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..analysis.wave import PAPER_STRETCH
 from ..config import load_case
 
 log = logging.getLogger(__name__)
@@ -28,12 +29,12 @@ def run_costs(run_dir: Path, peak_rss_mib: float) -> dict:
             "peak_mem_mib": peak_rss_mib if on_cpu else "n/a", "devices": devices}
 
 
-def measure(metric: str, run_dir: Path, stretch: tuple[float, float] = (9.0, 4.0)) -> dict:
+def measure(metric: str, run_dir: Path, stretch: tuple[float, float] = PAPER_STRETCH) -> dict:
     """The metric columns of one finished run; ``stretch`` [m]: the solitary metric's (FAR, NEAR)."""
     return still_water_metrics(run_dir) if metric == "still_water" else solitary_metrics(run_dir, stretch)
 
 
-def solitary_metrics(run_dir: Path, stretch: tuple[float, float] = (9.0, 4.0)) -> dict:
+def solitary_metrics(run_dir: Path, stretch: tuple[float, float] = PAPER_STRETCH) -> dict:
     """sigma_II, rms vs c1 (dimensionless), speed count and mean A/H of a solitary-wave run, the speeds
     measured ``stretch`` = (FAR, NEAR) metres from the right-hand end (distsph analyze --stretch)."""
     from ..analysis.record import load_run

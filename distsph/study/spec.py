@@ -9,6 +9,7 @@ import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from ..analysis.wave import PAPER_STRETCH, scaled_stretch
 from ..config import ConfigError, load_case
 from ..schema import Key, check_value, toml_value
 
@@ -36,7 +37,7 @@ SPEC_KEYS = {
     "cost": Key("particle_steps", str, "Pareto abscissa", choices=("particle_steps", "wall_time")),
     "error": Key("", str, "Pareto ordinate: a metric column (default: the metric's first)"),
     "timeout_s": Key(0.0, float, "kill a run after this wall time [s]; 0: no limit", 0.0, 1e7),
-    "stretch": Key([9.0, 4.0], list, "solitary metric: where the speeds are measured, [FAR, NEAR] metres from "
+    "stretch": Key(list(PAPER_STRETCH), list, "solitary metric: where the speeds are measured, [FAR, NEAR] metres from "
                    "the right-hand end x = L (distsph analyze --stretch; the paper's 9 to 4 m)"),
 }
 TABLE_KEYS = ("axes", "set")
@@ -75,7 +76,7 @@ class StudySpec:
     timeout_s: float
     axes: dict
     common: tuple
-    stretch: tuple = (9.0, 4.0)
+    stretch: tuple = PAPER_STRETCH
     points: tuple = field(default=())
 
     def overrides(self, point: Point) -> list[str]:
@@ -117,7 +118,7 @@ def _stretch(where: str, value: list) -> tuple[float, float]:
           and all(math.isfinite(v) for v in value) and 0.0 <= value[1] < value[0])
     if not ok:
         raise ConfigError(f"{where}: 'stretch' = {value!r}: need [FAR, NEAR], two numbers with 0 <= NEAR < FAR "
-                          "(metres from the right-hand end; the paper's [9.0, 4.0])")
+                          f"(metres from the right-hand end; the paper's {list(PAPER_STRETCH)})")
     return float(value[0]), float(value[1])
 
 
@@ -248,4 +249,4 @@ def _check_outputs(spec: StudySpec, point: Point, cfg) -> None:
     if spec.metric == "solitary" and spec.stretch[0] > length:
         raise ConfigError(f"{where}: 'stretch' = [{spec.stretch[0]:g}, {spec.stretch[1]:g}] reaches past the "
                           f"tank's left wall (L = {length:g} m): FAR must be <= L (the paper's 9 and 4 m of its "
-                          f"10 m channel scale to stretch = [{0.9 * length:.3g}, {0.4 * length:.3g}])")
+                          "10 m channel scale to stretch = [{:.3g}, {:.3g}])".format(*scaled_stretch(length)))
