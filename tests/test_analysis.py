@@ -238,6 +238,25 @@ def test_a_run_with_no_still_level_is_a_clear_error(tmp_path):
     assert cli.main(["analyze", str(tmp_path / "dry"), "--out", str(tmp_path / "out")]) == 2
 
 
+def test_a_column_at_the_left_hand_end_is_refused_by_name(tmp_path):
+    """A dam break from a column at x = 0 (its wave runs towards +x): exit 2 naming the run, the column and the
+    mirrored case, not speeds measured the wrong way round."""
+    from distsph import cli
+
+    rec = synthetic.soliton_record(amplitude=0.045, amplitude_end=0.031, delta=0.01, dx=0.0039)
+    rec["height"] = rec["height"][:, ::-1].copy()  # the same wave, mirrored: from x = 0 towards x = L
+    left = '[[fluid]]\nx = [0.0, 10.13]\nz = [0.0, 0.103]\n[[fluid]]\nx = [0.0, 0.13]\nz = [0.0, 0.17]\n'
+    _write_run(tmp_path / "left", rec, meta=True, fluid=left)
+    with pytest.raises(ConfigError, match=r"analyze left: its dam-break column \(the tallest \[\[fluid\]\] block, "
+                       r"x = \[0, 0.13\] m\) stands in the left-hand half of the 10.13 m tank; .* mirror the case"):
+        report.analyze_runs(tmp_path / "left", tmp_path / "out")
+    assert cli.main(["analyze", str(tmp_path / "left"), "--out", str(tmp_path / "out")]) == 2
+    assert not (tmp_path / "out").exists()
+    _write_run(tmp_path / "right", synthetic.soliton_record(amplitude=0.045, amplitude_end=0.031, delta=0.01,
+                                                            dx=0.0039), meta=True)
+    assert report.analyze_runs(tmp_path / "right", tmp_path / "out")[0]["n_speeds"] >= 5  # the right-hand column
+
+
 def test_shape_fit_matches_kdv_and_detects_a_wrong_shape():
     rec = synthetic.soliton_record(amplitude=0.04, speed="c2", duration=7.0)
     eta = rec["height"] - rec["level"]
@@ -309,8 +328,12 @@ def test_synthetic_record_sampling():
 # --------------------------------------------------------------------------- report
 
 
+COLUMN_RIGHT = '[[fluid]]\nx = [0.0, 10.13]\nz = [0.0, 0.103]\n[[fluid]]\nx = [10.0, 10.13]\nz = [0.0, 0.17]\n'
+"""The [[fluid]] blocks of _write_run's config: the solitary cases' column at the right-hand end."""
+
+
 def _write_run(run_dir: Path, rec: dict, *, meta: bool, t_max: float | None = None, model: str | None = None,
-               time_end: float | None = None):
+               time_end: float | None = None, fluid: str = COLUMN_RIGHT):
     import h5py
 
     keep = slice(None) if t_max is None else rec["time"] <= t_max
@@ -323,8 +346,7 @@ def _write_run(run_dir: Path, rec: dict, *, meta: bool, t_max: float | None = No
         if meta:
             m = f.create_group("meta")
             m.attrs["config_toml"] = ((f"[time]\nend = {time_end}\n" if time_end else "") +
-                                      '[resolution]\ndelta = 0.01\n[physics]\nmach = 0.05\n[[fluid]]\nx = [0.0, 10.13]\nz = [0.0, 0.103]\n'
-                                      '[[fluid]]\nx = [10.0, 10.13]\nz = [0.0, 0.17]\n')
+                                      '[resolution]\ndelta = 0.01\n[physics]\nmach = 0.05\n' + fluid)
             m.attrs["particle_steps"], m.attrs["wall_time_s"] = 1.5e9, 12.5
             m.attrs["n_particles"], m.attrs["devices"] = 12345, "cuda:0"
             m.attrs["cards"], m.attrs["commit"] = "NVIDIA H100 80GB HBM3, then NVIDIA H200", "abc1234"

@@ -84,14 +84,25 @@ def config_value(config: dict, section: str, key: str):
     return value.get(key) if isinstance(value, dict) else None
 
 
+def _tallest(config: dict) -> dict | None:
+    """The tallest [[fluid]] block of a record's config (by its level, else its top), or None."""
+    blocks = [b for b in config.get("fluid", []) if isinstance(b, dict) and "z" in b]
+    return max(blocks, key=lambda b: b.get("level") or b["z"][1]) if blocks else None
+
+
 def _column(config: dict):
     """(height H', width d) [m] of the tallest [[fluid]] block, or (None, None)."""
-    blocks = [b for b in config.get("fluid", []) if isinstance(b, dict) and "z" in b]
-    if not blocks:
+    tall = _tallest(config)
+    if tall is None:
         return None, None
-    tall = max(blocks, key=lambda b: b.get("level") or b["z"][1])
     width = tall["x"][1] - tall["x"][0] if "x" in tall else None
     return float(tall.get("level") or tall["z"][1]), width
+
+
+def column_x(config: dict) -> tuple[float, float] | None:
+    """The x range [m] of the tallest [[fluid]] block, None without one or its x range."""
+    tall = _tallest(config)
+    return None if tall is None or "x" not in tall else (float(tall["x"][0]), float(tall["x"][1]))
 
 
 def _filled_column(config: dict):
@@ -129,6 +140,7 @@ def run_parameters(run: dict) -> dict:
     below = height is not None and p["depth_nominal"] is not None and height <= p["depth_nominal"]
     p["column_height"] = None if below else height
     p["column_width"] = width if width and width < 0.5 * p["length"] else 0.13
+    p["column_x"] = column_x(cfg) if p["column_height"] else None
     if not p["column_height"]:
         p["column_filled"], p["column_width_filled"] = None, None
     elif run["meta"].get("model", "SPH") == "SGN":  # its blocks are the filled ones (reference --lattice)

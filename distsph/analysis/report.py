@@ -128,6 +128,7 @@ def measure_run(run: dict, *, window: int = 20, resample: str = "filter", t_fit:
     (far, near) [m from the right-hand end]: where speeds are measured.
     """
     p = run_parameters(run)
+    _check_column_side(run["name"], p)
     try:
         level = wave.still_level(run["x"], run["height"][0], length=p["length"], column_width=p["column_width"])
     except ValueError as exc:  # a first sample with no surface away from the walls and the column
@@ -155,6 +156,26 @@ def measure_run(run: dict, *, window: int = 20, resample: str = "filter", t_fit:
             "x_range": x_range, "window": window, "shape": shape, "depression": trough,
             "c0": wave.c0(p["g"], p["depth"]),
             "peak": {"refine": str(refine), "follow_m": follow}}
+
+
+def _check_column_side(name: str, p: dict) -> None:
+    """A ConfigError unless the record's dam-break column, if it has one, stands in the tank's right-hand half.
+
+    Every measure here follows a wave travelling towards -x from a column at x = L (cases/solitary_base.toml):
+    the still level leaves out the cells beside x = L, the stretch is counted from x = L and speeds towards
+    -x are the positive ones. A column at x = 0 sends its wave towards +x, which would be measured as noise
+    with a warning, so it is refused by name, with the mirrored case that analyze can measure.
+    """
+    span, length = p.get("column_x"), p["length"]
+    if span is None or sum(span) >= length:  # its middle in the right-hand half
+        return
+    from ..schema import ConfigError
+
+    raise ConfigError(f"analyze {name}: its dam-break column (the tallest [[fluid]] block, x = [{span[0]:g}, "
+                      f"{span[1]:g}] m) stands in the left-hand half of the {length:g} m tank; analyze measures "
+                      "a wave that runs towards x = 0 from a column at the right-hand end x = L, as in "
+                      "cases/solitary_base.toml: mirror the case (each block's x = [a, b] becomes "
+                      "[L - b, L - a]) and run it again")
 
 
 def _x_range(length: float, stretch) -> tuple[float, float]:
