@@ -333,7 +333,7 @@ COLUMN_RIGHT = '[[fluid]]\nx = [0.0, 10.13]\nz = [0.0, 0.103]\n[[fluid]]\nx = [1
 
 
 def _write_run(run_dir: Path, rec: dict, *, meta: bool, t_max: float | None = None, model: str | None = None,
-               time_end: float | None = None, fluid: str = COLUMN_RIGHT):
+               time_end: float | None = None, fluid: str = COLUMN_RIGHT, gauge_cells: list | None = None):
     import h5py
 
     keep = slice(None) if t_max is None else rec["time"] <= t_max
@@ -352,9 +352,39 @@ def _write_run(run_dir: Path, rec: dict, *, meta: bool, t_max: float | None = No
             m.attrs["cards"], m.attrs["commit"] = "NVIDIA H100 80GB HBM3, then NVIDIA H200", "abc1234"
             if model:
                 m.attrs["model"] = model
-            i = int(np.argmin(np.abs(rec["x"] - (L - 4.0))))
-            f["gauges/x"] = [rec["x"][i]]
-            f["gauges/height"] = rec["height"][keep][:, i:i + 1]
+            cells = gauge_cells if gauge_cells is not None else [int(np.argmin(np.abs(rec["x"] - (L - 4.0))))]
+            f["gauges/x"] = rec["x"][cells]
+            f["gauges/height"] = rec["height"][keep][:, cells]
+
+
+def test_the_cases_gauges_are_plotted_and_tabulated(tmp_path):
+    """Every gauge of output.gauges: its highest and lowest elevation and their times in the summary and the
+    report, all of them in one figure; a dry gauge has no figures; a run without gauges has neither."""
+    rec = synthetic.soliton_record(amplitude=0.045, amplitude_end=0.031, delta=0.01, dx=0.0039)
+    x = rec["x"]
+    cells = [int(np.argmin(np.abs(x - x_g))) for x_g in (7.0, 5.0, 2.0)]
+    rec["height"][:, cells[2]] = np.nan  # a gauge that never saw the surface
+    _write_run(tmp_path / "g", rec, meta=True, gauge_cells=cells)
+    _write_run(tmp_path / "none", rec, meta=True, gauge_cells=[])
+    out = tmp_path / "out"
+    by_name = {s["name"]: s for s in report.analyze_runs([tmp_path / "g", tmp_path / "none"], out)}
+    rows, true = by_name["g"]["gauges"], rec["true"]
+    assert [r["x_m"] for r in rows] == pytest.approx(x[cells].tolist())
+    for r, i in zip(rows[:2], cells[:2]):
+        k = int(np.argmin(np.abs(true["x_p"] - x[i])))  # the sample at which the crest passes the gauge
+        assert r["t_max_s"] == pytest.approx(rec["time"][k], abs=2 * T_S)
+        assert r["eta_max_m"] == pytest.approx(true["A"][k], rel=0.02)
+        assert -0.1 * true["A"][k] < r["eta_min_m"] < 0.01 * true["A"][k]  # the still water ahead of the wave
+    assert rows[2] == {"x_m": pytest.approx(x[cells[2]]), "eta_max_m": None, "t_max_s": None, "eta_min_m": None,
+                       "t_min_s": None}
+    assert by_name["none"]["gauges"] == []
+    assert (out / "gauges_g.png").stat().st_size > 0 and not (out / "gauges_none.png").exists()
+    text = (out / "report.md").read_text()
+    first = rows[0]
+    assert (f"| {first['x_m']:.3f} | {1e3 * first['eta_max_m']:.2f} | {first['t_max_s']:.3f} "
+            f"| {1e3 * first['eta_min_m']:.2f} | {first['t_min_s']:.3f} |") in text
+    assert f"| {rows[2]['x_m']:.3f} | - | - | - | - |" in text and "![the case's gauges](gauges_g.png)" in text
+    assert text.count("The case's gauges (elevation") == 1
 
 
 def test_analyze_runs_writes_figures_json_and_report(tmp_path):

@@ -57,11 +57,14 @@ def _save(fig, path: Path) -> str:
 
 
 def run_figures(run: dict, m: dict, out: Path) -> dict:
-    """Fig. 6, Fig. 7 and the gauge plot of one run; returns {kind: file name}."""
+    """Fig. 6, Fig. 7, the gauge plot and, where the case has gauges, all of them; returns {kind: file name}."""
     name = run["name"]
-    return {"fig6": _save(_fig6(run, m), out / f"fig6_{name}.png"),
-            "fig7": _save(_fig7(run, m), out / f"fig7_{name}.png"),
-            "gauge": _save(_gauge(run, m), out / f"gauge_{name}.png")}
+    files = {"fig6": _save(_fig6(run, m), out / f"fig6_{name}.png"),
+             "fig7": _save(_fig7(run, m), out / f"fig7_{name}.png"),
+             "gauge": _save(_gauge(run, m), out / f"gauge_{name}.png")}
+    if run["gauges"] is not None and run["gauges"]["x"].size:
+        files["gauges"] = _save(_gauges(run, m), out / f"gauges_{name}.png")
+    return files
 
 
 def _fig6(run: dict, m: dict):
@@ -125,6 +128,19 @@ def _gauge(run: dict, m: dict):
     else:
         ax.text(0.5, 0.5, "no surface data at the gauge", ha="center", transform=ax.transAxes)
     ax.set(xlabel="t - t_peak [s]", ylabel="eta [m]", title=f"{run['name']}: {source}")
+    return fig
+
+
+def _gauges(run: dict, m: dict):
+    """Elevation [m] at each of the case's gauges (``output.gauges``, run.h5 /gauges) against time [s]."""
+    fig, ax = _axes(6.0, 3.5)
+    g = run["gauges"]
+    for j, x_g in enumerate(g["x"]):
+        eta = g["height"][:, j] - m["level"]
+        dry = "" if np.any(np.isfinite(eta)) else " (no surface)"
+        ax.plot(run["time"], eta, lw=0.9, label=f"x = {x_g:.3f} m{dry}")
+    ax.set(xlabel="t [s]", ylabel="eta [m]", title=f"{run['name']}: the case's gauges")
+    ax.legend(fontsize=7, ncol=1 + (g["x"].size - 1) // 6, loc="upper left")
     return fig
 
 

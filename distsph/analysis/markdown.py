@@ -83,6 +83,19 @@ def _shape_lines(summaries: list) -> list:
     return lines
 
 
+def _gauge_lines(s: dict) -> list:
+    """The table of the run's gauges (summary ``gauges``: wave.gauge_extremes); none for a run without."""
+    rows = s.get("gauges") or []
+    if not rows:
+        return []
+    lines = ["The case's gauges (elevation against the still level):", "",
+             "| x [m] | highest eta [mm] | at t [s] | lowest eta [mm] | at t [s] |", "| --- | --- | --- | --- | --- |"]
+    for r in rows:
+        lines.append(f"| {r['x_m']:.3f} | {_fmt(_times(r['eta_max_m'], 1e3), '.2f')} | {_fmt(r['t_max_s'], '.3f')} "
+                     f"| {_fmt(_times(r['eta_min_m'], 1e3), '.2f')} | {_fmt(r['t_min_s'], '.3f')} |")
+    return lines + [""]
+
+
 def _percents(values) -> str:
     return ", ".join("-" if d is None else f"{100 * d:+.2f}" for d in values)
 
@@ -124,8 +137,9 @@ def report_markdown(summaries: list, study: dict) -> str:
             src, drawn = s["summary_file"], s.get("figures_from") or s["summary_file"]
             where = "there" if drawn == src else f"beside `{drawn}`"
             lines += [f"### {s['name']}", "", f"From the earlier analysis `{src}`: its Fig. 6, Fig. 7 "
-                      f"and gauge plot are drawn {where}.", ""]
+                      f"and gauge plot are drawn {where}.", ""] + _gauge_lines(s)
             continue
         lines += [f"### {s['name']}", "", f"![Fig. 6]({f['fig6']})", "", f"![Fig. 7]({f['fig7']})", "",
-                  f"![gauge]({f['gauge']})", ""]
+                  f"![gauge]({f['gauge']})", ""] + _gauge_lines(s)
+        lines += [f"![the case's gauges]({f['gauges']})", ""] if f.get("gauges") else []
     return "\n".join(lines)

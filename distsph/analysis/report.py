@@ -6,6 +6,8 @@ against A/H with the c1 and c2 curves, and the exact Euler law they
 truncate), Fig. 5 (sigma_II against delta),
 Fig. 6 (space-time surface), Fig. 7 (shape against KdV at t = 6.6 s), a gauge
 record at x = L - 4 m, a JSON summary per run and ``report.md``. Units SI.
+The case's own gauges (``output.gauges``) are drawn together and tabulated
+(highest and lowest elevation, and when: ``gauges`` of the summary).
 Beyond the paper, each summary also measures the speeds against the
 solitary-wave law of the run's own equations (``rms_soliton``: the exact
 Euler wave for SPH, euler_soliton.py; sqrt(g (H + A)) for an SGN record),
@@ -203,12 +205,20 @@ def summarize(run: dict, m: dict) -> dict:
            "t_end_s": float(run["time"][-1]) if run["time"].size else None, "time_end_s": _time_end(run),
            "track": {"t_s": m["t"].tolist(), "x_p_m": m["x_p"].tolist(), "A_m": m["A"].tolist()},
            "peak_tracking": m["peak"], "message": _speed_message(run, m),
-           "model": model, "scheme": scheme_of(run["config"])}
+           "model": model, "scheme": scheme_of(run["config"]), "gauges": _gauge_rows(run, m)}
     out.update({k: p[k] for k in ("delta", "dx", "length", "t_s", "depth_nominal", "depth_filled",
                                   "column_height", "column_filled", "column_width_filled")})
     out.update({k: run["meta"].get(k) for k in COST_FIELDS})
     out["back_wall_gap_dx"] = back_wall_gap(out)
     return _clean(out)
+
+
+def _gauge_rows(run: dict, m: dict) -> list:
+    """wave.gauge_extremes of the run's gauges against its still level; [] for a run without gauges."""
+    g = run["gauges"]
+    if g is None or not g["x"].size:
+        return []
+    return wave.gauge_extremes(run["time"], g["x"], g["height"], m["level"])
 
 
 def back_wall_gap(s: dict) -> float | None:
