@@ -421,6 +421,31 @@ def test_render_warns_of_unreadable_vtk_output_and_draws_from_run_h5(channel_run
     assert not [r for r in caplog.records if r.levelno >= logging.WARNING]
 
 
+def test_a_run_h5_copied_without_its_pieces_is_refused_by_name(channel_run, tmp_path):
+    """run.h5 alone (its h5/ left behind): HDF5 reads the missing pieces without an error, so render and the
+    study's metrics refuse it naming the file (exit 2), and what a user reads with h5py is NaN, not zeros."""
+    from distsph import cli
+    from distsph.schema import ConfigError
+    from distsph.study.metrics import read_snapshots
+
+    alone = tmp_path / "alone"
+    alone.mkdir()
+    shutil.copy(channel_run / "run.h5", alone / "run.h5")
+    with pytest.raises(ConfigError, match=r"alone/run.h5: snapshot 00000010 is joined from h5/rank_00000.h5, and "
+                       r"h5/rank_00000.h5 is not beside it: copy the run folder whole"):
+        render.load_snapshot(alone)
+    with pytest.raises(ConfigError, match=r"snapshot 00000005 is joined from h5/rank_00000.h5"):
+        read_snapshots(alone)
+    assert cli.main(["render", str(alone), "--out", str(tmp_path / "p.png")]) == 2
+    assert not (tmp_path / "p.png").exists()
+    with h5py.File(alone / "run.h5", "r") as f:
+        assert np.isnan(f["snapshots/00000010/position"][()]).all()
+        assert (f["snapshots/00000010/gid"][()] == -1).all()
+    whole = tmp_path / "whole"
+    shutil.copytree(channel_run, whole, ignore=shutil.ignore_patterns("*.png"))
+    assert render.load_snapshot(whole).time == 1.0  # the folder copied whole reads as before
+
+
 def test_render_takes_run_h5_where_it_holds_a_nearer_time_than_vtk(tmp_path, caplog):
     """A run restarted with output.vtk = false keeps its later snapshots in run.h5 only: render draws those,
     and the VTK one where both hold the time; a time outside is warned of against the source drawn;

@@ -49,6 +49,27 @@ def rank_file_name(rank: int) -> str:
     return f"h5/rank_{int(rank):05d}.h5"
 
 
+def snapshot_group(f: h5py.File, step: int, run_dir: str | os.PathLike) -> h5py.Group:
+    """``/snapshots/SSSSSSSS`` of an open ``run.h5`` in ``run_dir``, its per-rank pieces checked first.
+
+    A per-rank run's snapshot is a virtual dataset over ``h5/rank_*.h5`` beside ``run.h5``; HDF5 reads a
+    missing piece as its fill value without an error (0 in runs written before 2026-12-25, which drew every
+    particle at the origin), so a ``run.h5`` copied without its ``h5/`` is refused here by name
+    (a ConfigError: exit 2 from the CLI).
+    """
+    group = f[f"snapshots/{snapshot_name(step)}"]
+    names = {source.file_name for d in group.values() if isinstance(d, h5py.Dataset) and d.is_virtual
+             for source in d.virtual_sources()}
+    missing = sorted(n for n in names if not (Path(run_dir) / n).is_file())
+    if missing:
+        from ..schema import ConfigError
+
+        raise ConfigError(f"{Path(run_dir) / 'run.h5'}: snapshot {snapshot_name(step)} is joined from "
+                          f"{', '.join(sorted(names))}, and {', '.join(missing)} is not beside it: copy the run "
+                          "folder whole (run.h5 with its h5/ folder; docs/run_layout.md)")
+    return group
+
+
 def open_unlocked(path: str | os.PathLike, mode: str, **kwargs) -> h5py.File:
     """Open an HDF5 file without file locking where the HDF5 library allows it."""
     try:
@@ -281,7 +302,7 @@ class HDF5RunWriter:
         group = _new_snapshot_group(f, index, time, counts)
         for field, (dtype, shape) in spec.items():
             layout = _virtual_layout(index, field, dtype, shape, counts)
-            group.create_virtual_dataset(field, layout)
+            group.create_virtual_dataset(field, layout, fillvalue=_missing_value(dtype))
         _append_snapshot_index(f, index, time, write)
 
     def _write_collective(self, f, index, time, descriptions, fields, *, write):
@@ -379,6 +400,12 @@ def _append_snapshot_index(f: h5py.File, index: int, time: float, write: bool) -
         _keep_rows(steps, keep, write)
     _append_row(f["snapshots/times"], time, write)
     _append_row(steps, int(index), write)
+
+
+def _missing_value(dtype: str):
+    """What a virtual dataset reads where its piece is missing: NaN, or -1 for integer fields (rank, gid)."""
+    kind = np.dtype(dtype).kind
+    return np.nan if kind == "f" else (-1 if kind == "i" else None)
 
 
 def _virtual_layout(index: int, field: str, dtype: str, shape: tuple,

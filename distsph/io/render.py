@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .hdf5 import open_unlocked
+from .hdf5 import open_unlocked, snapshot_group
 from .layout import run_dir_problem
 from .vtk import read_pvd
 
@@ -100,13 +100,13 @@ def _from_h5(run_dir: Path, time: float | None, vtk_error: Exception) -> Snapsho
         if "snapshots/times" not in f or not f["snapshots/times"].shape[0]:
             raise ConfigError(f"render {run_dir}: no particle snapshot in run.h5 (an SGN reference, or "
                               f"output.interval = 0?), and none readable in vtk/ ({vtk_error!r})")
-        return _h5_snapshot(f, _nearest(f["snapshots/times"][:], time))
+        return _h5_snapshot(f, _nearest(f["snapshots/times"][:], time), run_dir)
 
 
-def _h5_snapshot(f, i: int) -> Snapshot:
-    """Snapshot ``i`` (in the order of /snapshots/times) of an open run.h5."""
+def _h5_snapshot(f, i: int, run_dir: Path) -> Snapshot:
+    """Snapshot ``i`` (in the order of /snapshots/times) of ``run_dir``'s open run.h5."""
     step = int(f["snapshots/steps"][i])
-    group = f[f"snapshots/{step:08d}"]
+    group = snapshot_group(f, step, run_dir)
     return Snapshot(float(f["snapshots/times"][i]), group["position"][()], group["velocity"][()],
                     f"run.h5:/snapshots/{step:08d}")
 
@@ -129,7 +129,7 @@ def _nearer_in_h5(run_dir: Path, time: float | None, vtk: Snapshot) -> tuple[Sna
             return None
         logger.info("render %s: run.h5 has t = %g s, nearer than vtk/'s last match (t = %g s)",
                     run_dir, times[i], vtk.time)
-        return _h5_snapshot(f, i), times
+        return _h5_snapshot(f, i, run_dir), times
 
 
 def load_snapshot(run_dir: str | os.PathLike, *, time: float | None = None) -> Snapshot:

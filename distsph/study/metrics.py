@@ -10,6 +10,7 @@ import numpy as np
 
 from ..analysis.wave import PAPER_STRETCH
 from ..config import load_case
+from ..io.hdf5 import snapshot_group
 
 log = logging.getLogger(__name__)
 
@@ -58,7 +59,7 @@ def read_snapshots(run_dir: Path) -> tuple[np.ndarray, list[dict]]:
         times = f["snapshots/times"][()]
         last = {int(s): i for i, s in enumerate(steps)}  # a step written twice: keep the last
         order = sorted(last.values(), key=lambda i: times[i])
-        snaps = [_snapshot(f[f"snapshots/{int(steps[i]):08d}"]) for i in order]
+        snaps = [_snapshot(snapshot_group(f, int(steps[i]), run_dir)) for i in order]
     return np.asarray(times[order], dtype=float), snaps
 
 
