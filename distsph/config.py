@@ -233,6 +233,11 @@ def _merge(base: dict, top: dict) -> dict:
     return out
 
 
+def _is_blocks(node) -> bool:
+    """A TOML array of tables (``[[fluid]]``), whose blocks ``--set`` numbers from 0; not a list value."""
+    return isinstance(node, list) and all(isinstance(b, dict) for b in node)
+
+
 def _apply_override(raw: dict, item: str) -> None:
     """Apply one ``--set a.b=value``; the value is read as TOML, else as a string."""
     if "=" not in item:
@@ -247,16 +252,21 @@ def _apply_override(raw: dict, item: str) -> None:
     except tomllib.TOMLDecodeError:
         value = text
     node = raw
-    for part in parts[:-1]:
+    for depth, part in enumerate(parts[:-1]):
         if isinstance(node, list):
             if not part.isdigit() or int(part) >= len(node):
                 raise ConfigError(f"--set {key}: no block {part} (have {len(node)})")
             node = node[int(part)]
         else:
             node = node.setdefault(part, {})
+        if not (isinstance(node, dict) or _is_blocks(node)):  # time.end.x: a key below a value
+            above = ".".join(parts[:depth + 1])
+            raise ConfigError(f"--set {key.strip()}: {above} is a value ({node!r}), not a section with keys")
     last = parts[-1]
     if isinstance(node, list):
-        raise ConfigError(f"--set {key}: name a key inside the block")
+        head = ".".join(parts[:-1])
+        raise ConfigError(f"--set {key.strip()}: name a key inside the block, {head}.N.{last if not last.isdigit() else 'KEY'}"
+                          f" (N counted from 0, have {len(node)})")
     node[last] = value
 
 

@@ -65,6 +65,19 @@ def test_a_fluid_block_key_is_set_as_fluid_n_key():
         load_case(ROOT / "cases" / "default.toml", ["fluid[1].z=[0.0, 0.17]"])
 
 
+@pytest.mark.parametrize("item, said", [
+    ("time.end.x=1", r"--set time\.end\.x: time\.end is a value \(1\.0\), not a section with keys"),
+    ("case.name.x=1", r"--set case\.name\.x: case\.name is a value \('default'\), not a section with keys"),
+    ("fluid.0.x.y=1", r"--set fluid\.0\.x\.y: fluid\.0\.x is a value \(\[0\.0, 1\.87\]\), not a section"),
+    ("fluid.a=1", r"--set fluid\.a: name a key inside the block, fluid\.N\.a \(N counted from 0, have 2\)"),
+    ("fluid.5.x=[0.0, 1.0]", r"--set fluid\.5\.x: no block 5 \(have 2\)")])
+def test_a_key_set_below_a_value_is_a_case_error(item, said):
+    """--set (and a study's axes, which load their points alike) below a scalar or a list: a ConfigError naming
+    the key, not a TypeError from the assignment."""
+    with pytest.raises(ConfigError, match=said):
+        load_case(ROOT / "cases" / "default.toml", [item])
+
+
 def test_a_gauge_that_is_not_a_number_is_said_to_be_one():
     with pytest.raises(ConfigError, match=r"'output\.gauges' item 'a' is not a number"):
         load_case(ROOT / "cases" / "default.toml", ['output.gauges=["a"]'])
