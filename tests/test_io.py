@@ -421,6 +421,22 @@ def test_render_warns_of_unreadable_vtk_output_and_draws_from_run_h5(channel_run
     assert not [r for r in caplog.records if r.levelno >= logging.WARNING]
 
 
+def test_render_writes_where_out_says(channel_run, tmp_path, capsys):
+    """--out: the path printed is the file written: .png added to a bare name, render_t<time>.png inside a
+    folder; another suffix is exit 2 before anything is written (both renderers would add .png to it)."""
+    from distsph import cli
+
+    run = tmp_path / "run"
+    shutil.copytree(channel_run, run, ignore=shutil.ignore_patterns("*.png"))
+    for out, written in ((tmp_path / "bare", tmp_path / "bare.png"), (tmp_path, tmp_path / "render_t1.0000.png"),
+                         (tmp_path / "a.PNG", tmp_path / "a.PNG")):
+        assert cli.main(["render", str(run), "--out", str(out)]) == 0
+        assert capsys.readouterr().out.strip() == str(written) and written.stat().st_size > 0
+    assert cli.main(["render", str(run), "--out", str(tmp_path / "x.jpg")]) == 2
+    assert "render --out " + str(tmp_path / "x.jpg") + ": the picture is a PNG" in capsys.readouterr().err
+    assert not list(tmp_path.glob("x.jpg*"))
+
+
 def test_a_run_h5_copied_without_its_pieces_is_refused_by_name(channel_run, tmp_path):
     """run.h5 alone (its h5/ left behind): HDF5 reads the missing pieces without an error, so render and the
     study's metrics refuse it naming the file (exit 2), and what a user reads with h5py is NaN, not zeros."""

@@ -267,6 +267,25 @@ def _render_matplotlib(snap: Snapshot, out: Path) -> None:
     fig.savefig(out)
 
 
+def _out_path(out, run_dir: Path, time: float) -> Path:
+    """The PNG file to write: ``out``, with .png added where it has no suffix; ``render_t<time>.png`` in
+    ``out`` where that is a folder (in ``run_dir`` without ``out``). Another suffix is a ConfigError (exit 2):
+    both renderers write PNG and would add .png to any other name, away from the path said."""
+    name = f"render_t{time:.4f}.png"
+    if out is None:
+        return run_dir / name
+    out = Path(out)
+    if out.is_dir():
+        return out / name
+    if out.suffix.lower() == ".png":
+        return out
+    if out.suffix:
+        from ..schema import ConfigError
+
+        raise ConfigError(f"render --out {out}: the picture is a PNG; name a .png file or a folder")
+    return out.with_name(out.name + ".png")
+
+
 def render_png(run_dir: str | os.PathLike, *, time: float | None = None,
                out: str | os.PathLike | None = None) -> Path:
     """Write a PNG of the snapshot nearest ``time`` [s] (default: the last); return its path.
@@ -275,7 +294,7 @@ def render_png(run_dir: str | os.PathLike, *, time: float | None = None,
     render here, else matplotlib; never needs a display.
     """
     snap = load_snapshot(run_dir, time=time)
-    out = Path(out) if out is not None else Path(run_dir) / f"render_t{snap.time:.4f}.png"
+    out = _out_path(out, Path(run_dir), snap.time)
     out.parent.mkdir(parents=True, exist_ok=True)
     choice = os.environ.get("DISTSPH_RENDER", "auto").lower()
     env = vtk_render_env() if choice in ("auto", "vtk") and len(snap.position) else None
