@@ -162,10 +162,13 @@ def test_nested_tables_are_dotted_keys(tmp_path):
 def test_failed_runs_are_recorded_and_do_not_stop_the_study(tmp_path, monkeypatch):
     calls = []
 
+    said = ("[0] stopping: time step collapsed at step 7 (dt = 1e-09 s): particle global id 12 is set by its "
+            "approach, global id 13 closes on it at 0.0264 m/s from 0.0117 m (1 dx) away (time.closing_softening "
+            "= 0.01 keeps such a pair's step); no checkpoint had been written yet")  # a whole line of 250+ chars
+
     def failing(spec, point, run_dir, resume=False):
         calls.append(point.index)
-        return [sys.executable, "-c", "import sys; print('[0] stopping: boom at step 7', file=sys.stderr); "
-                "sys.exit(3)"]
+        return [sys.executable, "-c", f"import sys; print({said!r}, file=sys.stderr); sys.exit(3)"]
 
     monkeypatch.setattr(study, "run_command", failing)
     spec = study.load_spec(_spec(tmp_path, '[axes]\n"time.cfl" = [0.2, 0.3]\n[set]\n"time.end" = 0.05\n'
@@ -175,13 +178,24 @@ def test_failed_runs_are_recorded_and_do_not_stop_the_study(tmp_path, monkeypatc
     assert calls == [0, 1] and result["front"] == []
     for r in _rows(spec.out):
         assert r["status"] == "failed" and r["exit_code"] == "3"
-        assert r["message"] == "particle lost: [0] stopping: boom at step 7"
+        assert r["message"] == "exit 3, a fault of the run: " + said  # not called a lost particle, not cut
         assert all(math.isnan(float(r[k])) for k in METRIC_COLUMNS)
     assert (spec.out / "pareto.png").stat().st_size > 1000 and "| failed |" in result["table"]
     study.run_study(spec)
     assert calls == [0, 1]  # failed points are not run again ...
     study.run_study(spec, retry_failed=True)
     assert calls == [0, 1, 0, 1]  # ... unless asked
+
+
+def test_report_only_of_a_folder_that_is_not_there_is_exit_2(tmp_path, capsys):
+    """--report-only names the study's folder: a mistyped --out is said, and nothing is written there."""
+    from distsph import cli
+
+    spec = _spec(tmp_path, '[axes]\n"time.cfl" = [0.2, 0.3]\n')
+    missing = tmp_path / "typo"
+    assert cli.main(["study", str(spec), "--out", str(missing), "--report-only"]) == 2
+    assert f"study --report-only: no study in {missing} (no such folder" in capsys.readouterr().err
+    assert not missing.exists()
 
 
 def test_changed_settings_do_not_reuse_a_point(tmp_path, monkeypatch, capsys):

@@ -214,11 +214,12 @@ def _failure_message(done: Launch, log_path: Path) -> str:
         return "timed out"
     lines = [ln.strip() for ln in log_path.read_text(errors="replace").splitlines() if ln.strip()]
     tell = [ln for ln in lines if "stopping:" in ln or ln.startswith("distsph:") or "Error" in ln]
-    what = {3: "particle lost", 2: "bad case or run directory"}.get(done.exit_code, f"exit {done.exit_code}")
+    what = {3: "exit 3, a fault of the run", 2: "exit 2, bad case or run directory"}.get(
+        done.exit_code, f"exit {done.exit_code}")  # exit 3: a particle lost or the step collapsed (README)
     if done.exit_code == 0:
         what = "exit 0 but run.h5 has no final /meta wall_time_s"
     last = (tell or lines or ["no output"])[-1]
-    return f"{what}: {last}"[:300]
+    return f"{what}: {last}"  # whole: the point's log line is study.md's bullet and its JSON's message
 
 
 def run_study(spec: StudySpec, retry_failed: bool = False, report_only: bool = False) -> dict:
@@ -226,9 +227,15 @@ def run_study(spec: StudySpec, retry_failed: bool = False, report_only: bool = F
 
     ``report_only``: run nothing, tabulate the points that have a record and
     list the others as "not run" (a study cut short by a machine's time limit),
-    saying of a point stopped with a checkpoint that the next study continues it.
+    saying of a point stopped with a checkpoint that the next study continues it; an
+    ``out`` folder that is not there is a ConfigError (a mistyped ``--out``).
     Returns {"rows": [...], "table": Markdown table, "front": [point indices]}.
     """
+    if report_only and not spec.out.is_dir():
+        from ..schema import ConfigError
+
+        raise ConfigError(f"study --report-only: no study in {spec.out} (no such folder; give the --out the "
+                          "study ran with)")
     records = [previous_record(spec, p) for p in spec.points]  # all checked before anything runs
     spec.out.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(spec.path, spec.out / "spec.toml")
