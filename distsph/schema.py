@@ -17,7 +17,11 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-WALL_NAMES = ("x_min", "x_max", "y_min", "y_max", "z_min", "z_max")
+WALL_NAMES = ("x_min", "x_max", "z_min", "z_max")
+"""The walls a case may name; y has none: it is the quasi-2D slab's periodic axis, and a 2D case has no y."""
+NOT_IMPLEMENTED = {"physics.walls": (("y_min", "y_max"), "y walls are not implemented (y is the 3D slab's "
+                                                         "periodic axis, and a 2D case has no y)")}
+"""Values a key refuses with the reason, before its generic 'items must be from' message."""
 
 
 class ConfigError(ValueError):
@@ -178,6 +182,9 @@ def check_value(name: str, spec: Key, value):
         raise ConfigError(f"'{name}' = {value!r} is not allowed (choose from {', '.join(map(repr, spec.choices))})")
     if spec.subset_of is not None:
         bad = [v for v in value if v not in spec.subset_of]
+        refused, why = NOT_IMPLEMENTED.get(name, ((), ""))
+        if any(v in refused for v in bad):
+            raise ConfigError(f"'{name}' = {value!r}: {why}; choose from {', '.join(spec.subset_of)}")
         if bad or len(set(value)) != len(value):
             raise ConfigError(f"'{name}' = {value!r}: items must be distinct, from {', '.join(spec.subset_of)}")
     if spec.lo is not None and spec.kind in (int, float):
@@ -268,13 +275,10 @@ def _check_cross(tree) -> None:
             raise ConfigError(f"'output.gauges' item {g!r} is out of range [0, {length}]")
     if tree["physics"]["gravity"] == 0 and tree["physics"]["sound_speed"] == 0:
         raise ConfigError("'physics.sound_speed' must be > 0 when physics.gravity = 0 (c_s = sqrt(gH)/M would be 0)")
-    walls, periodic = tree["physics"]["walls"], tree["physics"]["periodic"]
-    if "y" in periodic and ({"y_min", "y_max"} & set(walls)):
-        raise ConfigError("'physics.walls': y walls cannot be combined with a periodic y axis")
+    periodic = tree["physics"]["periodic"]
     if tree["domain"]["dimension"] == 2:
-        if periodic or {"y_min", "y_max"} & set(walls):
-            raise ConfigError("'physics.periodic': a 2D case (domain.dimension = 2) has no y axis: set periodic = [] "
-                              "and no y walls")
+        if periodic:
+            raise ConfigError("'physics.periodic': a 2D case (domain.dimension = 2) has no y axis: set periodic = []")
         if tree["domain"]["n_y"] != 1:
             raise ConfigError("'domain.n_y': must be 1 in 2D (domain.dimension = 2)")
     elif "y" not in periodic:

@@ -213,6 +213,17 @@ def test_the_larger_columns_long_channel_fills_the_same_depth_and_column_width()
     assert [g[2] for g in got] == pytest.approx([0.2418, 0.2394, 0.2398], abs=1e-4)  # the runs file's comment
 
 
+@pytest.mark.parametrize("case, walls", [("default.toml", '["x_min", "x_max", "z_min", "y_min"]'),
+                                         ("solitary_e_2d.toml", '["y_max"]')])
+def test_a_y_wall_is_refused_as_not_implemented(case, walls):
+    """y walls are in no kernel's geometry (the 3D slab is periodic in y, a 2D case has no y): one message
+    that says so, listing the walls a case may name (the keys table lists those alone)."""
+    with pytest.raises(ConfigError, match=r"'physics\.walls' = \[.*'y_(min|max)'\]: y walls are not implemented "
+                       r"\(y is the 3D slab's periodic axis, and a 2D case has no y\); choose from x_min, x_max, "
+                       r"z_min, z_max$"):
+        load_case(ROOT / "cases" / case, [f"physics.walls={walls}"])
+
+
 def test_readme_lists_every_case_key():
     """The README's case-file reference is the schema's own description (no key undocumented)."""
     from conftest import ROOT
