@@ -218,8 +218,13 @@ def _read_with_extends(path: Path, seen: tuple) -> dict:
     if base_name is None:
         return data
     if not isinstance(base_name, str):
-        raise ConfigError(f"extends: must be a file name (string), got {base_name!r}")
-    base = _read_with_extends(path.parent / base_name, seen + (path.resolve(),))
+        raise ConfigError(f"{path}: extends must be a file name (string), got {base_name!r}")
+    base_path = path.parent / base_name
+    if not base_path.is_file():  # named with the file that extends it (relative to that file's folder)
+        what = "a folder" if base_path.is_dir() else "not found"
+        raise ConfigError(f"{path}: extends = {base_name!r}, and {base_path} is {what} (a case file's path, "
+                          "relative to the folder of the file that extends it)")
+    base = _read_with_extends(base_path, seen + (path.resolve(),))
     return _merge(base, data)
 
 

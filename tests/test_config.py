@@ -38,6 +38,21 @@ def test_defaults_extends_and_overrides(tmp_path):
     assert again.as_dict() == cfg.as_dict()
 
 
+def test_a_base_that_is_not_there_is_named_with_the_file_that_extends_it(tmp_path):
+    """extends naming a missing file or a folder: the message names the extending file, the value and the
+    path it was looked for at (relative to the extending file's folder); a cycle is still a cycle."""
+    (tmp_path / "sub").mkdir()
+    for base, what in (("sub", "a folder"), ("gone.toml", "not found")):
+        case = _write(tmp_path, f'extends = "{base}"\n', "child.toml")
+        with pytest.raises(ConfigError, match=rf"child\.toml: extends = '{base}', and .*{base} is {what} \(a case "
+                           r"file's path, relative to the folder of the file that extends it\)"):
+            load_case(case)
+    _write(tmp_path, 'extends = "b.toml"\n', "a.toml")
+    _write(tmp_path, 'extends = "a.toml"\n', "b.toml")
+    with pytest.raises(ConfigError, match=r"extends: cycle through .*a\.toml"):
+        load_case(tmp_path / "a.toml")
+
+
 @pytest.mark.parametrize("text,key", [
     ("[time]\ncfl = 5.0\n", "time.cfl"),
     ("[time]\nnope = 1\n", "time.nope"),
