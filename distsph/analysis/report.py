@@ -348,7 +348,7 @@ def _no_speed(run: dict, m: dict) -> str:
     t, x_p = run["time"], m["x_p"]
     lo, hi = m["x_range"]
     if t.size < m["window"] + 2:
-        return (f"no wave speed: {t.size} samples, fewer than the {m['window']}-sample moving "
+        return (f"no wave speed: {t.size} sample{'' if t.size == 1 else 's'}, fewer than the {m['window']}-sample moving "
                 f"average needs (+2 for central differences)")
     fine = wave.wave_speed(t, x_p, m["A"], t_s=m["params"]["t_s"], window=m["window"], resample="fine",
                            x_range=(lo, hi))
