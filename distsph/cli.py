@@ -110,8 +110,8 @@ def _parser() -> argparse.ArgumentParser:
     ren = sub.add_parser("render", help="PNG of a snapshot coloured by speed")
     ren.add_argument("run_dir", type=Path)
     ren.add_argument("--time", type=float, help="simulated time [s] (default: last snapshot)")
-    ren.add_argument("--out", type=Path, help="PNG file (.png added where it has no suffix) or a folder for "
-                     "render_t<time>.png (default: in RUN_DIR)")
+    ren.add_argument("--out", help="PNG file (.png added where it does not end so) or a folder (an existing "
+                     "one, or a path ending with /) for render_t<time>.png (default: in RUN_DIR)")
     ren.set_defaults(func=cmd_render)
     stu = sub.add_parser("study", help="speed-against-accuracy sweep: runs, CSV, Markdown table, Pareto plot")
     stu.add_argument("spec", type=Path, help="study spec TOML (distsph/study/__init__.py describes it)")

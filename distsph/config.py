@@ -238,9 +238,8 @@ def _merge(base: dict, top: dict) -> dict:
     return out
 
 
-def _is_blocks(node) -> bool:
-    """A TOML array of tables (``[[fluid]]``), whose blocks ``--set`` numbers from 0; not a list value."""
-    return isinstance(node, list) and all(isinstance(b, dict) for b in node)
+BLOCK_SECTIONS = ("fluid",)
+"""The case's arrays of tables (``[[fluid]]``), whose blocks ``--set`` numbers from 0; every other list is a value."""
 
 
 def _apply_override(raw: dict, item: str) -> None:
@@ -260,11 +259,12 @@ def _apply_override(raw: dict, item: str) -> None:
     for depth, part in enumerate(parts[:-1]):
         if isinstance(node, list):
             if not part.isdigit() or int(part) >= len(node):
-                raise ConfigError(f"--set {key}: no block {part} (have {len(node)})")
+                raise ConfigError(f"--set {key.strip()}: no block {part} (have {len(node)})")
             node = node[int(part)]
         else:
             node = node.setdefault(part, {})
-        if not (isinstance(node, dict) or _is_blocks(node)):  # time.end.x: a key below a value
+        blocks = depth == 0 and part in BLOCK_SECTIONS and isinstance(node, list)
+        if not (isinstance(node, dict) or blocks):  # time.end.x: a key below a value
             above = ".".join(parts[:depth + 1])
             raise ConfigError(f"--set {key.strip()}: {above} is a value ({node!r}), not a section with keys")
     last = parts[-1]

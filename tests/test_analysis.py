@@ -255,6 +255,12 @@ def test_a_column_at_the_left_hand_end_is_refused_by_name(tmp_path):
     _write_run(tmp_path / "right", synthetic.soliton_record(amplitude=0.045, amplitude_end=0.031, delta=0.01,
                                                             dx=0.0039), meta=True)
     assert report.analyze_runs(tmp_path / "right", tmp_path / "out")[0]["n_speeds"] >= 5  # the right-hand column
+    old = json.loads((tmp_path / "out" / "summary_right.json").read_text())  # as a summary of before the check
+    old["track"]["x_p_m"] = [None if x is None else L - x for x in old["track"]["x_p_m"]]
+    (tmp_path / "summary_mirrored.json").write_text(json.dumps(old))
+    with pytest.raises(ConfigError, match=r"analyze right: its summary's crest runs towards \+x \(x = .* m at t = "
+                       r".* s to .* m at t = .* s\); analyze measures a wave that runs towards x = 0"):
+        report.analyze_runs(tmp_path / "summary_mirrored.json", tmp_path / "out2")
 
 
 def test_shape_fit_matches_kdv_and_detects_a_wrong_shape():
@@ -453,7 +459,7 @@ def test_an_earlier_summary_joins_the_cross_run_figures(tmp_path):
     assert 0 < near["n_speeds"] < old["n_speeds"] and near["x_range_m"] == pytest.approx([4.13, 6.13])
     # that re-written copy holds no figures: an analysis of it points to where they were drawn
     report.analyze_runs([tmp_path / "third" / "summary_old.json"], tmp_path / "third_again")
-    assert (f"its Fig. 6, Fig. 7 and gauge plot are drawn beside `{summary_file}`"
+    assert (f"its Fig. 6, Fig. 7 and gauge plots are drawn beside `{summary_file}`"
             in (tmp_path / "third_again" / "report.md").read_text())
     bare = dict(old)
     del bare["track"], bare["trailing_depression"]  # as a summary written before either was kept

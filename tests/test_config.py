@@ -85,12 +85,16 @@ def test_a_fluid_block_key_is_set_as_fluid_n_key():
     ("case.name.x=1", r"--set case\.name\.x: case\.name is a value \('default'\), not a section with keys"),
     ("fluid.0.x.y=1", r"--set fluid\.0\.x\.y: fluid\.0\.x is a value \(\[0\.0, 1\.87\]\), not a section"),
     ("fluid.a=1", r"--set fluid\.a: name a key inside the block, fluid\.N\.a \(N counted from 0, have 2\)"),
-    ("fluid.5.x=[0.0, 1.0]", r"--set fluid\.5\.x: no block 5 \(have 2\)")])
+    ("fluid.5.x=[0.0, 1.0]", r"--set fluid\.5\.x: no block 5 \(have 2\)"),
+    ("output.gauges.x=1", r"--set output\.gauges\.x: output\.gauges is a value \(\[1\.5, 1\.0\]\), not a section"),
+    ("physics.periodic.y=1", r"--set physics\.periodic\.y: physics\.periodic is a value \(\['y'\]\), not a")])
 def test_a_key_set_below_a_value_is_a_case_error(item, said):
     """--set (and a study's axes, which load their points alike) below a scalar or a list: a ConfigError naming
     the key, not a TypeError from the assignment."""
     with pytest.raises(ConfigError, match=said):
         load_case(ROOT / "cases" / "default.toml", [item])
+    with pytest.raises(ConfigError, match=r"physics\.periodic is a value \(\[\]\)"):  # an empty list is a value too
+        load_case(ROOT / "cases" / "solitary_e_2d.toml", ["physics.periodic.y=1"])
 
 
 def test_a_gauge_that_is_not_a_number_is_said_to_be_one():

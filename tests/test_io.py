@@ -421,25 +421,32 @@ def test_render_warns_of_unreadable_vtk_output_and_draws_from_run_h5(channel_run
     assert not [r for r in caplog.records if r.levelno >= logging.WARNING]
 
 
-def test_render_writes_where_out_says(channel_run, tmp_path, capsys):
-    """--out: the path printed is the file written: .png added to a bare name, render_t<time>.png inside a
-    folder; another suffix is exit 2 before anything is written (both renderers would add .png to it)."""
+def test_render_writes_where_out_says(channel_run, tmp_path, capsys, caplog):
+    """--out: the path printed is the file written, a PNG: .png added to a name that does not end so (t1.5
+    too), render_t<time>.png inside a folder or a path ending with /; another picture format is exit 2 before
+    anything is written; an upper-case .PNG is drawn by the renderer chosen, without a fallback."""
+    from PIL import Image
     from distsph import cli
 
     run = tmp_path / "run"
     shutil.copytree(channel_run, run, ignore=shutil.ignore_patterns("*.png"))
-    for out, written in ((tmp_path / "bare", tmp_path / "bare.png"), (tmp_path, tmp_path / "render_t1.0000.png"),
-                         (tmp_path / "a.PNG", tmp_path / "a.PNG")):
+    for out, written in ((tmp_path / "bare", tmp_path / "bare.png"), (tmp_path / "t1.5", tmp_path / "t1.5.png"),
+                         (tmp_path, tmp_path / "render_t1.0000.png"), (tmp_path / "a.PNG", tmp_path / "a.PNG"),
+                         (f"{tmp_path / 'new'}/", tmp_path / "new" / "render_t1.0000.png")):
         assert cli.main(["render", str(run), "--out", str(out)]) == 0
-        assert capsys.readouterr().out.strip() == str(written) and written.stat().st_size > 0
+        assert capsys.readouterr().out.strip() == str(written)
+        with Image.open(written) as im:
+            assert im.format == "PNG"
+    assert not [r for r in caplog.records if "rendering failed" in r.getMessage()]
     assert cli.main(["render", str(run), "--out", str(tmp_path / "x.jpg")]) == 2
     assert "render --out " + str(tmp_path / "x.jpg") + ": the picture is a PNG" in capsys.readouterr().err
     assert not list(tmp_path.glob("x.jpg*"))
 
 
 def test_a_run_h5_copied_without_its_pieces_is_refused_by_name(channel_run, tmp_path):
-    """run.h5 alone (its h5/ left behind): HDF5 reads the missing pieces without an error, so render and the
-    study's metrics refuse it naming the file (exit 2), and what a user reads with h5py is NaN, not zeros."""
+    """run.h5 alone (its h5/ left behind): HDF5 reads the missing pieces without an error, so render (exit 2)
+    and the study's metrics (a ConfigError, the point's message) refuse it naming the file, and what a user
+    reads with h5py is NaN, not zeros."""
     from distsph import cli
     from distsph.schema import ConfigError
     from distsph.study.metrics import read_snapshots
@@ -447,10 +454,10 @@ def test_a_run_h5_copied_without_its_pieces_is_refused_by_name(channel_run, tmp_
     alone = tmp_path / "alone"
     alone.mkdir()
     shutil.copy(channel_run / "run.h5", alone / "run.h5")
-    with pytest.raises(ConfigError, match=r"alone/run.h5: snapshot 00000010 is joined from h5/rank_00000.h5, and "
-                       r"h5/rank_00000.h5 is not beside it: copy the run folder whole"):
+    with pytest.raises(ConfigError, match=r"render .*alone: .*alone/run.h5: snapshot 00000010 is joined from 1 "
+                       r"per-rank file in h5/, and h5/rank_00000.h5 is not beside it: copy the run folder whole"):
         render.load_snapshot(alone)
-    with pytest.raises(ConfigError, match=r"snapshot 00000005 is joined from h5/rank_00000.h5"):
+    with pytest.raises(ConfigError, match=r"snapshot 00000005 is joined from 1 per-rank file in h5/"):
         read_snapshots(alone)
     assert cli.main(["render", str(alone), "--out", str(tmp_path / "p.png")]) == 2
     assert not (tmp_path / "p.png").exists()

@@ -1,4 +1,5 @@
-"""The figures of ``distsph analyze``: per run (Figs. 6, 7, the gauge) and over runs (Figs. 4, 5, amplitude).
+"""The figures of ``distsph analyze``: per run (Figs. 6, 7, the gauge at L - 4 m and all the case's gauges)
+and over runs (Figs. 4, 5, amplitude).
 
 Each function takes the measured run (:func:`report.measure_run`) and returns
 a matplotlib figure; :func:`run_figures` and :func:`study_figures` save them
@@ -62,7 +63,7 @@ def run_figures(run: dict, m: dict, out: Path) -> dict:
     files = {"fig6": _save(_fig6(run, m), out / f"fig6_{name}.png"),
              "fig7": _save(_fig7(run, m), out / f"fig7_{name}.png"),
              "gauge": _save(_gauge(run, m), out / f"gauge_{name}.png")}
-    if run["gauges"] is not None and run["gauges"]["x"].size:
+    if m["gauge_eta"] is not None:
         files["gauges"] = _save(_gauges(run, m), out / f"gauges_{name}.png")
     return files
 
@@ -110,11 +111,11 @@ def gauge_series(run: dict, m: dict) -> tuple:
     """(t, eta, source) at x = L - 4 m: /gauges if one lies within delta, else the surface cell."""
     p = m["params"]
     x_g = p["length"] - GAUGE_FROM_RIGHT
-    g = run["gauges"]
-    if g is not None and g["x"].size:
-        i = int(np.argmin(np.abs(g["x"] - x_g)))
-        if abs(g["x"][i] - x_g) <= p["delta"]:
-            return run["time"], g["height"][:, i] - m["level"], f"gauge at x = {g['x'][i]:.3f} m"
+    if m["gauge_eta"] is not None:
+        x = run["gauges"]["x"]
+        i = int(np.argmin(np.abs(x - x_g)))
+        if abs(x[i] - x_g) <= p["delta"]:
+            return run["time"], m["gauge_eta"][:, i], f"gauge at x = {x[i]:.3f} m"
     i = int(np.argmin(np.abs(run["x"] - x_g)))
     return run["time"], m["eta"][:, i], f"surface cell at x = {run['x'][i]:.3f} m"
 
@@ -134,13 +135,13 @@ def _gauge(run: dict, m: dict):
 def _gauges(run: dict, m: dict):
     """Elevation [m] at each of the case's gauges (``output.gauges``, run.h5 /gauges) against time [s]."""
     fig, ax = _axes(6.0, 3.5)
-    g = run["gauges"]
-    for j, x_g in enumerate(g["x"]):
-        eta = g["height"][:, j] - m["level"]
+    x = run["gauges"]["x"]
+    for j, x_g in enumerate(x):
+        eta = m["gauge_eta"][:, j]
         dry = "" if np.any(np.isfinite(eta)) else " (no surface)"
         ax.plot(run["time"], eta, lw=0.9, label=f"x = {x_g:.3f} m{dry}")
     ax.set(xlabel="t [s]", ylabel="eta [m]", title=f"{run['name']}: the case's gauges")
-    ax.legend(fontsize=7, ncol=1 + (g["x"].size - 1) // 6, loc="upper left")
+    ax.legend(fontsize=7, ncol=1 + (x.size - 1) // 6, loc="upper left")
     return fig
 
 

@@ -137,7 +137,7 @@ def report_markdown(summaries: list, study: dict) -> str:
             src, drawn = s["summary_file"], s.get("figures_from") or s["summary_file"]
             where = "there" if drawn == src else f"beside `{drawn}`"
             lines += [f"### {s['name']}", "", f"From the earlier analysis `{src}`: its Fig. 6, Fig. 7 "
-                      f"and gauge plot are drawn {where}.", ""] + _gauge_lines(s)
+                      f"and gauge plots are drawn {where}.", ""] + _gauge_lines(s)
             continue
         lines += [f"### {s['name']}", "", f"![Fig. 6]({f['fig6']})", "", f"![Fig. 7]({f['fig7']})", "",
                   f"![gauge]({f['gauge']})", ""] + _gauge_lines(s)

@@ -144,6 +144,8 @@ def measure_run(run: dict, *, window: int = 20, resample: str = "filter", t_fit:
         log.warning("%s: still level %.5f m is not about dx/2 above the depth %.5f m",
                     run["name"], level, p["depth"])
     eta = run["height"] - level
+    g = run["gauges"]
+    gauge_eta = g["height"] - level if g is not None and g["x"].size else None  # (nt, ng) [m]
     x_p, A = wave.track_peak(run["x"], eta, refine=refine, follow=follow)
     x_range = _x_range(p["length"], stretch)
     speeds = wave.wave_speed(run["time"], x_p, A, t_s=p["t_s"], window=window, resample=resample,
@@ -154,7 +156,7 @@ def measure_run(run: dict, *, window: int = 20, resample: str = "filter", t_fit:
                     "t = %g s", run.get("name", "run"), t_fit, run["time"][0], run["time"][-1], shape.t)
     j = int(np.argmin(np.abs(run["time"] - shape.t)))  # the shape fit's sample
     trough = wave.trailing_depression(run["x"], eta[j], shape.x_p, shape.A)
-    return {"params": p, "level": level, "eta": eta, "x_p": x_p, "A": A, "t": run["time"], "speeds": speeds,
+    return {"params": p, "level": level, "eta": eta, "gauge_eta": gauge_eta, "x_p": x_p, "A": A, "t": run["time"], "speeds": speeds,
             "x_range": x_range, "window": window, "shape": shape, "depression": trough,
             "c0": wave.c0(p["g"], p["depth"]),
             "peak": {"refine": str(refine), "follow_m": follow}}
@@ -177,7 +179,21 @@ def _check_column_side(name: str, p: dict) -> None:
                       f"{span[1]:g}] m) stands in the left-hand half of the {length:g} m tank; analyze measures "
                       "a wave that runs towards x = 0 from a column at the right-hand end x = L, as in "
                       "cases/solitary_base.toml: mirror the case (each block's x = [a, b] becomes "
-                      "[L - b, L - a]) and run it again")
+                      "[L - b, L - a], each gauge x becomes L - x) and run it again")
+
+
+def _check_track_direction(name: str, t, x_p) -> None:
+    """A ConfigError where a summary's crest track ends further along +x than it starts: a summary of a
+    dam break from a left-hand column, written before analyze refused those (_check_column_side)."""
+    finite = np.isfinite(x_p)
+    if finite.sum() < 2 or x_p[finite][-1] <= x_p[finite][0]:
+        return
+    from ..schema import ConfigError
+
+    (i, j) = np.flatnonzero(finite)[[0, -1]]
+    raise ConfigError(f"analyze {name}: its summary's crest runs towards +x (x = {x_p[i]:.3f} m at t = {t[i]:.3f} s "
+                      f"to {x_p[j]:.3f} m at t = {t[j]:.3f} s); analyze measures a wave that runs towards x = 0, "
+                      "from a column at the right-hand end x = L")
 
 
 def _x_range(length: float, stretch) -> tuple[float, float]:
@@ -215,10 +231,9 @@ def summarize(run: dict, m: dict) -> dict:
 
 def _gauge_rows(run: dict, m: dict) -> list:
     """wave.gauge_extremes of the run's gauges against its still level; [] for a run without gauges."""
-    g = run["gauges"]
-    if g is None or not g["x"].size:
+    if m["gauge_eta"] is None:
         return []
-    return wave.gauge_extremes(run["time"], g["x"], g["height"], m["level"])
+    return wave.gauge_extremes(run["time"], run["gauges"]["x"], m["gauge_eta"])
 
 
 def back_wall_gap(s: dict) -> float | None:
@@ -291,6 +306,7 @@ def remeasure_summary(s: dict, *, window: int, resample: str, stretch) -> tuple[
     is kept; ``window``, ``resample`` and ``stretch`` as in :func:`measure_run`.
     """
     t, x_p, A = (np.asarray(s["track"][k], float) for k in ("t_s", "x_p_m", "A_m"))
+    _check_track_direction(s["name"], t, x_p)
     x_range = _x_range(s["length"], stretch)
     sp = wave.wave_speed(t, x_p, A, t_s=s["t_s"], window=window, resample=resample, x_range=x_range)
     short = short_record(s.get("t_end_s"), s.get("time_end_s", _end_in(s.get("message"))), s["t_s"], x_p,

@@ -452,17 +452,17 @@ def trailing_depression(x, row, x_p: float, A: float, *, floor: float = 0.05) ->
 # --------------------------------------------------------------------------- gauges
 
 
-def gauge_extremes(time, x_gauges, height, level: float) -> list[dict]:
-    """Per wave gauge of the case (``output.gauges``): its x [m], the highest and lowest elevation
-    eta = height - level [m] of its record and the times [s] they occur.
+def gauge_extremes(time, x_gauges, eta_gauges) -> list[dict]:
+    """Per wave gauge of the case (``output.gauges``): its x [m], the highest and lowest elevation [m] of its
+    record and the times [s] they occur.
 
-    ``height`` (nt, ng) [m] is ``/gauges/height``; a gauge that never saw the surface (NaN throughout: a dry
-    gauge) gets None for all four figures.
+    ``eta_gauges`` (nt, ng) [m] is ``/gauges/height`` less the still level; a gauge that never saw the
+    surface (NaN throughout: a dry gauge) gets None for all four figures.
     """
-    t, h = np.asarray(time, dtype=float), np.asarray(height, dtype=float).reshape(len(time), -1)
+    t, e = np.asarray(time, dtype=float), np.asarray(eta_gauges, dtype=float).reshape(len(time), -1)
     rows = []
     for j, x_g in enumerate(np.asarray(x_gauges, dtype=float)):
-        eta = h[:, j] - level
+        eta = e[:, j]
         if not np.any(np.isfinite(eta)):
             rows.append({"x_m": float(x_g), "eta_max_m": None, "t_max_s": None, "eta_min_m": None, "t_min_s": None})
             continue

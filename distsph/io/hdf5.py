@@ -55,7 +55,8 @@ def snapshot_group(f: h5py.File, step: int, run_dir: str | os.PathLike) -> h5py.
     A per-rank run's snapshot is a virtual dataset over ``h5/rank_*.h5`` beside ``run.h5``; HDF5 reads a
     missing piece as its fill value without an error (0 in runs written before 2026-12-25, which drew every
     particle at the origin), so a ``run.h5`` copied without its ``h5/`` is refused here by name
-    (a ConfigError: exit 2 from the CLI).
+    (a ConfigError: ``distsph render`` exits 2 where no VTK snapshot can stand in; a study point's metric
+    says it as its message).
     """
     group = f[f"snapshots/{snapshot_name(step)}"]
     names = {source.file_name for d in group.values() if isinstance(d, h5py.Dataset) and d.is_virtual
@@ -64,9 +65,11 @@ def snapshot_group(f: h5py.File, step: int, run_dir: str | os.PathLike) -> h5py.
     if missing:
         from ..schema import ConfigError
 
+        said = ", ".join(missing[:3]) + (f" and {len(missing) - 3} more" if len(missing) > 3 else "")
         raise ConfigError(f"{Path(run_dir) / 'run.h5'}: snapshot {snapshot_name(step)} is joined from "
-                          f"{', '.join(sorted(names))}, and {', '.join(missing)} is not beside it: copy the run "
-                          "folder whole (run.h5 with its h5/ folder; docs/run_layout.md)")
+                          f"{len(names)} per-rank file{'s' if len(names) > 1 else ''} in h5/, and {said} "
+                          f"{'is' if len(missing) == 1 else 'are'} not beside it: copy the run folder whole "
+                          "(run.h5 with its h5/ folder; docs/run_layout.md)")
     return group
 
 

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..schema import ConfigError  # exit 2 from the CLI
 from .hdf5 import open_unlocked, snapshot_group
 from .layout import run_dir_problem
 from .vtk import read_pvd
@@ -92,15 +93,17 @@ def _from_pvd(run_dir: Path, time: float | None) -> tuple[Snapshot, np.ndarray]:
 
 
 def _from_h5(run_dir: Path, time: float | None, vtk_error: Exception) -> Snapshot:
-    from ..schema import ConfigError  # exit 2 from the CLI: nothing to draw
-
     if not (run_dir / "run.h5").is_file():
         raise ConfigError(f"render {run_dir}: no run.h5, and the VTK snapshots could not be read ({vtk_error!r})")
     with open_unlocked(run_dir / "run.h5", "r") as f:
         if "snapshots/times" not in f or not f["snapshots/times"].shape[0]:
             raise ConfigError(f"render {run_dir}: no particle snapshot in run.h5 (an SGN reference, or "
                               f"output.interval = 0?), and none readable in vtk/ ({vtk_error!r})")
-        return _h5_snapshot(f, _nearest(f["snapshots/times"][:], time), run_dir)
+        try:
+            return _h5_snapshot(f, _nearest(f["snapshots/times"][:], time), run_dir)
+        except ConfigError as exc:
+            raise ConfigError(f"render {run_dir}: {exc}, and the VTK snapshots could not be read "
+                              f"({vtk_error!r})") from None
 
 
 def _h5_snapshot(f, i: int, run_dir: Path) -> Snapshot:
@@ -127,15 +130,19 @@ def _nearer_in_h5(run_dir: Path, time: float | None, vtk: Snapshot) -> tuple[Sna
         i = int(np.argmin(np.abs(times - target)))
         if not abs(times[i] - target) < abs(vtk.time - target) - 1e-9:
             return None
+        try:
+            snap = _h5_snapshot(f, i, run_dir)
+        except ConfigError as exc:  # run.h5 without its pieces: the VTK snapshot stands in
+            logger.warning("render %s: run.h5's t = %g s is nearer, but %s; drawing vtk/'s t = %g s",
+                           run_dir, times[i], exc, vtk.time)
+            return None
         logger.info("render %s: run.h5 has t = %g s, nearer than vtk/'s last match (t = %g s)",
                     run_dir, times[i], vtk.time)
-        return _h5_snapshot(f, i, run_dir), times
+        return snap, times
 
 
 def load_snapshot(run_dir: str | os.PathLike, *, time: float | None = None) -> Snapshot:
     """Return the snapshot nearest ``time`` [s] (default: the last), VTK first, then HDF5."""
-    from ..schema import ConfigError  # a wrong argument: exit 2 from the CLI
-
     run_dir = Path(run_dir)
     if problem := run_dir_problem(run_dir, ("run.h5", "vtk/run.pvd")):
         raise ConfigError(f"render {problem}")
@@ -241,8 +248,11 @@ def _render_vtk(snap: Snapshot, out: Path, env: dict) -> None:
     plotter.view_xz()
     plotter.enable_parallel_projection()
     plotter.camera.parallel_scale = 0.55 * span_z * exaggeration * height / (height - 260)
-    plotter.screenshot(str(out))
+    image = plotter.screenshot(return_img=True)  # saved here: pyvista takes only a lower-case .png
     plotter.close()
+    from PIL import Image
+
+    Image.fromarray(image).save(out, format="PNG")
 
 
 def _render_matplotlib(snap: Snapshot, out: Path) -> None:
@@ -264,26 +274,27 @@ def _render_matplotlib(snap: Snapshot, out: Path) -> None:
     ax.set(xlabel="x [m]", ylabel="z [m]", title=_title(snap, exaggeration))
     fig.colorbar(scatter, ax=ax, label="speed |velocity| [m/s]", orientation="horizontal",
                  fraction=0.08, aspect=50)
-    fig.savefig(out)
+    fig.savefig(out, format="png")
+
+
+IMAGE_SUFFIXES = (".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".gif", ".webp", ".svg", ".pdf", ".eps", ".ps")
+"""Suffixes of other picture formats, which --out refuses; any other suffix (t1.5) is part of the name."""
 
 
 def _out_path(out, run_dir: Path, time: float) -> Path:
-    """The PNG file to write: ``out``, with .png added where it has no suffix; ``render_t<time>.png`` in
-    ``out`` where that is a folder (in ``run_dir`` without ``out``). Another suffix is a ConfigError (exit 2):
-    both renderers write PNG and would add .png to any other name, away from the path said."""
+    """The PNG file to write: ``out``, with .png added unless it ends so (any case); ``render_t<time>.png``
+    in ``out`` where that is a folder or ends with a slash (in ``run_dir`` without ``out``). Another
+    picture format's suffix is a ConfigError (exit 2): the picture is always a PNG."""
     name = f"render_t{time:.4f}.png"
     if out is None:
         return run_dir / name
-    out = Path(out)
-    if out.is_dir():
-        return out / name
-    if out.suffix.lower() == ".png":
-        return out
-    if out.suffix:
-        from ..schema import ConfigError
-
-        raise ConfigError(f"render --out {out}: the picture is a PNG; name a .png file or a folder")
-    return out.with_name(out.name + ".png")
+    text = os.fspath(out)
+    if Path(text).is_dir() or text.endswith(("/", os.sep)):
+        return Path(text) / name
+    suffix = Path(text).suffix.lower()
+    if suffix in IMAGE_SUFFIXES:
+        raise ConfigError(f"render --out {text}: the picture is a PNG; name a .png file or a folder")
+    return Path(text if suffix == ".png" else text + ".png")
 
 
 def render_png(run_dir: str | os.PathLike, *, time: float | None = None,

@@ -35,7 +35,8 @@ point stopped before it wrote its record (SIGTERM or SIGHUP to the study ends
 the running point, which checkpoints, and waits for it) is continued from its
 last checkpoint by the next study, with ``distsph run --restart``, if its
 run's ``config.toml`` holds the point's settings.
-Failed points (non-zero exit; 3 = a particle was lost) are recorded, not run
+Failed points (non-zero exit; 3 = a fault of the run: a particle non-finite or through a wall, or
+the step collapsed) are recorded, not run
 again unless ``retry_failed``, and never abort the study.
 
 Outputs: ``OUT/study.csv``, ``OUT/study.md`` (the Markdown table),
