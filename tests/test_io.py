@@ -493,6 +493,10 @@ def test_render_takes_run_h5_where_it_holds_a_nearer_time_than_vtk(tmp_path, cap
     assert "time 99 s lies outside the snapshots (t = 0.5 to 1.5 s); drawing t = 1.5 s" in caplog.text
     with pytest.raises(ConfigError, match="--time must be a finite time"):
         render.load_snapshot(run, time=float("nan"))
+    shutil.rmtree(run / "h5")  # run.h5 without its pieces: its nearer time cannot be read, vtk/'s is drawn
+    caplog.clear()
+    assert render.load_snapshot(run).source.startswith("vtk/")
+    assert "run.h5's t = 1.5 s is nearer, but " in caplog.text and "drawing vtk/'s t = 1 s" in caplog.text
 
 
 def test_render_warns_of_a_time_outside_the_snapshots(channel_run, caplog):
