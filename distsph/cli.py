@@ -19,7 +19,6 @@ import math
 import sys
 from pathlib import Path
 
-from .analysis.wave import PAPER_STRETCH
 from .config import ConfigError, load_case
 
 log = logging.getLogger("distsph.cli")
@@ -93,8 +92,9 @@ def _parser() -> argparse.ArgumentParser:
                      help="sub-cell peak estimate (none: the paper's highest cell centre)")
     ana.add_argument("--follow", type=float, default=0.25, metavar="M",
                      help="search the peak within M metres of the previous one (0: global maximum, the paper's)")
-    ana.add_argument("--stretch", type=float, nargs=2, default=PAPER_STRETCH, metavar=("FAR", "NEAR"),
-                     help="measure speeds from FAR to NEAR metres from the right-hand end (default: the paper's 9 4)")
+    ana.add_argument("--stretch", type=float, nargs=2, metavar=("FAR", "NEAR"),
+                     help="measure speeds from FAR to NEAR metres from the right-hand end (default: the paper's 9 4, "
+                     "or its proportions 0.9 L and 0.4 L of a tank shorter than 9 m)")
     ana.add_argument("--t-fit", type=float, default=6.6, metavar="S",
                      help="time of the KdV shape fit (Fig. 7) [s] (default: the paper's 6.6)")
     ana.set_defaults(func=cmd_analyze)
@@ -234,9 +234,10 @@ def cmd_analyze(args) -> int:
             raise ConfigError(f"analyze {option} {value!r}: must be a finite value >= 0 "
                               f"({'a time [s]' if option == '--t-fit' else 'metres; 0 is the global maximum'})")
     logging.basicConfig(level=logging.INFO, format="%(message)s")
+    stretch = None if args.stretch is None else tuple(args.stretch)  # None: the paper's, where the tank holds it
     for summary in analyze_runs([str(d) for d in args.run_dirs], str(args.out) if args.out else None,
                                 resample=args.resample, refine=args.peak, t_fit=args.t_fit,
-                                follow=args.follow if args.follow > 0 else None, stretch=tuple(args.stretch)):
+                                follow=args.follow if args.follow > 0 else None, stretch=stretch):
         print(f"{summary.get('name', '?')}: sigma_II = {figure_text(summary.get('sigma_II'))}, "
               f"rms vs c1 = {figure_text(summary.get('rms_c1'))}, speeds = {summary.get('n_speeds')}")
         if summary.get("message"):  # why there are no or few speeds: said here, not only in report.md

@@ -7,6 +7,7 @@ H = 0.103 m, L = 10.13 m, t_s = 0.033 s) with A/H decaying from 0.44 to 0.30.
 from __future__ import annotations
 
 import json
+import logging
 from pathlib import Path
 
 import numpy as np
@@ -634,8 +635,26 @@ def test_the_analysis_stretch_is_chosen_and_checked(tmp_path):
     short = synthetic.soliton_record(amplitude=0.045, length=5.0, x_start=4.5, duration=3.0)
     _write_run(tmp_path / "short", short, meta=False)  # a 5 m tank: the paper's 9 m stretch does not fit
     with pytest.raises(ConfigError, match=r"L = 5 m.*scale to --stretch 4.5 2\)"):
-        report.analyze_runs([tmp_path / "run", tmp_path / "short"], tmp_path / "both")
+        report.analyze_runs([tmp_path / "run", tmp_path / "short"], tmp_path / "both", stretch=wave.PAPER_STRETCH)
     assert not (tmp_path / "both").exists()  # the first run's figures are not written before the refusal
+
+
+def test_a_tank_shorter_than_the_papers_stretch_is_measured_in_its_proportions(tmp_path, caplog):
+    """No --stretch: the paper's 9 to 4 m where the tank holds them, else 0.9 L to 0.4 L, said in the log (the
+    default case's 2 m tank was exit 2 with the README's own analyze command)."""
+    from distsph import cli
+
+    caplog.set_level(logging.INFO, logger="distsph.analysis.report")
+    _write_run(tmp_path / "long", synthetic.soliton_record(amplitude=0.045, delta=0.01, dx=0.0039), meta=False)
+    short = synthetic.soliton_record(amplitude=0.045, length=5.0, x_start=4.5, duration=3.0)
+    _write_run(tmp_path / "short", short, meta=False)
+    long, short = report.analyze_runs([tmp_path / "long", tmp_path / "short"], tmp_path / "both")
+    assert long["x_range_m"] == pytest.approx([L - 9.0, L - 4.0])
+    assert short["x_range_m"] == pytest.approx([0.5, 3.0]) and short["n_speeds"] >= 2
+    assert short["sigma_II"] < 5e-3  # a c2 record: measured as the long one is
+    assert caplog.text.count("the paper's stretch (9 to 4 m from x = L) is longer than the 5 m tank: measuring "
+                             "its proportions, 4.5 to 2 m") == 1
+    assert cli.main(["analyze", str(tmp_path / "short"), "--out", str(tmp_path / "cli")]) == 0
 
 
 def test_a_run_records_the_column_its_lattice_fills():

@@ -120,14 +120,15 @@ FOLLOW_DEFAULT = 0.25
 
 def measure_run(run: dict, *, window: int = 20, resample: str = "filter", t_fit: float = 6.6,
                 refine: bool | str = PEAK_DEFAULT, follow: float | None = FOLLOW_DEFAULT,
-                stretch: tuple[float, float] = wave.PAPER_STRETCH) -> dict:
+                stretch: tuple[float, float] | None = None) -> dict:
     """Still level, elevation, peak track, speeds and shape fit of one run (SCHEME.md).
 
     ``refine`` and ``follow`` [m] choose the peak tracking (wave.track_peak); the
     defaults fit a parabola over the crest and follow the leading crest, which
     cut sigma_II by 2 to 4 times on the H100 runs of docs/results/ against the
     paper's highest-cell track (``refine="none", follow=None``). ``stretch``
-    (far, near) [m from the right-hand end]: where speeds are measured.
+    (far, near) [m from the right-hand end]: where speeds are measured (None: the paper's 9 to 4 m, or
+    its proportions of a tank shorter than 9 m).
     """
     p = run_parameters(run)
     _check_column_side(run["name"], p)
@@ -197,7 +198,13 @@ def _check_track_direction(name: str, t, x_p) -> None:
 
 
 def _x_range(length: float, stretch) -> tuple[float, float]:
-    """The stretch (far, near) [m from x = L] as an x interval [m], checked against the tank."""
+    """The stretch (far, near) [m from x = L] as an x interval [m], checked against the tank; None: the
+    paper's where the tank holds it, else its proportions (wave.default_stretch), said in the log."""
+    if stretch is None:
+        stretch = wave.default_stretch(length)
+        if stretch != wave.PAPER_STRETCH:
+            log.info("the paper's stretch (%g to %g m from x = L) is longer than the %g m tank: measuring its "
+                     "proportions, %.4g to %.4g m (--stretch sets another)", *wave.PAPER_STRETCH, length, *stretch)
     far, near = (float(v) for v in stretch)
     if not 0.0 <= near < far <= length:
         from ..schema import ConfigError
@@ -410,7 +417,7 @@ def _clean(value):
 def analyze_runs(run_dirs, out_dir=None, *, window: int = 20, resample: str = "filter",
                  t_fit: float = 6.6, refine: bool | str = PEAK_DEFAULT,
                  follow: float | None = FOLLOW_DEFAULT,
-                 stretch: tuple[float, float] = wave.PAPER_STRETCH) -> list[dict]:
+                 stretch: tuple[float, float] | None = None) -> list[dict]:
     """Analyse runs and write figures, ``summary_<name>.json`` and ``report.md``.
 
     ``run_dirs``: one run directory or a list; an entry ending in ``.json``

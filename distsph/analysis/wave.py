@@ -28,6 +28,12 @@ def scaled_stretch(length: float) -> tuple[float, float]:
     """The paper's stretch in proportion to a tank of length ``length`` [m] (its channel is 10 m long)."""
     return PAPER_STRETCH[0] / 10.0 * length, PAPER_STRETCH[1] / 10.0 * length
 
+
+def default_stretch(length: float) -> tuple[float, float]:
+    """Where speeds are measured when none is asked [m from x = L]: the paper's 9 to 4 m where the tank
+    holds them, else their proportions of this tank (the default case's 2 m tank: 1.8 to 0.8 m)."""
+    return PAPER_STRETCH if PAPER_STRETCH[0] <= length else scaled_stretch(length)
+
 GRAVITY = 9.81
 """Default gravitational acceleration g [m/s^2] (SCHEME.md, dam-break channel)."""
 

@@ -8,7 +8,6 @@ from pathlib import Path
 
 import numpy as np
 
-from ..analysis.wave import PAPER_STRETCH
 from ..config import load_case
 from ..io.hdf5 import snapshot_group
 
@@ -30,12 +29,13 @@ def run_costs(run_dir: Path, peak_rss_mib: float) -> dict:
             "peak_mem_mib": peak_rss_mib if on_cpu else "n/a", "devices": devices}
 
 
-def measure(metric: str, run_dir: Path, stretch: tuple[float, float] = PAPER_STRETCH) -> dict:
-    """The metric columns of one finished run; ``stretch`` [m]: the solitary metric's (FAR, NEAR)."""
+def measure(metric: str, run_dir: Path, stretch: tuple[float, float] | None = None) -> dict:
+    """The metric columns of one finished run; ``stretch`` [m]: the solitary metric's (FAR, NEAR) (None:
+    analyze's default, wave.default_stretch)."""
     return still_water_metrics(run_dir) if metric == "still_water" else solitary_metrics(run_dir, stretch)
 
 
-def solitary_metrics(run_dir: Path, stretch: tuple[float, float] = PAPER_STRETCH) -> dict:
+def solitary_metrics(run_dir: Path, stretch: tuple[float, float] | None = None) -> dict:
     """sigma_II, rms vs c1 (dimensionless), speed count and mean A/H of a solitary-wave run, the speeds
     measured ``stretch`` = (FAR, NEAR) metres from the right-hand end (distsph analyze --stretch)."""
     from ..analysis.record import load_run

@@ -37,8 +37,9 @@ SPEC_KEYS = {
     "cost": Key("particle_steps", str, "Pareto abscissa", choices=("particle_steps", "wall_time")),
     "error": Key("", str, "Pareto ordinate: a metric column (default: the metric's first)"),
     "timeout_s": Key(0.0, float, "kill a run after this wall time [s]; 0: no limit", 0.0, 1e7),
-    "stretch": Key(list(PAPER_STRETCH), list, "solitary metric: where the speeds are measured, [FAR, NEAR] metres from "
-                   "the right-hand end x = L (distsph analyze --stretch; the paper's 9 to 4 m)"),
+    "stretch": Key([], list, "solitary metric: where the speeds are measured, [FAR, NEAR] metres from the "
+                   "right-hand end x = L (distsph analyze --stretch; [] or absent: the paper's 9 to 4 m, or its "
+                   "proportions of a tank shorter than 9 m)"),
 }
 TABLE_KEYS = ("axes", "set")
 COST_COLUMNS = {"particle_steps": "particle_steps", "wall_time": "run_wall_s"}
@@ -76,7 +77,7 @@ class StudySpec:
     timeout_s: float
     axes: dict
     common: tuple
-    stretch: tuple = PAPER_STRETCH
+    stretch: tuple | None = None
     points: tuple = field(default=())
 
     def overrides(self, point: Point) -> list[str]:
@@ -112,8 +113,11 @@ def load_spec(path, out=None) -> StudySpec:
     return spec
 
 
-def _stretch(where: str, value: list) -> tuple[float, float]:
-    """[FAR, NEAR] as two finite numbers with 0 <= NEAR < FAR [m]; each point's tank is checked later."""
+def _stretch(where: str, value: list) -> tuple[float, float] | None:
+    """[FAR, NEAR] as two finite numbers with 0 <= NEAR < FAR [m], each point's tank checked later; [] is None
+    (analyze's default: wave.default_stretch of each point's tank)."""
+    if value == []:
+        return None
     ok = (len(value) == 2 and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
           and all(math.isfinite(v) for v in value) and 0.0 <= value[1] < value[0])
     if not ok:
@@ -246,7 +250,7 @@ def _check_outputs(spec: StudySpec, point: Point, cfg) -> None:
     if spec.metric == "solitary" and cfg.output.sample_interval <= 0:
         raise ConfigError(f"{where}: 'output.sample_interval' must be > 0 for the solitary metric")
     length = cfg.domain.length
-    if spec.metric == "solitary" and spec.stretch[0] > length:
+    if spec.metric == "solitary" and spec.stretch is not None and spec.stretch[0] > length:
         raise ConfigError(f"{where}: 'stretch' = [{spec.stretch[0]:g}, {spec.stretch[1]:g}] reaches past the "
                           f"tank's left wall (L = {length:g} m): FAR must be <= L (the paper's 9 and 4 m of its "
                           "10 m channel scale to stretch = [{:.3g}, {:.3g}])".format(*scaled_stretch(length)))
