@@ -263,6 +263,8 @@ def test_restart_on_one_rank_from_two_rank_checkpoint(runs64, one_rank_restart):
     run = one_rank_restart
     n = n_expected(run)
     assert "new: 2 -> 1" in (run / "log.txt").read_text()
+    with h5py.File(run / "run.h5") as f:  # each session's devices, as its cards
+        assert f["meta"].attrs["devices"] == "cpu,cpu, then cpu" and f["meta"].attrs["cards"] == "CPU,CPU, then CPU"
     fields, info = final_checkpoint(run)
     assert info["n_ranks"] == 1 and info["n_rows"] == n and info["time"] >= 2 * T * (1 - 1e-12)
     assert np.array_equal(fields["gid"], np.arange(n))

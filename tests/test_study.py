@@ -187,6 +187,20 @@ def test_failed_runs_are_recorded_and_do_not_stop_the_study(tmp_path, monkeypatc
     assert calls == [0, 1, 0, 1]  # ... unless asked
 
 
+@pytest.mark.parametrize("devices, on_cpu", [("cpu,cpu, then cpu", True), ("cpu", True),
+                                             ("cpu,cpu, then cuda:0", False), ("cuda:0,cuda:1", False)])
+def test_run_costs_read_a_restarted_runs_devices(tmp_path, devices, on_cpu):
+    """/meta devices keeps each session's (hdf5.HISTORY_KEYS): the process RSS is the run's memory only where
+    every session ran on CPUs."""
+    import h5py
+
+    with h5py.File(tmp_path / "run.h5", "w") as f:
+        f.create_group("meta").attrs.update({"devices": devices, "wall_time_s": 2.0, "particle_steps": 4e6,
+                                             "n_particles": 100, "steps": 10})
+    costs = study.run_costs(tmp_path, 321.0)
+    assert costs["devices"] == devices and costs["peak_mem_mib"] == (321.0 if on_cpu else "n/a")
+
+
 def test_report_only_of_a_folder_that_is_not_there_is_exit_2(tmp_path, capsys):
     """--report-only names the study's folder: a mistyped --out is said, and nothing is written there."""
     from distsph import cli

@@ -343,8 +343,9 @@ def _set_attrs(obj: h5py.HDFObject, attrs: dict) -> None:
         obj.attrs[key] = value
 
 
-HISTORY_KEYS = ("cards", "commit")
-"""/meta attributes that keep every value a restarted run has had (provenance.with_history)."""
+HISTORY_KEYS = ("cards", "commit", "devices")
+"""/meta attributes that keep every value a restarted run has had (provenance.with_history): a 2-rank run
+restarted on one rank has devices "cpu,cpu, then cpu", not the last session's "cpu" alone."""
 
 
 def _with_history(old: h5py.AttributeManager, header: dict) -> dict:

@@ -10,6 +10,7 @@ import numpy as np
 
 from ..config import load_case
 from ..io.hdf5 import snapshot_group
+from ..provenance import HISTORY_SEP
 
 log = logging.getLogger(__name__)
 
@@ -23,7 +24,7 @@ def run_costs(run_dir: Path, peak_rss_mib: float) -> dict:
     devices = meta.get("devices", b"")
     devices = devices.decode() if isinstance(devices, bytes) else str(devices)
     wall, psteps = float(meta["wall_time_s"]), float(meta["particle_steps"])
-    on_cpu = all(d.strip().startswith("cpu") for d in devices.split(","))
+    on_cpu = all(d.strip().startswith("cpu") for d in devices.replace(HISTORY_SEP, ",").split(","))
     return {"n_particles": int(meta["n_particles"]), "steps": int(meta.get("steps", -1)),
             "particle_steps": psteps, "run_wall_s": wall, "psteps_per_s": psteps / max(wall, 1e-12),
             "peak_mem_mib": peak_rss_mib if on_cpu else "n/a", "devices": devices}
