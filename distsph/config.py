@@ -143,8 +143,8 @@ class Config:
             notes.append("output.hdf5 = false: the surface samples and wave gauges are written only to run.h5, so "
                          "this run keeps none (distsph analyze needs them); set output.sample_interval = 0 and "
                          "output.gauges = [] to say so, or output.hdf5 = true")
-        from .geometry import coarse_fill_notes, wall_gap_notes  # geometry reads the config: imported here
-        return notes + coarse_fill_notes(self) + wall_gap_notes(self)
+        from .geometry import coarse_fill_notes, soliton_notes, wall_gap_notes  # they read the config
+        return notes + coarse_fill_notes(self) + soliton_notes(self) + wall_gap_notes(self)
 
     @property
     def width(self) -> float:

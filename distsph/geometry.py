@@ -292,6 +292,28 @@ def coarse_fill_notes(cfg) -> list[str]:
     return notes
 
 
+SOLITON_CUT = 0.05
+"""A soliton whose elevation at its block's end exceeds this fraction of A is cut there (soliton_notes)."""
+
+
+def soliton_notes(cfg) -> list[str]:
+    """A note for each ``fluid[].soliton`` whose profile A sech^2(kappa (x - x0)) stands higher than
+    ``SOLITON_CUT`` A at an end of its block: the block starts a cut wave, not the solitary one."""
+    notes = []
+    for b, (block, lat) in enumerate(zip(cfg.fluid, block_lattices(cfg))):
+        if lat.soliton is None:
+            continue
+        x0, amp = lat.soliton
+        for end in block.x:
+            share = float(lat.eta(end)) / amp
+            if share > SOLITON_CUT:
+                room = math.acosh(math.sqrt(1.0 / SOLITON_CUT)) / lat.kappa
+                notes.append(f"fluid block {b}: its soliton at x0 = {x0:g} m is cut by the block's end x = {end:g} m, "
+                             f"where it stands {100 * share:.0f} % of A = {amp:g} m: set x0 at least {room:.3g} m "
+                             f"from each end (its elevation there {100 * SOLITON_CUT:g} % of A)")
+    return notes
+
+
 def wall_gap_notes(cfg) -> list[str]:
     """A note for each outermost column outside ``WALL_GAP_RANGE`` of its wall (Config.advisories)."""
     lo, hi = WALL_GAP_RANGE

@@ -393,6 +393,19 @@ def test_fit_length_moves_the_back_wall_to_half_a_dx_and_keeps_every_particle():
                          "domain.length=20.1291"])
 
 
+@pytest.mark.parametrize("x0, end, share", [(4.0, "4", 100), (0.3, "0", 41)])
+def test_a_soliton_cut_by_its_blocks_end_is_advised_against(x0, end, share):
+    """A soliton whose profile stands above 5 % of A at an end of its block starts a cut wave: named, with its
+    height there and the room to leave; the shipped soliton cases are not."""
+    case = ROOT / "cases" / "soliton_2d_cpu.toml"
+    notes = [n for n in load_case(case, [f"fluid.0.soliton=[{x0}, 0.02]"]).advisories() if "soliton" in n]
+    assert notes == [f"fluid block 0: its soliton at x0 = {x0:g} m is cut by the block's end x = {end} m, where it "
+                     f"stands {share} % of A = 0.02 m: set x0 at least 0.643 m from each end (its elevation there "
+                     "5 % of A)"]
+    for shipped in ("soliton_2d.toml", "soliton_2d_cpu.toml"):
+        assert not [n for n in load_case(ROOT / "cases" / shipped).advisories() if "soliton" in n]
+
+
 def test_a_lattice_too_coarse_for_its_blocks_is_advised_against():
     """A block filled more than 10 % off its asked top or width (a 0.5 m delta in a 0.8 m tank: 4 particles,
     the ambient water's top at +90 %) is named, with the setting to lower; the tests' dam break is not."""
