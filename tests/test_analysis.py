@@ -256,9 +256,15 @@ def test_a_column_at_the_left_hand_end_is_refused_by_name(tmp_path):
     _write_run(tmp_path / "right", synthetic.soliton_record(amplitude=0.045, amplitude_end=0.031, delta=0.01,
                                                             dx=0.0039), meta=True)
     assert report.analyze_runs(tmp_path / "right", tmp_path / "out")[0]["n_speeds"] >= 5  # the right-hand column
-    old = json.loads((tmp_path / "out" / "summary_right.json").read_text())  # as a summary of before the check
-    old["track"]["x_p_m"] = [None if x is None else L - x for x in old["track"]["x_p_m"]]
-    (tmp_path / "summary_mirrored.json").write_text(json.dumps(old))
+    new = json.loads((tmp_path / "out" / "summary_right.json").read_text())
+    assert new["column_x_m"] == [10.0, 10.13]
+    new["column_x_m"] = [0.0, 0.13]  # a summary that names its column: refused by it
+    (tmp_path / "summary_left.json").write_text(json.dumps(new))
+    with pytest.raises(ConfigError, match=r"analyze right: its dam-break column .* x = \[0, 0.13\] m\) stands in"):
+        report.analyze_runs(tmp_path / "summary_left.json", tmp_path / "out2")
+    del new["column_x_m"]  # one written before the check: its track, mirrored, runs towards +x
+    new["track"]["x_p_m"] = [None if x is None else L - x for x in new["track"]["x_p_m"]]
+    (tmp_path / "summary_mirrored.json").write_text(json.dumps(new))
     with pytest.raises(ConfigError, match=r"analyze right: its summary's crest runs towards \+x \(x = .* m at t = "
                        r".* s to .* m at t = .* s\); analyze measures a wave that runs towards x = 0"):
         report.analyze_runs(tmp_path / "summary_mirrored.json", tmp_path / "out2")

@@ -157,8 +157,8 @@ def measure_run(run: dict, *, window: int = 20, resample: str = "filter", t_fit:
                     "t = %g s", run.get("name", "run"), t_fit, run["time"][0], run["time"][-1], shape.t)
     j = int(np.argmin(np.abs(run["time"] - shape.t)))  # the shape fit's sample
     trough = wave.trailing_depression(run["x"], eta[j], shape.x_p, shape.A)
-    return {"params": p, "level": level, "eta": eta, "gauge_eta": gauge_eta, "x_p": x_p, "A": A, "t": run["time"], "speeds": speeds,
-            "x_range": x_range, "window": window, "shape": shape, "depression": trough,
+    return {"params": p, "level": level, "eta": eta, "gauge_eta": gauge_eta, "x_p": x_p, "A": A, "t": run["time"],
+            "speeds": speeds, "x_range": x_range, "window": window, "shape": shape, "depression": trough,
             "c0": wave.c0(p["g"], p["depth"]),
             "peak": {"refine": str(refine), "follow_m": follow}}
 
@@ -183,18 +183,23 @@ def _check_column_side(name: str, p: dict) -> None:
                       "[L - b, L - a], each gauge x becomes L - x) and run it again")
 
 
-def _check_track_direction(name: str, t, x_p) -> None:
-    """A ConfigError where a summary's crest track ends further along +x than it starts: a summary of a
-    dam break from a left-hand column, written before analyze refused those (_check_column_side)."""
-    finite = np.isfinite(x_p)
-    if finite.sum() < 2 or x_p[finite][-1] <= x_p[finite][0]:
+def _check_summary_side(s: dict, t, x_p) -> None:
+    """_check_column_side of a summary: from its ``column_x_m``, or where it has none (written before
+    2026-12-25) from its crest track, a ConfigError where the first quarter of it runs towards +x (a left-hand
+    column's wave; a quarter, so that a wave reflected at x = 0 later in a long record does not count)."""
+    if "column_x_m" in s:
+        return _check_column_side(s["name"], {"column_x": s["column_x_m"], "length": s["length"]})
+    finite = np.flatnonzero(np.isfinite(x_p))
+    if finite.size < 4:
+        return
+    i, j = finite[0], finite[finite.size // 4]
+    if x_p[j] <= x_p[i]:
         return
     from ..schema import ConfigError
 
-    (i, j) = np.flatnonzero(finite)[[0, -1]]
-    raise ConfigError(f"analyze {name}: its summary's crest runs towards +x (x = {x_p[i]:.3f} m at t = {t[i]:.3f} s "
-                      f"to {x_p[j]:.3f} m at t = {t[j]:.3f} s); analyze measures a wave that runs towards x = 0, "
-                      "from a column at the right-hand end x = L")
+    raise ConfigError(f"analyze {s['name']}: its summary's crest runs towards +x (x = {x_p[i]:.3f} m at "
+                      f"t = {t[i]:.3f} s to {x_p[j]:.3f} m at t = {t[j]:.3f} s); analyze measures a wave that runs "
+                      "towards x = 0, from a column at the right-hand end x = L")
 
 
 def _x_range(length: float, stretch) -> tuple[float, float]:
@@ -231,6 +236,7 @@ def summarize(run: dict, m: dict) -> dict:
            "model": model, "scheme": scheme_of(run["config"]), "gauges": _gauge_rows(run, m)}
     out.update({k: p[k] for k in ("delta", "dx", "length", "t_s", "depth_nominal", "depth_filled",
                                   "column_height", "column_filled", "column_width_filled")})
+    out["column_x_m"] = None if p["column_x"] is None else list(p["column_x"])
     out.update({k: run["meta"].get(k) for k in COST_FIELDS})
     out["back_wall_gap_dx"] = back_wall_gap(out)
     return _clean(out)
@@ -307,13 +313,14 @@ def _law_fields(c, A, depth: float, c0: float, model: str | None) -> tuple[dict,
 
 
 def remeasure_summary(s: dict, *, window: int, resample: str, stretch) -> tuple[dict, dict]:
-    """(summary, measured) of an earlier summary's peak track, its speeds measured with these options.
+    """(summary, measured) of an earlier summary's peak track, its speeds measured with these options
+    (a left-hand column's summary refused, _check_summary_side).
 
     The track is the one the summary's ``peak_tracking`` made, and its shape fit
     is kept; ``window``, ``resample`` and ``stretch`` as in :func:`measure_run`.
     """
     t, x_p, A = (np.asarray(s["track"][k], float) for k in ("t_s", "x_p_m", "A_m"))
-    _check_track_direction(s["name"], t, x_p)
+    _check_summary_side(s, t, x_p)
     x_range = _x_range(s["length"], stretch)
     sp = wave.wave_speed(t, x_p, A, t_s=s["t_s"], window=window, resample=resample, x_range=x_range)
     short = short_record(s.get("t_end_s"), s.get("time_end_s", _end_in(s.get("message"))), s["t_s"], x_p,
