@@ -269,9 +269,9 @@ def _apply_override(raw: dict, item: str) -> None:
             raise ConfigError(f"--set {key.strip()}: {above} is a value ({node!r}), not a section with keys")
     last = parts[-1]
     if isinstance(node, list):
-        head = ".".join(parts[:-1])
-        raise ConfigError(f"--set {key.strip()}: name a key inside the block, {head}.N.{last if not last.isdigit() else 'KEY'}"
-                          f" (N counted from 0, have {len(node)})")
+        head, name = ".".join(parts[:-1]), "KEY" if last.isdigit() else last
+        raise ConfigError(f"--set {key.strip()}: name a key inside the block, {head}.N.{name} (N counted from 0, "
+                          f"have {len(node)})")
     node[last] = value
 
 
