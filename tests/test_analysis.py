@@ -717,6 +717,12 @@ def test_a_record_between_the_filters_grid_times_is_told_to_resample_fine():
     assert "every speed there is void" in report._no_speed({"time": t}, m)
     m["x_range"] = (0.1, 0.4)  # the crest never reaches it
     assert "never lay in the window" in report._no_speed({"time": t}, m)
+    m["A"], m["x_range"] = np.full(30, 0.02), (0.0, 1.23)  # reached at the last smoothed sample alone (1.2278 m)
+    assert wave.wave_speed(t, x_p, m["A"], t_s=T_S, x_range=m["x_range"], resample="fine").t.size == 0
+    said = report._no_speed({"time": t}, m)  # the default case's 1 s record (2 m tank): not called void
+    assert ("the smoothed peak lay in the window x = [0.000, 1.230] m only at its last smoothed sample "
+            "(t = 0.643 s), where a central difference needs one more on each side: a record that goes on longer "
+            "(time.end) measures it") in said
 
 
 def test_analyze_prints_why_a_run_has_no_speed_and_where_the_report_is(tmp_path, capsys, caplog):

@@ -378,8 +378,8 @@ def _no_speed(run: dict, m: dict) -> str:
     t, x_p = run["time"], m["x_p"]
     lo, hi = m["x_range"]
     if t.size < m["window"] + 2:
-        return (f"no wave speed: {t.size} sample{'' if t.size == 1 else 's'}, fewer than the {m['window']}-sample moving "
-                f"average needs (+2 for central differences)")
+        return (f"no wave speed: {t.size} sample{'' if t.size == 1 else 's'}, fewer than the {m['window']}-sample "
+                "moving average needs (+2 for central differences)")
     fine = wave.wave_speed(t, x_p, m["A"], t_s=m["params"]["t_s"], window=m["window"], resample="fine",
                            x_range=(lo, hi))
     if fine.t.size and m["speeds"].resample == "filter":
@@ -388,7 +388,13 @@ def _no_speed(run: dict, m: dict) -> str:
                 f"{fine.t[0]:.3f} to {fine.t[-1]:.3f} s, where the filter's grid (every {step:.3f} s) "
                 f"has none; --resample fine keeps every smoothed sample")
     x_m = wave.moving_average(x_p, m["window"])
-    if np.any((x_m >= lo) & (x_m <= hi)):
+    inside = np.flatnonzero((x_m >= lo) & (x_m <= hi))
+    if inside.size and not np.any((inside > 0) & (inside < x_m.size - 1)):  # only a central difference's ends
+        t_m = wave.moving_average(t, m["window"])
+        return (f"no wave speed: the smoothed peak lay in the window x = [{lo:.3f}, {hi:.3f}] m only at its "
+                f"{'last' if inside[0] else 'first'} smoothed sample (t = {t_m[inside[0]]:.3f} s), where a central "
+                "difference needs one more on each side: a record that goes on longer (time.end) measures it")
+    if inside.size:
         return (f"no wave speed: the smoothed peak lay in the window x = [{lo:.3f}, {hi:.3f}] m, but every "
                 "speed there is void (a NaN crest position or amplitude inside its moving average)")
     last = x_p[np.isfinite(x_p)]
