@@ -415,6 +415,13 @@ def test_render_warns_of_unreadable_vtk_output_and_draws_from_run_h5(channel_run
     warned = [r for r in caplog.records if r.levelno == logging.WARNING and "could not be read" in r.getMessage()]
     assert len(warned) == 1 and "drawing from run.h5" in warned[0].getMessage()
     caplog.clear()
+    one = tmp_path / "one_piece_gone"  # VTK reads a master with a piece missing as 0 points, all ranks'
+    shutil.copytree(channel_run, one, ignore=shutil.ignore_patterns("*.png"))
+    (one / "vtk" / "step_00000010" / "piece_00000.vtu").unlink()
+    snap = render.load_snapshot(one)
+    assert snap.source == "run.h5:/snapshots/00000010" and len(snap.position) == 2000
+    assert "vtk/step_00000010.pvtu lacks its piece step_00000010/piece_00000.vtu" in caplog.text
+    caplog.clear()
     bare = tmp_path / "no_vtk"
     shutil.copytree(channel_run, bare, ignore=shutil.ignore_patterns("vtk", "*.png"))
     assert render.load_snapshot(bare).source.startswith("run.h5")

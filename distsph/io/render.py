@@ -26,7 +26,7 @@ import numpy as np
 from ..schema import ConfigError  # exit 2 from the CLI
 from .hdf5 import open_unlocked, snapshot_group
 from .layout import run_dir_problem
-from .vtk import read_pvd
+from .vtk import missing_pieces, read_pvd
 
 logger = logging.getLogger(__name__)
 
@@ -85,6 +85,9 @@ def _from_pvd(run_dir: Path, time: float | None) -> tuple[Snapshot, np.ndarray]:
     entries = read_pvd(run_dir / "vtk" / "run.pvd")
     times = np.array([t for t, _ in entries])
     chosen, name = entries[_nearest(times, time, warn=False)]
+    if name.endswith(".pvtu") and (gone := missing_pieces(run_dir / "vtk" / name)):
+        raise FileNotFoundError(f"vtk/{name} lacks its piece{'s' if len(gone) > 1 else ''} {', '.join(gone[:3])}"
+                                + (f" and {len(gone) - 3} more" if len(gone) > 3 else ""))
     mesh = pyvista.read(run_dir / "vtk" / name)
     n = mesh.n_points
     velocity = mesh.point_data["velocity"] if n else np.zeros((0, 3))

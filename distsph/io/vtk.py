@@ -141,6 +141,14 @@ def read_pvd(path: str | os.PathLike) -> list[tuple[float, str]]:
     return sorted(entries)
 
 
+def missing_pieces(pvtu: str | os.PathLike) -> list[str]:
+    """The ``<Piece Source>`` files of a ``.pvtu`` master that are not beside it (VTK reads such a master as
+    an empty mesh, with a warning of its own: its other pieces are dropped too)."""
+    pvtu = Path(pvtu)
+    sources = [p.get("Source") for p in ET.parse(pvtu).getroot().iter("Piece")]
+    return [s for s in sources if not (pvtu.parent / s).is_file()]
+
+
 class VTKSeriesWriter:
     """Write the ParaView time series of a run under ``RUN_DIR/vtk/``.
 
