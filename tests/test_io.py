@@ -293,6 +293,21 @@ def test_checkpoint_pieces_keep_and_rewrite(tmp_path):
                          config_toml="", max_piece_bytes=4096)
 
 
+def test_a_broken_checkpoint_does_not_push_a_complete_one_out(tmp_path):
+    """A restart skips a checkpoint with a piece missing and goes on from the one before; its next checkpoint
+    keeps that complete one as the second newest and drops the broken one (it dropped the complete one)."""
+    fields = scenario.all_particles(10)
+    for step in (1, 2):
+        write_checkpoint(tmp_path, world(), step=step, time=0.1 * step, fields=fields, scalars={},
+                         config_toml="x = 1", max_piece_bytes=scenario.MAX_PIECE)
+    next((tmp_path / "checkpoints" / "ckpt_00000002").glob("rank_00000_piece_*.h5")).unlink()
+    assert latest_checkpoint(tmp_path).name == "ckpt_00000001"  # what the restart goes on from
+    write_checkpoint(tmp_path, world(), step=3, time=0.3, fields=fields, scalars={}, config_toml="x = 1",
+                     max_piece_bytes=scenario.MAX_PIECE)
+    assert sorted(p.name for p in (tmp_path / "checkpoints").iterdir()) == ["ckpt_00000001", "ckpt_00000003"]
+    assert latest_checkpoint(tmp_path, before=3).name == "ckpt_00000001"
+
+
 def test_checkpoint_interrupted_leaves_previous_loadable(tmp_path, monkeypatch):
     fields = scenario.all_particles(0)
     write_checkpoint(tmp_path, world(), step=10, time=1.0, fields=fields, scalars={},

@@ -155,11 +155,15 @@ def _write_manifest(path: Path, n_ranks: int, pieces: list, info: dict) -> None:
 
 
 def _prune(root: Path, step: int, keep: int) -> None:
-    """Rank 0: keep the newest ``keep`` checkpoints up to ``step``; drop later ones and debris."""
+    """Rank 0: keep the newest ``keep`` complete checkpoints up to ``step``; drop later ones, incomplete ones
+    older than the newest (a restart skipped them: kept, they pushed a complete one out of the ``keep``)
+    and debris."""
     folders = sorted((p for p in root.iterdir() if p.is_dir() and _step_of(p) is not None),
                      key=_step_of, reverse=True)
     later = [p for p in folders if _step_of(p) > step]
-    older = [p for p in folders if _step_of(p) <= step][max(keep, 1):]
+    upto = [p for p in folders if _step_of(p) <= step]
+    broken = [p for p in upto[1:] if _incomplete(p) is not None]  # upto[0]: the one just written
+    older = [p for p in upto if p not in broken][max(keep, 1):] + broken
     debris = [p for p in root.glob(".tmp_*") if p.name != f".tmp_{step:08d}"]
     for folder in later + older + debris + list(root.glob(".old_*")):
         shutil.rmtree(folder, ignore_errors=True)
@@ -203,16 +207,21 @@ def latest_checkpoint(run_dir: str | os.PathLike, *, before: int | None = None) 
     folders = sorted((p for p in root.iterdir() if p.is_dir() and _step_of(p) is not None
                       and (before is None or _step_of(p) < before)), key=_step_of, reverse=True)
     for folder in folders:
-        try:
-            info = read_manifest(folder)
-        except (OSError, KeyError, ValueError) as exc:
-            logger.warning("skipping checkpoint %s: unreadable manifest (%s)", folder, exc)
-            continue
-        missing = [name for _, name, _ in info["pieces"] if not (folder / name).is_file()]
-        if not missing:
+        problem = _incomplete(folder)
+        if problem is None:
             return folder
-        logger.warning("skipping checkpoint %s: missing pieces %s", folder, missing)
+        logger.warning("skipping checkpoint %s: %s", folder, problem)
     return None
+
+
+def _incomplete(folder: Path) -> str | None:
+    """Why a checkpoint folder cannot be restarted from (its manifest unreadable, pieces missing), or None."""
+    try:
+        info = read_manifest(folder)
+    except (OSError, KeyError, ValueError) as exc:
+        return f"unreadable manifest ({exc})"
+    missing = [name for _, name, _ in info["pieces"] if not (folder / name).is_file()]
+    return f"missing pieces {missing}" if missing else None
 
 
 def read_checkpoint(path: str | os.PathLike, comm, *,
