@@ -225,6 +225,29 @@ def test_still_level_ignores_the_column_and_empty_cells(record_c2):
         wave.still_level(short, flat, length=0.4, margin=0.25)
 
 
+def test_a_run_without_surface_samples_is_a_clear_error(tmp_path):
+    """analyze of a run made with output.sample_interval = 0 (cases/still_water.toml): exit 2 naming the
+    setting, not a ValueError traceback; a run that stopped before its first sample says that."""
+    import h5py
+
+    from distsph import cli
+
+    for interval, said in ((0.0, r"its config.toml sets output.sample_interval = 0, sampling off: run the case "
+                                 r"with output.sample_interval > 0"),
+                           (0.033, r"the run stopped before its first sample")):
+        run = tmp_path / f"unsampled_{interval}"
+        run.mkdir()
+        (run / "config.toml").write_text(f"[output]\nsample_interval = {interval}\n")
+        with h5py.File(run / "run.h5", "w") as f:
+            f.create_group("meta")
+            if interval:
+                s = f.create_group("surface")
+                s["x"], s["time"], s["height"] = np.arange(3.0), np.zeros(0), np.zeros((0, 3))
+        with pytest.raises(ConfigError, match=r"run\.h5: no (/surface group|surface samples to analyse) \(" + said):
+            report.load_run(run)
+        assert cli.main(["analyze", str(run), "--out", str(tmp_path / "out")]) == 2
+
+
 def test_a_run_with_no_still_level_is_a_clear_error(tmp_path):
     """analyze of a record whose first sample has no surface away from the walls and the column: exit 2 naming
     the run, the tank and the column, not a traceback."""

@@ -40,7 +40,7 @@ def load_run(run_dir) -> dict:
         raise ConfigError(problem)
     with h5py.File(path, "r") as f:
         if "surface" not in f:
-            raise ValueError(f"{path}: no /surface group (was surface sampling on?)")
+            raise ConfigError(f"{path}: no /surface group ({_why_unsampled(run_dir)})")
         surf = f["surface"]
         run = {"name": run_dir.resolve().name, "dir": str(run_dir),
                "time": surf["time"][()].astype(float), "x": surf["x"][()].astype(float),
@@ -50,9 +50,22 @@ def load_run(run_dir) -> dict:
             run["gauges"] = {"x": f["gauges/x"][()].astype(float),
                              "height": f["gauges/height"][()].astype(float)}
     if run["time"].size == 0 or run["height"].shape != (run["time"].size, run["x"].size):
-        raise ValueError(f"{path}: /surface is empty or /surface/height is not (time, x) shaped")
+        why = _why_unsampled(run_dir) if run["time"].size == 0 else "/surface/height is not (time, x) shaped"
+        raise ConfigError(f"{path}: no surface samples to analyse ({why})")
     run["config"] = _parse_config(run["meta"].get("config_toml"), run_dir / "config.toml")
     return run
+
+
+def _why_unsampled(run_dir: Path) -> str:
+    """Why a run has no surface samples: its config.toml's output.sample_interval = 0, or it stopped first."""
+    try:
+        interval = tomllib.loads((run_dir / "config.toml").read_text())["output"]["sample_interval"]
+    except (OSError, KeyError, TypeError, tomllib.TOMLDecodeError):
+        interval = None
+    if interval == 0:
+        return ("its config.toml sets output.sample_interval = 0, sampling off: run the case with "
+                "output.sample_interval > 0, the paper's 0.033 s")
+    return "the run stopped before its first sample, or its samples were not written"
 
 
 def _attrs(node) -> dict:
