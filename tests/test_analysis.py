@@ -721,6 +721,21 @@ def test_fig5_marks_a_run_of_another_dam_break():
     assert acceptance.other_dam_breaks(runs) == set() and len(figures._fig5(runs).axes[0].lines) == 1
 
 
+def test_speeds_towards_plus_x_are_left_out_and_counted():
+    """A crest reflected from x = 0 back into the stretch runs towards +x: its speeds are not the wave's, so
+    they are left out of sigma_II and counted in the summary's message (pooled, one made sigma_II 1.77)."""
+    t = np.arange(90) * T_S
+    x_p = np.abs(1.5 - 1.2 * t)  # towards x = 0 at 1.2 m/s, reflected at t = 1.25 s
+    A = np.full(90, 0.02)
+    sp = wave.wave_speed(t, x_p, A, t_s=T_S, x_range=(0.0, 1.5), resample="fine")
+    assert sp.reversed > 0 and sp.t.size > 0 and np.all(sp.c > 0)
+    assert np.allclose(sp.c[sp.t < 0.8], 1.2)
+    said = report._reversed_words(sp)
+    assert said == (f"{sp.reversed} speeds towards +x left out (a wave reflected from x = 0 into the stretch, "
+                    "or a lost crest track)")
+    assert report._reversed_words(wave.wave_speed(t[:30], x_p[:30], A[:30], t_s=T_S, x_range=(0.0, 1.5))) == ""
+
+
 def test_a_record_between_the_filters_grid_times_is_told_to_resample_fine():
     """A 1 s record (30 samples): its 9 smoothed speeds lie between t = 0.347 and 0.611 s, none on the filter's
     grid (every 20 t_s = 0.66 s), so the report names the times of those in the window and --resample fine;
@@ -740,6 +755,7 @@ def test_a_record_between_the_filters_grid_times_is_told_to_resample_fine():
     assert "every speed there is void" in report._no_speed({"time": t}, m)
     m["x_range"] = (0.1, 0.4)  # the crest never reaches it
     assert "never lay in the window" in report._no_speed({"time": t}, m)
+    assert "with the peak at 0.852 m, its 20-sample average at 1.228 m)" in report._no_speed({"time": t}, m)
     m["A"], m["x_range"] = np.full(30, 0.02), (0.0, 1.23)  # reached at the last smoothed sample alone (1.2278 m)
     assert wave.wave_speed(t, x_p, m["A"], t_s=T_S, x_range=m["x_range"], resample="fine").t.size == 0
     said = report._no_speed({"time": t}, m)  # the default case's 1 s record (2 m tank): not called void

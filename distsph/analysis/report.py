@@ -292,7 +292,7 @@ def _speed_fields(s, depth: float, c0: float, model: str | None) -> dict:
     """
     a_h = s.A / depth
     law, per_sample = _law_fields(s.c, s.A, depth, c0, model)
-    return {"n_speeds": int(s.t.size), "resample": s.resample,
+    return {"n_speeds": int(s.t.size), "n_speeds_reversed": s.reversed, "resample": s.resample,
             "sigma_II": wave.sigma_II(s.c, s.A, depth, c0), "rms_c1": wave.rms_c1(s.c, s.A, depth, c0), **law,
             "mean_A_over_H": _mean(a_h), "A_over_H_range": _range(a_h),
             "speed_range_m_s": _range(s.c), "c_over_c0_range": _range(s.c / c0),
@@ -326,7 +326,7 @@ def remeasure_summary(s: dict, *, window: int, resample: str, stretch) -> tuple[
     short = short_record(s.get("t_end_s"), s.get("time_end_s", _end_in(s.get("message"))), s["t_s"], x_p,
                          window, x_range[0])
     none = "" if sp.t.size else f"no wave speed in x = [{x_range[0]:.3f}, {x_range[1]:.3f}] m"
-    message = "; ".join(v for v in (none, short) if v)
+    message = "; ".join(v for v in (none, _reversed_words(sp), short) if v)
     out = dict(s, **_clean(_speed_fields(sp, s["depth_used_m"], s["c0_m_s"], s.get("model"))), window_samples=window,
                x_range_m=list(x_range), message=message)
     return out, _summary_view(s, sp, t, A, window)
@@ -334,10 +334,17 @@ def remeasure_summary(s: dict, *, window: int, resample: str, stretch) -> tuple[
 
 def _speed_message(run: dict, m: dict) -> str:
     """Why a run has no speeds, or that its record stops before its ``time.end`` (``_short_record``)."""
-    short = _short_record(run, m)
+    short, back = _short_record(run, m), _reversed_words(m["speeds"])
     if m["speeds"].t.size:
-        return short
-    return "; ".join(v for v in (_no_speed(run, m), short) if v)
+        return "; ".join(v for v in (back, short) if v)
+    return "; ".join(v for v in (_no_speed(run, m), back, short) if v)
+
+
+def _reversed_words(speeds) -> str:
+    """What the series left out as running towards +x (wave.SpeedSeries.reversed), or ''."""
+    n = speeds.reversed
+    return (f"{n} speed{'s' if n > 1 else ''} towards +x left out (a wave reflected from x = 0 into the "
+            "stretch, or a lost crest track)") if n else ""
 
 
 def _short_record(run: dict, m: dict) -> str:
@@ -397,8 +404,10 @@ def _no_speed(run: dict, m: dict) -> str:
     if inside.size:
         return (f"no wave speed: the smoothed peak lay in the window x = [{lo:.3f}, {hi:.3f}] m, but every "
                 "speed there is void (a NaN crest position or amplitude inside its moving average)")
-    last = x_p[np.isfinite(x_p)]
+    last, smooth = x_p[np.isfinite(x_p)], x_m[np.isfinite(x_m)]
     where = f"{last[-1]:.3f} m" if last.size else "nowhere (no surface)"
+    if smooth.size:  # the window holds the smoothed peak, which lags the raw one
+        where += f", its {m['window']}-sample average at {smooth[-1]:.3f} m"
     return (f"no wave speed: the smoothed peak never lay in the window x = [{lo:.3f}, {hi:.3f}] m "
             f"(record ends at t = {t[-1]:.3f} s with the peak at {where})")
 

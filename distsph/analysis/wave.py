@@ -248,6 +248,8 @@ class SpeedSeries(NamedTuple):
     x: np.ndarray
     """smoothed peak positions at t_k [m]"""
     resample: str
+    reversed: int = 0
+    """speeds in the stretch towards +x (a wave reflected from x = 0, a lost track), left out of the series"""
     """'filter' (grid spacing window*t_s, the paper's) or 'fine' (every sample)"""
 
 
@@ -263,7 +265,9 @@ def wave_speed(time, x_p, A, *, t_s: float, window: int = 20, resample: str = "f
     paper's choice, about seven speeds per run) or kept at every smoothed
     sample (``"fine"``). Only points whose smoothed peak lies in
     ``x_range = (x_lo, x_hi)`` [m] are kept (the paper: [L - 9, L - 4]).
-    NaN samples void every speed whose window they touch.
+    NaN samples void every speed whose window they touch. A speed towards +x (c <= 0: a wave reflected
+    from x = 0 into the window, in a short tank or a long record) is left out and counted (``reversed``):
+    pooled, one such speed made sigma_II 1.77 of an SGN reference of the default case to t = 2.5 s.
     """
     if resample not in RESAMPLE_CHOICES:
         raise ValueError(f"wave_speed: resample must be one of {RESAMPLE_CHOICES} (got {resample!r})")
@@ -273,10 +277,12 @@ def wave_speed(time, x_p, A, *, t_s: float, window: int = 20, resample: str = "f
     keep = np.isfinite(c) & np.isfinite(a_c) & np.isfinite(x_c)
     if x_range is not None:
         keep &= (x_c >= x_range[0]) & (x_c <= x_range[1])
-    if np.any(c[keep] <= 0):
-        log.warning("wave_speed: %d speeds are not towards -x (reflected wave in the window?)",
-                    int(np.sum(c[keep] <= 0)))
-    return SpeedSeries(t_c[keep], c[keep], a_c[keep], x_c[keep], resample)
+    reverse = keep & (c <= 0)  # not the wave that runs towards x = 0: left out, counted
+    if np.any(reverse):
+        log.warning("wave_speed: %d speeds towards +x left out (a wave reflected in the window?)",
+                    int(np.sum(reverse)))
+    keep &= ~reverse
+    return SpeedSeries(t_c[keep], c[keep], a_c[keep], x_c[keep], resample, int(np.sum(reverse)))
 
 
 def moving_average(values, window: int):
