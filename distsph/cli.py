@@ -200,12 +200,13 @@ def info_lines(cfg) -> list[str]:
     levels, widths, layers = fill_text(cfg)
     dt = cfg.still_water_dt  # SCHEME.md cost model: dt ~ 0.2 h / c_s
     steps = math.ceil(cfg.time.end / dt)
-    # float32: shared fields (x 24, v 12, drho 4, mass 4, gid 4, G 12), cell-list keys/values (16) and
-    # the cell-sorted neighbour copies (x, v, drho, mass, G: 56) per slot (one slot per particle on one
-    # rank: periodic y needs no images), owned-only fields (v0, drho0, acc, ddrho: 32); the cell bounds
-    # (4 B per cell) come on top (measured on an H200 at n_y = 5: 175 B steady and peak;
-    # benchmarks/results/gpu_notes.md)
-    per = 60 + 16 + 56 + 32
+    # with s = 4 B (float32) or 8 B (float64) a scalar: shared fields (x 24, v 3s, drho s, mass s, gid 4,
+    # G 3s), cell-list keys/values (16) and the cell-sorted neighbour copies (x 24, v, drho, mass, G: 8s)
+    # per slot (one slot per particle on one rank: periodic y needs no images), owned-only fields (v0,
+    # drho0, acc, ddrho: 8s): 164 B in float32, 260 B in float64; the cell bounds (4 B per cell) come on
+    # top (measured in float32 on an H200 at n_y = 5: 175 B steady and peak; benchmarks/results/gpu_notes.md)
+    s = 4 if cfg.numerics.precision == "float32" else 8
+    per = (28 + 8 * s) + 16 + (24 + 8 * s) + 8 * s
     return [
         f"case            {cfg.case.name}",
         f"delta           {cfg.resolution.delta * 1e3:.4g} mm   dx = {cfg.dx * 1e3:.4g} mm   h = {cfg.h * 1e3:.4g} mm",

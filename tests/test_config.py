@@ -406,6 +406,19 @@ def test_a_soliton_cut_by_its_blocks_end_is_advised_against(x0, end, share):
         assert not [n for n in load_case(ROOT / "cases" / shipped).advisories() if "soliton" in n]
 
 
+def test_info_estimates_memory_by_precision():
+    """distsph info's bytes per particle follow numerics.precision (a float64 scalar doubles v, drho, mass, G
+    and the integrator's fields: 260 B against 164 B; the CPU state measured 195 against 122 B, 1.60 times)."""
+    from distsph.cli import info_lines
+
+    def per_particle(precision):
+        cfg = load_case(ROOT / "cases" / "default.toml", [f'numerics.precision="{precision}"'])
+        (line,) = [ln for ln in info_lines(cfg) if ln.startswith("memory ")]
+        return int(line.split("(~")[1].split(" B/particle")[0])
+
+    assert per_particle("float32") == 164 and per_particle("float64") == 260
+
+
 def test_a_lattice_too_coarse_for_its_blocks_is_advised_against():
     """A block filled more than 10 % off its asked top or width (a 0.5 m delta in a 0.8 m tank: 4 particles,
     the ambient water's top at +90 %) is named, with the setting to lower; the tests' dam break is not."""
