@@ -38,6 +38,18 @@ def not_a_run(run_dir: Path) -> str | None:
     return None
 
 
+def _model(run_dir: Path) -> str | None:
+    """run.h5 /meta model ("SGN" for distsph reference; SPH runs write none), None without one."""
+    import h5py
+
+    try:
+        with h5py.File(run_dir / "run.h5", "r") as f:
+            value = f["meta"].attrs.get("model")
+    except (OSError, KeyError):
+        return None
+    return value.decode() if isinstance(value, bytes) else value
+
+
 def check_restart(cfg: Config, run_dir: Path) -> None:
     """Raise ConfigError if ``cfg`` (RUN_DIR's config.toml with the call's --set items) may not continue
     RUN_DIR's newest checkpoint: a key outside RESTART_KEYS changed, ``time.end`` was moved to before the
@@ -46,6 +58,10 @@ def check_restart(cfg: Config, run_dir: Path) -> None:
     from .io.checkpoint import latest_checkpoint, read_manifest
 
     folder = latest_checkpoint(run_dir)
+    if folder is None and _model(run_dir) == "SGN":
+        raise ConfigError(f"--restart {run_dir}: an SGN reference (distsph reference), which keeps no checkpoint: "
+                          "make it again with distsph reference CASE ... --overwrite --out " + str(run_dir) +
+                          " (its config.toml holds the case it was made from)")
     if folder is None:
         raise ConfigError(f"--restart {run_dir}: no complete checkpoint in {run_dir / 'checkpoints'} (the run "
                           f"stopped before its first): start it again with distsph run {run_dir / 'config.toml'} "

@@ -46,7 +46,7 @@ def test_the_solitary_wave_keeps_its_speed_and_shape(a_over_h):
     assert np.max(np.abs(rec[-1] - exact)) < 0.03 * A
 
 
-def test_the_reference_run_is_read_by_the_analysis(tmp_path):
+def test_the_reference_run_is_read_by_the_analysis(tmp_path, capsys):
     cfg = tank(domain={"length": 3.13, "height": 0.3, "n_y": 1}, physics={"depth": H},
                fluid=[{"x": [0.0, 3.0], "z": [0.0, H]}, {"x": [3.0, 3.13], "z": [0.0, 0.17]}],
                time={"end": 2.5}, output={"interval": 0.0, "sample_interval": 0.033, "gauges": [1.13]})
@@ -62,6 +62,12 @@ def test_the_reference_run_is_read_by_the_analysis(tmp_path):
     assert np.all(m["speeds"].c > m["c0"])
     summary = report.summarize(run, m)
     assert json.loads(json.dumps(summary))["devices"] == "numpy (SGN)" and summary["model"] == "SGN"
+    from distsph import cli  # a reference keeps no checkpoint: --restart says so, not "run it with --overwrite"
+
+    assert cli.main(["run", "--restart", str(tmp_path / "sgn")]) == 2
+    said = capsys.readouterr().err
+    assert "an SGN reference (distsph reference), which keeps no checkpoint: make it again with distsph " \
+           "reference CASE" in said and "distsph run" not in said
 
 
 def test_dry_cells_are_refused():
