@@ -150,7 +150,12 @@ def cmd_run(args) -> int:
     if args.restart:
         from .restart import check_restart
 
-        check_restart(cfg, args.restart)  # the checkpoint's case, a later time.end, max_steps not reached
+        if done := check_restart(cfg, args.restart):  # the checkpoint's case, a later time.end, max_steps
+            from .decomp.distributor import launcher_rank
+
+            if launcher_rank() == 0:
+                print(f"distsph: {done}", file=sys.stderr)
+            return 0
     from .runtime import init_warp
 
     init_warp()

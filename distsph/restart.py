@@ -50,11 +50,12 @@ def _model(run_dir: Path) -> str | None:
     return value.decode() if isinstance(value, bytes) else value
 
 
-def check_restart(cfg: Config, run_dir: Path) -> None:
+def check_restart(cfg: Config, run_dir: Path) -> str | None:
     """Raise ConfigError if ``cfg`` (RUN_DIR's config.toml with the call's --set items) may not continue
     RUN_DIR's newest checkpoint: a key outside RESTART_KEYS changed, ``time.end`` was moved to before the
     checkpoint, or ``time.max_steps`` (counted from t = 0) is already reached. A finished run restarted
-    as it was passes (nothing is left to do)."""
+    as it was returns what to say instead of running (nothing is left to do: a batch script may resubmit
+    it; a session run anyway rewrote run.h5's /meta for 0 steps)."""
     from .io.checkpoint import latest_checkpoint, read_manifest
 
     folder = latest_checkpoint(run_dir)
@@ -82,6 +83,10 @@ def check_restart(cfg: Config, run_dir: Path) -> None:
         raise ConfigError(f"--restart {run_dir}: time.max_steps = {cfg.time.max_steps} is already reached "
                           f"({at}; max_steps counts from t = 0): add --set time.max_steps=0 (no limit) or a "
                           "larger one")
+    if info["time"] >= cfg.time.end * (1 - 1e-12):  # driver.Run._reached_end of the checkpoint
+        return (f"--restart {run_dir}: the run already reached time.end = {cfg.time.end:g} s ({at}): nothing "
+                "to run, nothing written; --set time.end=T continues it to a later T")
+    return None
 
 
 def _changed(old: Config, new: Config) -> list[str]:

@@ -242,7 +242,13 @@ def test_restart_of_a_finished_run_writes_nothing_twice(runs64, tmp_path):
     run = tmp_path / "again"
     shutil.copytree(runs64["half"], run)
     before = pvd_files(run)
-    restart(run)  # nothing left to do: t >= time.end already
+    with h5py.File(run / "run.h5") as f:
+        meta = dict(f["meta"].attrs)
+    proc = restart(run)  # nothing left to do: t >= time.end already
+    assert proc.stderr.count("the run already reached time.end = ") == 1  # said once, by rank 0
+    assert "nothing to run, nothing written; --set time.end=T continues it" in proc.stderr
+    with h5py.File(run / "run.h5") as f:  # /meta as the run left it (a 0-step session rewrote it)
+        assert {k: str(v) for k, v in f["meta"].attrs.items()} == {k: str(v) for k, v in meta.items()}
     assert pvd_files(run) == before
     assert_each_written_once(run)
     assert_outputs_listed_once(run)
