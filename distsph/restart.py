@@ -58,7 +58,7 @@ def check_restart(cfg: Config, run_dir: Path) -> str | None:
     it; a session run anyway rewrote run.h5's /meta for 0 steps)."""
     from .io.checkpoint import latest_checkpoint, read_manifest
 
-    folder = latest_checkpoint(run_dir)
+    folder = latest_checkpoint(run_dir, warn=False)  # the run's own search says what it skips, once
     if folder is None and _model(run_dir) == "SGN":
         raise ConfigError(f"--restart {run_dir}: an SGN reference (distsph reference), which keeps no checkpoint: "
                           "make it again with distsph reference CASE ... --overwrite --out " + str(run_dir) +

@@ -293,6 +293,17 @@ def test_checkpoint_pieces_keep_and_rewrite(tmp_path):
                          config_toml="", max_piece_bytes=4096)
 
 
+class _Collect(logging.Handler):
+    """The messages a logger emits, whatever pytest's capture does."""
+
+    def __init__(self):
+        super().__init__(logging.DEBUG)
+        self.lines = []
+
+    def emit(self, record):
+        self.lines.append(record.getMessage())
+
+
 def test_a_broken_checkpoint_does_not_push_a_complete_one_out(tmp_path):
     """A restart skips a checkpoint with a piece missing and goes on from the one before; its next checkpoint
     keeps that complete one as the second newest and drops the broken one (it dropped the complete one)."""
@@ -302,6 +313,13 @@ def test_a_broken_checkpoint_does_not_push_a_complete_one_out(tmp_path):
                          config_toml="x = 1", max_piece_bytes=scenario.MAX_PIECE)
     next((tmp_path / "checkpoints" / "ckpt_00000002").glob("rank_00000_piece_*.h5")).unlink()
     assert latest_checkpoint(tmp_path).name == "ckpt_00000001"  # what the restart goes on from
+    logging.getLogger("distsph.io.checkpoint").addHandler(said := _Collect())
+    try:  # the restart's check, before logging is set up, is quiet: the run's own search says it, once
+        assert latest_checkpoint(tmp_path, warn=False).name == "ckpt_00000001" and said.lines == []
+        latest_checkpoint(tmp_path)
+        assert len(said.lines) == 1 and "skipping checkpoint" in said.lines[0] and "missing pieces" in said.lines[0]
+    finally:
+        logging.getLogger("distsph.io.checkpoint").removeHandler(said)
     write_checkpoint(tmp_path, world(), step=3, time=0.3, fields=fields, scalars={}, config_toml="x = 1",
                      max_piece_bytes=scenario.MAX_PIECE)
     assert sorted(p.name for p in (tmp_path / "checkpoints").iterdir()) == ["ckpt_00000001", "ckpt_00000003"]

@@ -194,12 +194,15 @@ def _scalar(dataset: h5py.Dataset):
     return value.item() if dataset.shape == () else value
 
 
-def latest_checkpoint(run_dir: str | os.PathLike, *, before: int | None = None) -> Path | None:
+def latest_checkpoint(run_dir: str | os.PathLike, *, before: int | None = None,
+                      warn: bool = True) -> Path | None:
     """Return the newest complete ``RUN_DIR/checkpoints/ckpt_*`` folder (of a step under
     ``before`` where given), or None.
 
     Ignores ``.tmp_*`` folders and folders whose manifest or pieces are missing or
-    unreadable. Local (no communication): call it on one rank and broadcast, or on all.
+    unreadable (each skipped one warned of, unless ``warn`` is False: the restart's check
+    before the logging is set up, on every rank, which the run's own search says again).
+    Local (no communication): call it on one rank and broadcast, or on all.
     """
     root = Path(run_dir) / "checkpoints"
     if not root.is_dir():
@@ -210,7 +213,8 @@ def latest_checkpoint(run_dir: str | os.PathLike, *, before: int | None = None) 
         problem = _incomplete(folder)
         if problem is None:
             return folder
-        logger.warning("skipping checkpoint %s: %s", folder, problem)
+        if warn:
+            logger.warning("skipping checkpoint %s: %s", folder, problem)
     return None
 
 
