@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from distsph.analysis import acceptance, figures, report, settling, synthetic, wave
+from distsph.analysis import acceptance, figures, messages, report, settling, synthetic, wave
 from distsph.schema import ConfigError
 
 H, L, DELTA, DX, T_S, G = 0.103, 10.13, 0.005, 0.0019555, 0.033, 9.81
@@ -730,10 +730,10 @@ def test_speeds_towards_plus_x_are_left_out_and_counted():
     sp = wave.wave_speed(t, x_p, A, t_s=T_S, x_range=(0.0, 1.5), resample="fine")
     assert sp.reversed > 0 and sp.t.size > 0 and np.all(sp.c > 0)
     assert np.allclose(sp.c[sp.t < 0.8], 1.2)
-    said = report._reversed_words(sp)
+    said = messages.reversed_words(sp)
     assert said == (f"{sp.reversed} speeds towards +x left out (a wave reflected from x = 0 into the stretch, "
                     "or a lost crest track)")
-    assert report._reversed_words(wave.wave_speed(t[:30], x_p[:30], A[:30], t_s=T_S, x_range=(0.0, 1.5))) == ""
+    assert messages.reversed_words(wave.wave_speed(t[:30], x_p[:30], A[:30], t_s=T_S, x_range=(0.0, 1.5))) == ""
 
 
 def test_a_record_between_the_filters_grid_times_is_told_to_resample_fine():
@@ -746,19 +746,19 @@ def test_a_record_between_the_filters_grid_times_is_told_to_resample_fine():
     m = {"x_p": x_p, "A": A, "window": 20, "x_range": (0.5, 1.5), "params": {"t_s": T_S},
          "speeds": wave.wave_speed(t, x_p, A, t_s=T_S, x_range=(0.5, 1.5))}
     assert m["speeds"].t.size == 0
-    message = report._no_speed({"time": t}, m)
+    message = messages.no_speed({"time": t}, m)
     assert "the smoothed speeds in the window x = [0.500, 1.500] m lie at t = 0.446 to 0.611 s" in message
     assert "every 0.660 s" in message and "--resample fine" in message
     fine = wave.wave_speed(t, x_p, A, t_s=T_S, x_range=(0.5, 1.5), resample="fine")
     assert fine.t.size == 6 and np.allclose(fine.c, 1.2)  # what the remedy gives: t = 0.446 to 0.611 s
     m["A"] = np.full(30, np.nan)  # no amplitude anywhere: every speed void, fine or not
-    assert "every speed there is void" in report._no_speed({"time": t}, m)
+    assert "every speed there is void" in messages.no_speed({"time": t}, m)
     m["x_range"] = (0.1, 0.4)  # the crest never reaches it
-    assert "never lay in the window" in report._no_speed({"time": t}, m)
-    assert "with the peak at 0.852 m, its 20-sample average at 1.228 m)" in report._no_speed({"time": t}, m)
+    assert "never lay in the window" in messages.no_speed({"time": t}, m)
+    assert "with the peak at 0.852 m, its 20-sample average at 1.228 m)" in messages.no_speed({"time": t}, m)
     m["A"], m["x_range"] = np.full(30, 0.02), (0.0, 1.23)  # reached at the last smoothed sample alone (1.2278 m)
     assert wave.wave_speed(t, x_p, m["A"], t_s=T_S, x_range=m["x_range"], resample="fine").t.size == 0
-    said = report._no_speed({"time": t}, m)  # the default case's 1 s record (2 m tank): not called void
+    said = messages.no_speed({"time": t}, m)  # the default case's 1 s record (2 m tank): not called void
     assert ("the smoothed peak lay in the window x = [0.000, 1.230] m only at its last smoothed sample "
             "(t = 0.643 s), where a central difference needs one more on each side: a record that goes on longer "
             "(time.end) measures it") in said

@@ -58,11 +58,9 @@ def load_run(run_dir) -> dict:
 
 def _why_unsampled(run_dir: Path) -> str:
     """Why a run has no surface samples: its config.toml's output.sample_interval = 0, or it stopped first."""
-    try:
-        interval = tomllib.loads((run_dir / "config.toml").read_text())["output"]["sample_interval"]
-    except (OSError, KeyError, TypeError, tomllib.TOMLDecodeError):
-        interval = None
-    if interval == 0:
+    from ..io.layout import output_settings
+
+    if output_settings(run_dir).get("sample_interval") == 0:
         return ("its config.toml sets output.sample_interval = 0, sampling off: run the case with "
                 "output.sample_interval > 0, the paper's 0.033 s")
     return "the run stopped before its first sample, or its samples were not written"

@@ -16,7 +16,8 @@ SGN reference of the same dam break among the runs, an SPH summary's
 ``vs_sgn`` is its deviation less the SGN's, the scheme's own error (settling.py).
 This module measures and writes the JSON, and reads earlier summaries back;
 a run's record is read by :mod:`record`, the figures are drawn by
-:mod:`figures`, the Markdown by :mod:`markdown`.
+:mod:`figures`, the Markdown by :mod:`markdown`, what a run says of its
+speeds (the summary's message) by :mod:`messages`.
 """
 
 from __future__ import annotations
@@ -24,7 +25,6 @@ from __future__ import annotations
 import json
 import logging
 import math
-import re
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -32,9 +32,10 @@ import numpy as np
 
 from ..geometry import end_gap
 from . import wave
-from .record import config_value, load_run, run_parameters
+from .record import load_run, run_parameters
 from .figures import run_figures, study_figures
 from .markdown import report_markdown
+from .messages import end_in, reversed_words, short_record, speed_message, time_end
 from .settling import pair_with_sgn
 
 log = logging.getLogger(__name__)
@@ -131,7 +132,7 @@ def measure_run(run: dict, *, window: int = 20, resample: str = "filter", t_fit:
     its proportions of a tank shorter than 9 m).
     """
     p = run_parameters(run)
-    _check_column_side(run["name"], p)
+    _check_column_side(run["name"], p["column_x"], p["length"])
     try:
         level = wave.still_level(run["x"], run["height"][0], length=p["length"], column_width=p["column_width"])
     except ValueError as exc:  # a first sample with no surface away from the walls and the column
@@ -163,15 +164,15 @@ def measure_run(run: dict, *, window: int = 20, resample: str = "filter", t_fit:
             "peak": {"refine": str(refine), "follow_m": follow}}
 
 
-def _check_column_side(name: str, p: dict) -> None:
-    """A ConfigError unless the record's dam-break column, if it has one, stands in the tank's right-hand half.
+def _check_column_side(name: str, span, length: float) -> None:
+    """A ConfigError unless the dam-break column's x range ``span`` [m] (None: no column) stands in the
+    right-hand half of the ``length`` [m] tank.
 
     Every measure here follows a wave travelling towards -x from a column at x = L (cases/solitary_base.toml):
     the still level leaves out the cells beside x = L, the stretch is counted from x = L and speeds towards
     -x are the positive ones. A column at x = 0 sends its wave towards +x, which would be measured as noise
     with a warning, so it is refused by name, with the mirrored case that analyze can measure.
     """
-    span, length = p.get("column_x"), p["length"]
     if span is None or sum(span) >= length:  # its middle in the right-hand half
         return
     from ..schema import ConfigError
@@ -188,7 +189,7 @@ def _check_summary_side(s: dict, t, x_p) -> None:
     2026-12-25) from its crest track, a ConfigError where the first quarter of it runs towards +x (a left-hand
     column's wave; a quarter, so that a wave reflected at x = 0 later in a long record does not count)."""
     if "column_x_m" in s:
-        return _check_column_side(s["name"], {"column_x": s["column_x_m"], "length": s["length"]})
+        return _check_column_side(s["name"], s["column_x_m"], s["length"])
     finite = np.flatnonzero(np.isfinite(x_p))
     if finite.size < 4:
         return
@@ -230,9 +231,9 @@ def summarize(run: dict, m: dict) -> dict:
            "level_minus_depth_m": m["level"] - p["depth"], "c0_m_s": c0,
            "shape_fit": m["shape"]._asdict(),
            "trailing_depression": None if m["depression"] is None else m["depression"]._asdict(),
-           "t_end_s": float(run["time"][-1]) if run["time"].size else None, "time_end_s": _time_end(run),
+           "t_end_s": float(run["time"][-1]) if run["time"].size else None, "time_end_s": time_end(run),
            "track": {"t_s": m["t"].tolist(), "x_p_m": m["x_p"].tolist(), "A_m": m["A"].tolist()},
-           "peak_tracking": m["peak"], "message": _speed_message(run, m),
+           "peak_tracking": m["peak"], "message": speed_message(run, m),
            "model": model, "scheme": scheme_of(run["config"]), "gauges": _gauge_rows(run, m)}
     out.update({k: p[k] for k in ("delta", "dx", "length", "t_s", "depth_nominal", "depth_filled",
                                   "column_height", "column_filled", "column_width_filled")})
@@ -323,93 +324,13 @@ def remeasure_summary(s: dict, *, window: int, resample: str, stretch) -> tuple[
     _check_summary_side(s, t, x_p)
     x_range = _x_range(s["length"], stretch)
     sp = wave.wave_speed(t, x_p, A, t_s=s["t_s"], window=window, resample=resample, x_range=x_range)
-    short = short_record(s.get("t_end_s"), s.get("time_end_s", _end_in(s.get("message"))), s["t_s"], x_p,
+    short = short_record(s.get("t_end_s"), s.get("time_end_s", end_in(s.get("message"))), s["t_s"], x_p,
                          window, x_range[0])
     none = "" if sp.t.size else f"no wave speed in x = [{x_range[0]:.3f}, {x_range[1]:.3f}] m"
-    message = "; ".join(v for v in (none, _reversed_words(sp), short) if v)
+    message = "; ".join(v for v in (none, reversed_words(sp), short) if v)
     out = dict(s, **_clean(_speed_fields(sp, s["depth_used_m"], s["c0_m_s"], s.get("model"))), window_samples=window,
                x_range_m=list(x_range), message=message)
     return out, _summary_view(s, sp, t, A, window)
-
-
-def _speed_message(run: dict, m: dict) -> str:
-    """Why a run has no speeds, or that its record stops before its ``time.end`` (``_short_record``)."""
-    short, back = _short_record(run, m), _reversed_words(m["speeds"])
-    if m["speeds"].t.size:
-        return "; ".join(v for v in (back, short) if v)
-    return "; ".join(v for v in (_no_speed(run, m), back, short) if v)
-
-
-def _reversed_words(speeds) -> str:
-    """What the series left out as running towards +x (wave.SpeedSeries.reversed), or ''."""
-    n = speeds.reversed
-    return (f"{n} speed{'s' if n > 1 else ''} towards +x left out (a wave reflected from x = 0 into the "
-            "stretch, or a lost crest track)") if n else ""
-
-
-def _short_record(run: dict, m: dict) -> str:
-    """:func:`short_record` of a loaded run and its measurement."""
-    t = run["time"]
-    return short_record(float(t[-1]) if t.size else None, _time_end(run), m["params"]["t_s"], m["x_p"],
-                        m["window"], m["x_range"][0])
-
-
-def short_record(t_last, end, t_s: float, x_p, window: int, lo: float) -> str:
-    """'' unless the record ends at ``t_last`` [s] before the config's ``time.end`` ``end`` [s] (a run
-    stopped early; None: not known); else whether the stretch's speeds are all in it: the smoothed crest
-    (the speeds' moving average of ``window`` samples of ``x_p``) has passed the stretch's far end
-    x = ``lo`` [m] before the record ends, or it has not and later speeds are missing."""
-    if not isinstance(end, (int, float)) or t_last is None or t_last >= end - 1.5 * t_s:
-        return ""
-    x_m = wave.moving_average(np.asarray(x_p, dtype=float), window)  # empty for a record shorter than it
-    x_m = x_m[np.isfinite(x_m)]
-    done = x_m.size and x_m[-1] < lo
-    tail = (f"its stretch is complete: the smoothed crest had passed it (x = {x_m[-1]:.3f} m < {lo:.3f} m)"
-            if done else "its stretch is cut short: the smoothed crest had not passed x = "
-            f"{lo:.3f} m, so later speeds are missing")
-    return f"the record ends at t = {t_last:.3f} s, before time.end = {end:g} s; {tail}"
-
-
-def _time_end(run: dict):
-    end = config_value(run["config"], "time", "end")
-    return float(end) if isinstance(end, (int, float)) else None
-
-
-def _end_in(message: str | None):
-    """time.end [s] as a summary older than its ``time_end_s`` field said it in its message, else None."""
-    found = re.search(r"before time\.end = ([0-9.eE+-]+) s", message or "")
-    return float(found.group(1)) if found else None
-
-
-def _no_speed(run: dict, m: dict) -> str:
-    t, x_p = run["time"], m["x_p"]
-    lo, hi = m["x_range"]
-    if t.size < m["window"] + 2:
-        return (f"no wave speed: {t.size} sample{'' if t.size == 1 else 's'}, fewer than the {m['window']}-sample "
-                "moving average needs (+2 for central differences)")
-    fine = wave.wave_speed(t, x_p, m["A"], t_s=m["params"]["t_s"], window=m["window"], resample="fine",
-                           x_range=(lo, hi))
-    if fine.t.size and m["speeds"].resample == "filter":
-        step = m["window"] * m["params"]["t_s"]
-        return (f"no wave speed: the smoothed speeds in the window x = [{lo:.3f}, {hi:.3f}] m lie at t = "
-                f"{fine.t[0]:.3f} to {fine.t[-1]:.3f} s, where the filter's grid (every {step:.3f} s) "
-                f"has none; --resample fine keeps every smoothed sample")
-    x_m = wave.moving_average(x_p, m["window"])
-    inside = np.flatnonzero((x_m >= lo) & (x_m <= hi))
-    if inside.size and not np.any((inside > 0) & (inside < x_m.size - 1)):  # only a central difference's ends
-        t_m = wave.moving_average(t, m["window"])
-        return (f"no wave speed: the smoothed peak lay in the window x = [{lo:.3f}, {hi:.3f}] m only at its "
-                f"{'last' if inside[0] else 'first'} smoothed sample (t = {t_m[inside[0]]:.3f} s), where a central "
-                "difference needs one more on each side: a record that goes on longer (time.end) measures it")
-    if inside.size:
-        return (f"no wave speed: the smoothed peak lay in the window x = [{lo:.3f}, {hi:.3f}] m, but every "
-                "speed there is void (a NaN crest position or amplitude inside its moving average)")
-    last, smooth = x_p[np.isfinite(x_p)], x_m[np.isfinite(x_m)]
-    where = f"{last[-1]:.3f} m" if last.size else "nowhere (no surface)"
-    if smooth.size:  # the window holds the smoothed peak, which lags the raw one
-        where += f", its {m['window']}-sample average at {smooth[-1]:.3f} m"
-    return (f"no wave speed: the smoothed peak never lay in the window x = [{lo:.3f}, {hi:.3f}] m "
-            f"(record ends at t = {t[-1]:.3f} s with the peak at {where})")
 
 
 def _mean(v) -> float:

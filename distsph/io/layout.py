@@ -23,12 +23,19 @@ def run_dir_problem(run_dir: Path, files: tuple[str, ...]) -> str | None:
     return None
 
 
-def _why_absent(run_dir: Path, files: tuple[str, ...]) -> str:
-    """The run's own config.toml switched the output off, or the run stopped before writing it."""
+def output_settings(run_dir: Path) -> dict:
+    """The ``[output]`` table of a run's own config.toml, {} where it has none or cannot be read (what a
+    command says of a file the run did not write)."""
     try:
         output = tomllib.loads((run_dir / "config.toml").read_text()).get("output", {})
     except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError):
-        output = {}
+        return {}
+    return output if isinstance(output, dict) else {}
+
+
+def _why_absent(run_dir: Path, files: tuple[str, ...]) -> str:
+    """The run's own config.toml switched the output off, or the run stopped before writing it."""
+    output = output_settings(run_dir)
     off = [f"output.{key} = false" for key, name in (("hdf5", "run.h5"), ("vtk", "vtk/run.pvd"))
            if name in files and output.get(key) is False]
     if off and len(off) == len(files):

@@ -1,0 +1,98 @@
+"""What a measured run says about its speeds (``distsph analyze``'s messages; SCHEME.md, "Wave analysis").
+
+Why a run has no or few speeds, that its record stops before its ``time.end``, and which speeds the series
+left out: the summary's ``message`` and the report's line under its table. Pure functions of a loaded run
+(:func:`record.load_run`) and its measurement (:func:`report.measure_run`); lengths in m, times in s.
+"""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+
+from . import wave
+from .record import config_value
+
+
+def speed_message(run: dict, m: dict) -> str:
+    """Why a run has no speeds, or that its record stops before its ``time.end`` (``short_record_of``)."""
+    short, back = short_record_of(run, m), reversed_words(m["speeds"])
+    if m["speeds"].t.size:
+        return "; ".join(v for v in (back, short) if v)
+    return "; ".join(v for v in (no_speed(run, m), back, short) if v)
+
+
+def reversed_words(speeds) -> str:
+    """What the series left out as running towards +x (wave.SpeedSeries.reversed), or ''."""
+    n = speeds.reversed
+    return (f"{n} speed{'s' if n > 1 else ''} towards +x left out (a wave reflected from x = 0 into the "
+            "stretch, or a lost crest track)") if n else ""
+
+
+def short_record_of(run: dict, m: dict) -> str:
+    """:func:`short_record` of a loaded run and its measurement."""
+    t = run["time"]
+    return short_record(float(t[-1]) if t.size else None, time_end(run), m["params"]["t_s"], m["x_p"],
+                        m["window"], m["x_range"][0])
+
+
+def short_record(t_last, end, t_s: float, x_p, window: int, lo: float) -> str:
+    """'' unless the record ends at ``t_last`` [s] before the config's ``time.end`` ``end`` [s] (a run
+    stopped early; None: not known); else whether the stretch's speeds are all in it: the smoothed crest
+    (the speeds' moving average of ``window`` samples of ``x_p``) has passed the stretch's far end
+    x = ``lo`` [m] before the record ends, or it has not and later speeds are missing."""
+    if not isinstance(end, (int, float)) or t_last is None or t_last >= end - 1.5 * t_s:
+        return ""
+    x_m = wave.moving_average(np.asarray(x_p, dtype=float), window)  # empty for a record shorter than it
+    x_m = x_m[np.isfinite(x_m)]
+    done = x_m.size and x_m[-1] < lo
+    tail = (f"its stretch is complete: the smoothed crest had passed it (x = {x_m[-1]:.3f} m < {lo:.3f} m)"
+            if done else "its stretch is cut short: the smoothed crest had not passed x = "
+            f"{lo:.3f} m, so later speeds are missing")
+    return f"the record ends at t = {t_last:.3f} s, before time.end = {end:g} s; {tail}"
+
+
+def time_end(run: dict):
+    """The run's ``time.end`` [s] as its config says it, None where the record has none."""
+    end = config_value(run["config"], "time", "end")
+    return float(end) if isinstance(end, (int, float)) else None
+
+
+def end_in(message: str | None):
+    """time.end [s] as a summary older than its ``time_end_s`` field said it in its message, else None."""
+    found = re.search(r"before time\.end = ([0-9.eE+-]+) s", message or "")
+    return float(found.group(1)) if found else None
+
+
+def no_speed(run: dict, m: dict) -> str:
+    """Why the measurement ``m`` holds no speed: too few samples, speeds between the filter's grid times, the
+    smoothed crest at the window's edge alone, void speeds, or a crest that never reached the window."""
+    t, x_p = run["time"], m["x_p"]
+    lo, hi = m["x_range"]
+    if t.size < m["window"] + 2:
+        return (f"no wave speed: {t.size} sample{'' if t.size == 1 else 's'}, fewer than the {m['window']}-sample "
+                "moving average needs (+2 for central differences)")
+    fine = wave.wave_speed(t, x_p, m["A"], t_s=m["params"]["t_s"], window=m["window"], resample="fine",
+                           x_range=(lo, hi))
+    if fine.t.size and m["speeds"].resample == "filter":
+        step = m["window"] * m["params"]["t_s"]
+        return (f"no wave speed: the smoothed speeds in the window x = [{lo:.3f}, {hi:.3f}] m lie at t = "
+                f"{fine.t[0]:.3f} to {fine.t[-1]:.3f} s, where the filter's grid (every {step:.3f} s) "
+                f"has none; --resample fine keeps every smoothed sample")
+    x_m = wave.moving_average(x_p, m["window"])
+    inside = np.flatnonzero((x_m >= lo) & (x_m <= hi))
+    if inside.size and not np.any((inside > 0) & (inside < x_m.size - 1)):  # only a central difference's ends
+        t_m = wave.moving_average(t, m["window"])
+        return (f"no wave speed: the smoothed peak lay in the window x = [{lo:.3f}, {hi:.3f}] m only at its "
+                f"{'last' if inside[0] else 'first'} smoothed sample (t = {t_m[inside[0]]:.3f} s), where a central "
+                "difference needs one more on each side: a record that goes on longer (time.end) measures it")
+    if inside.size:
+        return (f"no wave speed: the smoothed peak lay in the window x = [{lo:.3f}, {hi:.3f}] m, but every "
+                "speed there is void (a NaN crest position or amplitude inside its moving average)")
+    last, smooth = x_p[np.isfinite(x_p)], x_m[np.isfinite(x_m)]
+    where = f"{last[-1]:.3f} m" if last.size else "nowhere (no surface)"
+    if smooth.size:  # the window holds the smoothed peak, which lags the raw one
+        where += f", its {m['window']}-sample average at {smooth[-1]:.3f} m"
+    return (f"no wave speed: the smoothed peak never lay in the window x = [{lo:.3f}, {hi:.3f}] m "
+            f"(record ends at t = {t[-1]:.3f} s with the peak at {where})")
