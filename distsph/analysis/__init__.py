@@ -1,12 +1,14 @@
 """Wave analysis of the sampled free surface (SCHEME.md, "Wave analysis").
 
-- :mod:`distsph.analysis.wave`: pure numpy theory and measurements (peak
-  tracking, wave speed, sigma_II, still-water level, KdV shape fit).
+- :mod:`distsph.analysis.wave`: pure numpy theory and measurements (wave
+  speed, sigma_II, still-water level, KdV shape fit, gauges), on the crest
+  track of :mod:`distsph.analysis.peak`.
 - :mod:`distsph.analysis.synthetic`: exact KdV soliton records sampled the way
   the solver samples, for tests.
 - :mod:`distsph.analysis.record`: reads ``RUN_DIR/run.h5`` and its config
   (imports h5py on use); :mod:`distsph.analysis.report` measures each run and
-  writes the JSON summaries and ``report.md``;
+  writes the JSON summaries and ``report.md``, with :mod:`distsph.analysis.messages`
+  saying why a run has few or no speeds;
   :mod:`distsph.analysis.figures` draws its figures (matplotlib, on use).
 - :mod:`distsph.analysis.sgn`: the Serre-Green-Naghdi equations (numpy), and
   :mod:`distsph.analysis.reference`, which writes their dam break of a case
