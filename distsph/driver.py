@@ -265,8 +265,9 @@ class Run:
                 s.maybe_rebalance()
                 self._events()
                 self._progress()
-        except ParticleLost as exc:
-            log.error("stopping: %s; %s", exc, self._kept())
+        except ParticleLost as exc:  # every rank raises it with the same message: said once
+            if self.dist.rank == 0:
+                log.error("stopping: %s; %s", exc, self._kept())
             self._close()
             raise
         final = self._finish()
@@ -299,15 +300,26 @@ class Run:
             return False
         over = cfg.wall_limit > 0 and self.stats.session() > cfg.wall_limit
         stop = self.dist.sum(np.array([over, self.signalled is not None], dtype=np.float64)) > 0
-        if stop[0]:  # every rank stops at the same step
+        if stop[1]:  # every rank stops at the same step; rank 0 says why, once
+            self.signalled = self._signals_named()
+        if self.dist.rank == 0 and stop[0]:
             log.warning("wall limit %.0f s reached at t = %.4f s (step %d): checkpointing; "
                         "continue with distsph run --restart %s", cfg.wall_limit, s.time, s.step_count, self.out)
-        if stop[1]:
-            self.signalled = self.signalled or "a signal on another rank"
+        if self.dist.rank == 0 and stop[1]:
             log.warning("stopping on %s at t = %.4f s (step %d): checkpointing; continue with "
                         "distsph run --restart %s",
                         self.signalled, s.time, s.step_count, self.out)
         return bool(stop.any())
+
+    def _signals_named(self) -> str:
+        """The signals the ranks got, the same words on every rank: "SIGINT", "SIGTERM on rank 1 of 2"."""
+        got = self.dist.allgather(self.signalled)
+        names = sorted({g for g in got if g})
+        if len(names) == 1 and all(got):
+            return names[0]
+        return ", ".join(f"{n} on rank{'s' if got.count(n) > 1 else ''} "
+                         f"{', '.join(str(r) for r, g in enumerate(got) if g == n)} of {len(got)}"
+                         for n in names)
 
     def _events(self, force_snapshot: bool = False) -> None:
         s, t0 = self.solver, wallclock.perf_counter()

@@ -140,6 +140,17 @@ def test_cfl_past_the_stable_limit_stops_with_exit_3_and_keeps_a_checkpoint(tmp_
     assert 0.0 < manifest["time"] < 0.3 and manifest["n_rows"] == 1614  # every particle, before the loss
 
 
+def test_a_collapsed_step_on_two_ranks_is_said_once(tmp_path):
+    """Every rank raises the stop with the same words (the counters are summed): rank 0 says it, once."""
+    proc = subprocess.run([mpiexec(), "-n", "2", sys.executable, "-m", "distsph.cli", "run", "cases/default.toml",
+                           "--out", tmp_path / "run", "--device", "cpu", "--set", "time.dt_min_ratio=0.99",
+                           "--set", "output.interval=0"],
+                          capture_output=True, text=True, cwd=ROOT, env=child_env(), timeout=300)
+    assert proc.returncode == 3, proc.stderr[-2000:]
+    assert proc.stderr.count("stopping: time step collapsed") == 1, proc.stderr[-3000:]
+    assert "[0] stopping: time step collapsed" in proc.stderr and "no checkpoint had been written" in proc.stderr
+
+
 @pytest.mark.parametrize("mach", [0.2, 0.05])
 def test_mach_number_sets_the_compression_and_stays_stable(wp, mach):
     """Linear EOS with c_s = sqrt(g H) / M: the bottom is compressed by about M^2 (SCHEME.md)."""
@@ -227,8 +238,9 @@ def test_sigterm_checkpoints_and_the_run_continues(tmp_path, ranks):
     os.kill(target, signal.SIGTERM)
     _, err = proc.communicate(timeout=300)
     assert proc.returncode == 4, err[-2000:]
-    assert "stopping on SIGTERM" in err or "stopping on a signal on another rank" in err, err[-2000:]
-    assert "stopped before time.end by SIGTERM" in err or "stopped before time.end by a signal" in err
+    said = "SIGTERM" if ranks == 1 else "SIGTERM on rank 1 of 2"  # only rank 1 got it; rank 0 says so, once
+    assert err.count("stopping on ") == 1 and f"[0] stopping on {said} at t = " in err, err[-2000:]
+    assert f"stopped before time.end by {said}; distsph run --restart" in err
     print(next(line for line in err.splitlines() if "stopping on" in line))
     manifest = read_manifest(latest_checkpoint(out))
     assert manifest["step"] > 0 and 0.0 < manifest["time"] < 1.0 and manifest["n_rows"] == 3634

@@ -349,7 +349,8 @@ def test_a_study_stopped_mid_point_continues_it_from_its_checkpoint(tmp_path, ra
     text = proc.communicate(timeout=120)[0]
     assert proc.returncode == 128 + signal.SIGTERM, text
     assert "continues it from its last checkpoint" in text and not (out / "point_0.json").exists()
-    assert all(f"[{r}] stopping on " in log_path.read_text() for r in range(ranks))  # SIGTERM, or from rank 0
+    said = log_path.read_text()  # hydra passes the SIGTERM on to every rank: rank 0 says it, once
+    assert said.count("stopping on ") == 1 and "[0] stopping on SIGTERM" in said, said[-2000:]
     assert not _running_with(str(out / "point_0")), "a rank outlived the stopped study"
     listed = _study_cli(spec, "--out", out, "--report-only")  # runs nothing, says what the next study does
     assert listed.returncode == 0 and "stopped with a checkpoint: the next distsph study continues it" in (
