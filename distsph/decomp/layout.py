@@ -6,7 +6,7 @@ slab to the tank [0, L] for sizing grids.
 
 >>> lay = SlabLayout(cuts=(1.0, 2.5), length=4.0)
 >>> lay.n_ranks, lay.owner(np.array([0.2, 1.0, 3.9])).tolist()
-[3, [0, 1, 2]]
+(3, [0, 1, 2])
 >>> lay.halo_neighbours(1, delta=0.1)
 [0, 2]
 """
@@ -53,13 +53,18 @@ class SlabLayout:
         return max(lo, 0.0), min(hi, self.length)
 
     def halo_neighbours(self, rank: int, delta: float) -> list[int]:
-        """Ranks whose slab lies within delta of this rank's slab (a symmetric relation)."""
-        lo, hi = self.bounds(rank)
-        out = []
-        for r in range(self.n_ranks):
-            if r == rank:
-                continue
-            a, b = self.bounds(r)
-            if a < hi + delta and b > lo - delta:
-                out.append(r)
-        return out
+        """Ranks whose slab lies within delta [m] of this rank's slab.
+
+        The relation must be symmetric: each rank posts a receive for every
+        rank it names, so a pair that only one of its ranks names hangs the
+        exchange. Each pair is therefore judged by one expression, the gap
+        between the lower rank's upper cut and the upper rank's lower cut,
+        which both ranks compute alike (``hi_r + delta > lo_s`` and
+        ``lo_s - delta < hi_r`` can round apart: cuts 0.12000000000000002 and
+        0.14 at delta 0.02 did).
+        """
+        return [r for r in range(self.n_ranks) if r != rank and self._near(min(r, rank), max(r, rank), delta)]
+
+    def _near(self, r: int, s: int, delta: float) -> bool:
+        """Whether slabs r < s are within delta: adjacent, or the gap between them under delta."""
+        return s == r + 1 or self.cuts[s - 1] - self.cuts[r] < delta
