@@ -395,10 +395,19 @@ def _soliton_velocity(lat: BlockLattice, x, z, g: float) -> np.ndarray:
     return v
 
 
+def _n_columns(cfg) -> int:
+    return int(np.ceil(cfg.domain.length / cfg.dx)) + 1
+
+
+def column_span(cfg) -> float:
+    """Length [m] that the balancer's lattice columns span (``column_counts``' last edge)."""
+    return _n_columns(cfg) * cfg.dx
+
+
 def column_counts(cfg) -> tuple[np.ndarray, np.ndarray]:
     """Particles per lattice column along x and the column edges [m] (for the balancer)."""
     dx, ny = cfg.dx, cfg.domain.n_y
-    n_col = int(np.ceil(cfg.domain.length / dx)) + 1
+    n_col = _n_columns(cfg)
     counts = np.zeros(n_col)
     lats = block_lattices(cfg)
     for b, lat in enumerate(lats):

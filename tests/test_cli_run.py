@@ -208,3 +208,24 @@ def test_a_bad_case_is_said_once_by_rank_0(monkeypatch, capsys):
         monkeypatch.setattr(distributor, "launcher_rank", lambda rank=rank: rank)
         assert _main(args) == 2
         assert ("time.cfll" in capsys.readouterr().err) == said
+
+
+def test_more_ranks_than_slabs_fit_is_exit_2_before_overwrite_clears_the_run(tmp_path):
+    """Each slab is at least delta wide: 4 ranks in a 0.3 m tank at delta = 0.1 m is a case error, said once,
+    and the run that --overwrite would replace is left as it was (it was an MPI_Abort after the clearing)."""
+    from helpers import tank
+
+    case = tmp_path / "tank.toml"
+    case.write_text(tank(resolution={"delta": 0.1}).to_toml())
+    out = tmp_path / "run"
+    first = _run(["run", case, "--out", out, "--set", "time.max_steps=1", "--device", "cpu"])
+    assert first.returncode == 0, first.stderr
+    log_before = (out / "log.txt").read_text()
+    cmd = ["-m", "distsph.cli", "run", case, "--out", out, "--overwrite", "--device", "cpu"]
+    with pytest.raises(AssertionError) as failed:  # run_mpi's report of a non-zero exit
+        run_mpi(4, *cmd, timeout=120)
+    text = str(failed.value)
+    assert "failed (2)" in text and "MPI_Abort" not in text and "Traceback" not in text, text
+    assert text.count("4 slabs of at least delta = 0.1 m do not fit in the 0.3") == 1, text
+    assert "use at most 3 ranks" in text and "the launcher started 4" in text
+    assert (out / "log.txt").read_text() == log_before

@@ -32,8 +32,8 @@ def _spread(cuts: np.ndarray, lo: float, hi: float, min_width: float) -> tuple[f
     """Push cuts apart to min_width, forwards then backwards, inside [lo, hi]."""
     cuts = np.array(cuts, dtype=np.float64)
     n = len(cuts)
-    if (n + 1) * min_width > hi - lo:
-        raise ValueError(f"{n + 1} slabs of at least {min_width:.4g} m do not fit in {hi - lo:.4g} m: use fewer ranks")
+    if problem := too_many_slabs(n + 1, hi - lo, min_width):
+        raise ValueError(problem)
     prev = lo
     for k in range(n):
         cuts[k] = max(cuts[k], prev + min_width)
@@ -43,6 +43,15 @@ def _spread(cuts: np.ndarray, lo: float, hi: float, min_width: float) -> tuple[f
         cuts[k] = min(cuts[k], nxt - min_width)
         nxt = cuts[k]
     return tuple(float(c) for c in cuts)
+
+
+def too_many_slabs(n_ranks: int, span: float, min_width: float) -> str | None:
+    """Why n_ranks slabs of at least min_width [m] do not fit in span [m], or None when they do."""
+    if n_ranks * min_width <= span:
+        return None
+    most = max(int(span / min_width), 1)
+    return (f"{n_ranks} slabs of at least delta = {min_width:.4g} m do not fit in the {span:.4g} m the tank's "
+            f"lattice spans: use at most {most} rank{'s' if most > 1 else ''}")
 
 
 def imbalance(counts_per_rank) -> float:
