@@ -185,6 +185,8 @@ class Run:
         solver.load(fields)
         solver.time = float(scalars["time"])
         solver.step_count = int(scalars["step"])
+        if not same and self.cfg.decomp.rebalance_every:  # the cuts came from the case's fill, not today's water
+            solver.rebalance()
         solver.particle_steps = float(scalars.get("particle_steps", 0.0))
         self.stats.wall_before = float(scalars.get("wall_time", 0.0))
         self.stats.io_time = float(scalars.get("io_time", 0.0))

@@ -363,8 +363,12 @@ class Solver:
         dec = self.cfg.decomp
         if self.dist.size == 1 or dec.rebalance_every == 0 or self.step_count % dec.rebalance_every:
             return False
+        return self.rebalance()
+
+    def rebalance(self) -> bool:
+        """Cut at the owned particles' present x if their counts are off by more than the threshold (all ranks)."""
         counts = self.dist.allgather(self.state.n_own)
-        if imbalance(counts) <= dec.rebalance_threshold:
+        if imbalance(counts) <= self.cfg.decomp.rebalance_threshold:
             return False
         dx, length = self.cfg.dx, self.cfg.domain.length
         edges = np.arange(int(np.ceil(length / dx)) + 2) * dx

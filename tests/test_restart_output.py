@@ -288,6 +288,21 @@ def test_restart_on_one_rank_from_two_rank_checkpoint(runs64, one_rank_restart):
     assert np.abs(ref["x"] - fields["x"]).max() < 1e-9
 
 
+def test_a_restart_on_more_ranks_cuts_at_the_checkpoints_water(runs64, tmp_path):
+    """A new rank count starts from cuts of the case's fill; the restart re-cuts them at the checkpoint's
+    positions at once (threshold 0 here: any imbalance), not at the next multiple of rebalance_every (200)."""
+    run = tmp_path / "to_three" / "run"
+    shutil.copytree(runs64["half"], run)
+    step = read_manifest(latest_checkpoint(run))["step"]
+    restart(run, "--set", f"time.end={2 * T}", "--set", "decomp.rebalance_threshold=0", n_ranks=3)
+    log = (run / "log.txt").read_text()
+    assert "new: 2 -> 3" in log and f"rebalanced at step {step}:" in log, log[-2000:]
+    ref, ref_info = final_checkpoint(runs64["full"])
+    fields, info = final_checkpoint(run)
+    assert info["n_ranks"] == 3 and info["step"] == ref_info["step"]
+    assert np.array_equal(fields["gid"], ref["gid"]) and np.abs(ref["x"] - fields["x"]).max() < 1e-9
+
+
 # -- 4. a checkpoint interrupted mid-write -------------------------------------------------
 
 def test_interrupted_checkpoint_leaves_previous_one_in_use(runs64, tmp_path):
