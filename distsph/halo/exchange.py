@@ -43,6 +43,7 @@ from ..state import MIGRATE, ParticleState
 from .pack import (Scratch, compact, flag_range, gather_to_host, pack_rows, put, row_width, select_range, split,
                    unpack_rows)
 
+HALO_MARGIN = 1e-6  # relative: ten times float32's rounding of a pair distance
 _TAG_HALO = 11
 _TAG_FIELD = 12
 _TAG_COUNT = 100  # + the data's tag
@@ -53,7 +54,9 @@ class HaloExchange:
 
     def __init__(self, dist, layout: SlabLayout, delta: float):
         self.dist = dist
-        self.delta = float(delta)
+        # The halo reaches a hair past delta: the kernels test r^2 < delta^2 in the arithmetic precision, and
+        # float32 rounds a pair up to ~1e-7 delta beyond it inside (the selection here is exact, float64)
+        self.delta = float(delta) * (1.0 + HALO_MARGIN)
         self.set_layout(layout)
         self._send_idx: dict[int, object] = {}
         self._recv_slots: dict[int, tuple[int, int]] = {}
