@@ -204,6 +204,15 @@ def _rank_count_problem(cfg, n_ranks: int) -> str | None:
                         f"{cfg.domain.length:g} m; the launcher started {n_ranks})")
 
 
+def _most_ranks_text(cfg) -> str:
+    """distsph info's ranks line: how many slabs of at least delta the tank holds."""
+    from .decomp.balance import most_slabs
+    from .geometry import column_span
+
+    delta = cfg.resolution.delta
+    return f"at most {most_slabs(column_span(cfg), delta):,d} (each slab at least delta = {delta * 1e3:.4g} mm wide)"
+
+
 def cmd_info(args) -> int:
     cfg = _load(args)
     for line in info_lines(cfg):
@@ -238,6 +247,7 @@ def info_lines(cfg) -> list[str]:
         f"wall columns    {wall_gap_text(cfg)}",
         f"sound speed     c_s = {cfg.sound_speed:.4g} m/s",
         f"particles       {n:,d}",
+        f"ranks           {_most_ranks_text(cfg)}",
         f"memory          ~{per * n / 2**20:.1f} MiB on the device (~{per:.0f} B/particle, "
         f"plus halo slots on several ranks and 25 % growth headroom)",
         f"time step       ~{dt:.3e} s (CFL {cfg.time.cfl} h / c_s)",

@@ -229,3 +229,5 @@ def test_more_ranks_than_slabs_fit_is_exit_2_before_overwrite_clears_the_run(tmp
     assert text.count("4 slabs of at least delta = 0.1 m do not fit in the 0.3") == 1, text
     assert "use at most 3 ranks" in text and "the launcher started 4" in text
     assert (out / "log.txt").read_text() == log_before
+    info = _run(["info", case])  # says the limit before a run
+    assert info.returncode == 0 and "ranks           at most 3 (each slab at least delta = 100 mm wide)" in info.stdout

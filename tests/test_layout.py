@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from distsph.decomp import layout
+from distsph.decomp.balance import most_slabs, too_many_slabs
 from distsph.decomp.layout import SlabLayout
 
 
@@ -45,3 +46,10 @@ def test_halo_neighbours_is_symmetric_over_random_layouts():
 
 def test_the_module_examples_hold():
     assert doctest.testmod(layout).failed == 0
+
+
+@pytest.mark.parametrize("span, width", [(0.352, 0.1), (0.3, 0.1), (1.0, 0.25), (10.13, 0.005), (0.05, 0.1)])
+def test_the_most_slabs_is_where_one_more_does_not_fit(span, width):
+    most = most_slabs(span, width)
+    assert too_many_slabs(most, span, width) is None  # one rank always fits: it has no cut
+    assert too_many_slabs(most + 1, span, width) is not None

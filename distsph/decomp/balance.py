@@ -47,11 +47,17 @@ def _spread(cuts: np.ndarray, lo: float, hi: float, min_width: float) -> tuple[f
 
 def too_many_slabs(n_ranks: int, span: float, min_width: float) -> str | None:
     """Why n_ranks slabs of at least min_width [m] do not fit in span [m], or None when they do."""
-    if n_ranks * min_width <= span:
+    if n_ranks == 1 or n_ranks * min_width <= span:  # one rank has no cut
         return None
-    most = max(int(span / min_width), 1)
+    most = most_slabs(span, min_width)
     return (f"{n_ranks} slabs of at least delta = {min_width:.4g} m do not fit in the {span:.4g} m the tank's "
             f"lattice spans: use at most {most} rank{'s' if most > 1 else ''}")
+
+
+def most_slabs(span: float, min_width: float) -> int:
+    """The most slabs of at least min_width [m] that span [m] holds (at least one)."""
+    most = max(int(span // min_width), 1)
+    return most + 1 if (most + 1) * min_width <= span else most
 
 
 def imbalance(counts_per_rank) -> float:
