@@ -256,6 +256,7 @@ class Run:
         log.info("run %s: %d particles on %d rank(s) [%s], dx = %.4g m, c_s = %.4g m/s; commit %s",
                  cfg.case.name, s.n_global, self.dist.size, self._device_words(), cfg.dx, cfg.sound_speed,
                  self.commit)
+        self._io_before = self.stats.io_time  # earlier sessions' output time (a restart)
         if s.step_count == 0 and not self.restarted:  # a checkpoint of step 0 was written after these
             _log_fill(cfg)
             self._events(force_snapshot=True)
@@ -279,6 +280,7 @@ class Run:
         """End the session's set-up: the wall time and the progress rate count from here."""
         st = self.stats
         st.setup_s, st.last_progress = st.session(), wallclock.perf_counter()
+        st.io_time = self._io_before  # t = 0's output (its first writes and kernel builds) was set-up too
         st.steps_at_progress, st.psteps_at_progress = self.solver.step_count, self.solver.particle_steps
         log.info("set-up and first step: %.1f s (kernel builds included; not in the run's wall time)",
                  st.setup_s)
@@ -331,9 +333,9 @@ class Run:
         if self.sample_clock.due(s.time) or (force_snapshot and self.sample_clock.interval > 0):
             self.sample_clock.advance(s.time)
             self.sample()
-        wall_due = self.cfg.output.checkpoint_wall > 0 and \
-            wallclock.perf_counter() - self.last_ckpt_wall > self.cfg.output.checkpoint_wall
-        if self.ckpt_clock.due(s.time) or self.dist.max(float(wall_due)) > 0:
+        every = self.cfg.output.checkpoint_wall  # the same on every rank: no collective when it is off
+        wall_due = every > 0 and self.dist.max(float(wallclock.perf_counter() - self.last_ckpt_wall > every)) > 0
+        if self.ckpt_clock.due(s.time) or wall_due:
             self.ckpt_clock.advance(s.time)
             self.write_checkpoint()
         self.stats.io_time += wallclock.perf_counter() - t0

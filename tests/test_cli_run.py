@@ -231,3 +231,17 @@ def test_more_ranks_than_slabs_fit_is_exit_2_before_overwrite_clears_the_run(tmp
     assert (out / "log.txt").read_text() == log_before
     info = _run(["info", case])  # says the limit before a run
     assert info.returncode == 0 and "ranks           at most 3 (each slab at least delta = 100 mm wide)" in info.stdout
+
+
+def test_the_output_share_counts_no_set_up(tmp_path):
+    """t = 0's writes (the VTK writer's import, the sampling kernels' first build) are set-up, like the first
+    step: the output time is part of the run's wall time, never more (it read 1104 % on a cold kernel cache)."""
+    out = tmp_path / "run"
+    proc = _run(["run", "cases/default.toml", "--out", out, "--set", "time.max_steps=3", "--set",
+                 "output.interval=0.0001", "--set", "output.sample_interval=0.0001", "--device", "cpu"])
+    assert proc.returncode == 0, proc.stderr
+    with h5py.File(out / "run.h5") as f:
+        io, wall = f["meta"].attrs["io_time_s"], f["meta"].attrs["wall_time_s"]
+    assert 0 < io <= wall, (io, wall)
+    share = float(proc.stderr.rsplit("output ", 1)[1].split(" %")[0])
+    assert share == pytest.approx(100 * io / wall, abs=0.1)
