@@ -517,6 +517,21 @@ def test_analyze_prints_its_figures_to_four_digits(tmp_path, capsys):
     assert s["n_speeds"] >= 5 and repr(s["sigma_II"]) not in out and repr(s["rms_c1"]) not in out, out
 
 
+def test_analyze_out_where_no_folder_can_be_made_is_exit_2(tmp_path, capsys):
+    """An existing file as --out is refused before the measuring; a folder that cannot be made, where the
+    figures go, is one line and exit 2 (both were mkdir's traceback, exit 1)."""
+    from distsph import cli
+
+    _write_run(tmp_path / "run", synthetic.soliton_record(amplitude=0.045, amplitude_end=0.031, delta=0.01,
+                                                          dx=0.0039), meta=True)
+    (tmp_path / "case.toml").write_text("x")
+    assert cli.main(["analyze", str(tmp_path / "run"), "--out", str(tmp_path / "case.toml")]) == 2
+    err = capsys.readouterr().err
+    assert f"analyze --out {tmp_path / 'case.toml'}: {tmp_path / 'case.toml'} is a file, not a folder" in err
+    assert cli.main(["analyze", str(tmp_path / "run"), "--out", "/proc/distsph_nowhere"]) == 2
+    assert "analyze --out /proc/distsph_nowhere" in capsys.readouterr().err
+
+
 def test_the_back_wall_gap_is_recorded_and_recovered_for_an_older_summary(tmp_path):
     """The summary's back_wall_gap_dx is geometry.end_gap of its length and dx, the gap x_wall_gaps finds in
     the config (series C's r05h24_2d_long: 0.90 dx); a summary written without it gets it on loading."""

@@ -483,6 +483,19 @@ def test_render_writes_where_out_says(channel_run, tmp_path, capsys, caplog):
     assert not list(tmp_path.glob("x.jpg*"))
 
 
+def test_render_out_where_no_folder_can_be_made_is_exit_2(channel_run, tmp_path, capsys):
+    """A file in the way of --out's folder (or a folder that cannot be made) is one line and exit 2, not
+    mkdir's traceback."""
+    from distsph import cli
+
+    (tmp_path / "afile").write_text("x")
+    assert cli.main(["render", str(channel_run), "--out", str(tmp_path / "afile" / "x.png")]) == 2
+    assert f"render --out {tmp_path / 'afile' / 'x.png'}: {tmp_path / 'afile'} is a file, not a folder" in (
+        capsys.readouterr().err)
+    assert cli.main(["render", str(channel_run), "--out", "/proc/distsph_nowhere/x.png"]) == 2
+    assert "render --out /proc/distsph_nowhere" in capsys.readouterr().err
+
+
 def test_a_run_h5_copied_without_its_pieces_is_refused_by_name(channel_run, tmp_path):
     """run.h5 alone (its h5/ left behind): HDF5 reads the missing pieces without an error, so render (exit 2)
     and the study's metrics (a ConfigError, the point's message) refuse it naming the file, and what a user

@@ -31,6 +31,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from ..geometry import end_gap
+from ..io.layout import folder_problem, make_folder
 from . import wave
 from .record import load_run, run_parameters
 from .figures import run_figures, study_figures
@@ -373,6 +374,10 @@ def analyze_runs(run_dirs, out_dir=None, *, window: int = 20, resample: str = "f
     dirs = [Path(run_dirs)] if isinstance(run_dirs, (str, Path)) else [Path(d) for d in run_dirs]
     alone = len(dirs) == 1 and dirs[0].suffix != ".json"
     out = Path(out_dir) if out_dir else (dirs[0] / "analysis" if alone else dirs[0].parent / "analysis")
+    if problem := folder_problem(out):  # before the measuring, not after it
+        from ..schema import ConfigError
+
+        raise ConfigError(f"analyze --out {out}: {problem}")
     measured, summaries, drawn = [], [], []
     for d in dirs:  # every run measured (a bad --stretch refused) before anything is written
         taken = [s["name"] for s in summaries]
@@ -389,7 +394,7 @@ def analyze_runs(run_dirs, out_dir=None, *, window: int = 20, resample: str = "f
                  summary["n_speeds"], summary["resample"])
         measured.append(m)
         summaries.append(summary)
-    out.mkdir(parents=True, exist_ok=True)
+    make_folder(out, "analyze")
     for run, m, summary in drawn:
         summary["figures"] = run_figures(run, m, out)
     pair_with_sgn(summaries)

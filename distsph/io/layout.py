@@ -6,6 +6,7 @@ names its own prefix and raises the message as a ``ConfigError`` (exit 2).
 
 from __future__ import annotations
 
+import os
 import tomllib
 from pathlib import Path
 
@@ -21,6 +22,33 @@ def run_dir_problem(run_dir: Path, files: tuple[str, ...]) -> str | None:
             return f"{run_dir}: a run directory without {' or '.join(files)}: {_why_absent(run_dir, files)}"
         return f"{run_dir}: not a run directory (no {' or '.join(files)} in it)"
     return None
+
+
+def folder_problem(folder: Path) -> str | None:
+    """Why a folder cannot be made (or written) at ``folder``, or None; makes nothing.
+
+    The nearest part of the path that exists decides: a file there, or a folder this
+    process may not write into. (Where the check passes and the making still fails, as
+    in ``/proc``, the command says so too: ``make_folder``.)
+    """
+    for part in (folder, *folder.parents):
+        if part.exists() or part.is_symlink():
+            if not part.is_dir():
+                return f"{part} is a file, not a folder"
+            if not os.access(part, os.W_OK | os.X_OK):
+                return f"{part} is not writable here"
+            return None
+    return None
+
+
+def make_folder(folder: Path, command: str) -> None:
+    """mkdir -p ``folder``; an OSError becomes the ``ConfigError`` (exit 2) that names ``command``'s --out."""
+    from ..schema import ConfigError
+
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"{command} --out {folder}: cannot make the folder ({exc.strerror or exc})") from exc
 
 
 def output_settings(run_dir: Path) -> dict:

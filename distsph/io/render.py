@@ -25,7 +25,7 @@ import numpy as np
 
 from ..schema import ConfigError  # exit 2 from the CLI
 from .hdf5 import open_unlocked, snapshot_group
-from .layout import run_dir_problem
+from .layout import folder_problem, make_folder, run_dir_problem
 from .vtk import missing_pieces, read_pvd
 
 logger = logging.getLogger(__name__)
@@ -307,9 +307,11 @@ def render_png(run_dir: str | os.PathLike, *, time: float | None = None,
     Default path: ``RUN_DIR/render_t<time>.png``. Uses pyvista off-screen when it can
     render here, else matplotlib; never needs a display.
     """
+    if out is not None and (problem := folder_problem(_out_path(out, Path(run_dir), 0.0).parent)):
+        raise ConfigError(f"render --out {out}: {problem}")  # before the snapshot is read
     snap = load_snapshot(run_dir, time=time)
     out = _out_path(out, Path(run_dir), snap.time)
-    out.parent.mkdir(parents=True, exist_ok=True)
+    make_folder(out.parent, "render")
     choice = os.environ.get("DISTSPH_RENDER", "auto").lower()
     env = vtk_render_env() if choice in ("auto", "vtk") and len(snap.position) else None
     used = "matplotlib"
