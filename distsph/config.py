@@ -143,8 +143,9 @@ class Config:
             notes.append("output.hdf5 = false: the surface samples and wave gauges are written only to run.h5, so "
                          "this run keeps none (distsph analyze needs them); set output.sample_interval = 0 and "
                          "output.gauges = [] to say so, or output.hdf5 = true")
-        from .geometry import coarse_fill_notes, soliton_notes, wall_gap_notes  # they read the config
-        return notes + coarse_fill_notes(self) + soliton_notes(self) + wall_gap_notes(self)
+        from .geometry import block_notes, coarse_fill_notes, depth_notes, soliton_notes, wall_gap_notes
+        return (notes + coarse_fill_notes(self) + soliton_notes(self) + wall_gap_notes(self) + block_notes(self)
+                + depth_notes(self))
 
     @property
     def width(self) -> float:

@@ -314,6 +314,47 @@ def soliton_notes(cfg) -> list[str]:
     return notes
 
 
+def block_notes(cfg) -> list[str]:
+    """Notes on blocks that do not start as asked: a ``level`` off its filled top by more than dx (the
+    hydrostatic start of water that is not there, or missing), and a block with points an earlier block
+    took (the first block wins: that part keeps the earlier block's level)."""
+    notes, lats = [], block_lattices(cfg)
+    for b, (block, lat) in enumerate(zip(cfg.fluid, lats)):
+        top = lat.k1 * cfg.dx
+        if "level" in block.as_dict() and abs(lat.level - top) > cfg.dx:
+            way = "above" if lat.level > top else "below"
+            notes.append(f"fluid block {b}: level = {lat.level:g} m stands {abs(lat.level - top):.3g} m {way} "
+                         f"its filled top {top:.4g} m: its particles start with the pressure of water up to "
+                         f"{lat.level:g} m and will {'rise' if way == 'above' else 'fall'} (leave level out "
+                         "for the block's own top)")
+        i, k = lat.points()
+        taken = int(np.count_nonzero(~_not_in_earlier(i, k, lats[:b])))
+        if taken:
+            firsts = [a for a in range(b) if np.any(lats[a].contains(i, k))]
+            whole = "all its" if taken == len(i) else f"{taken:,d} of its {len(i):,d}"
+            notes.append(f"fluid block {b} overlaps block{'s' if len(firsts) > 1 else ''} "
+                         f"{', '.join(map(str, firsts))}: {whole} lattice points are theirs (the first "
+                         "block wins) and start at their level, not this block's; cut the blocks apart to "
+                         "start each as asked")
+    return notes
+
+
+DEPTH_OFF = 0.1  # relative: physics.depth this far from the ambient water's still level gets a note
+
+
+def depth_notes(cfg) -> list[str]:
+    """A note where ``physics.depth`` (H: c_s = sqrt(g H) / M) is more than ``DEPTH_OFF`` off the lowest still
+    level of the blocks on the bottom (the ambient water; its default 0.103 m is the paper's)."""
+    on_bottom = [lat.level for block, lat in zip(cfg.fluid, block_lattices(cfg)) if block.z[0] == 0.0]
+    depth = cfg.physics.depth
+    if not on_bottom or abs(depth - min(on_bottom)) <= DEPTH_OFF * min(on_bottom):
+        return []
+    return [f"physics.depth = {depth:g} m (H: it sets c_s = sqrt(g H) / M = {cfg.sound_speed:.3g} m/s) is "
+            f"{100 * abs(depth / min(on_bottom) - 1):.0f} % off the still level {min(on_bottom):.4g} m of the "
+            "lowest block on the bottom: set physics.depth to the ambient depth (the default 0.103 m is the "
+            "paper's)"]
+
+
 def wall_gap_notes(cfg) -> list[str]:
     """A note for each outermost column outside ``WALL_GAP_RANGE`` of its wall (Config.advisories)."""
     lo, hi = WALL_GAP_RANGE

@@ -145,7 +145,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
 FLUID_KEYS = {
     "x": "x range [x0, x1] of the block [m]",
     "z": "z range [z0, z1] of the block [m]",
-    "level": "still-water level of the block for the hydrostatic start [m] (default: top of its filled lattice)",
+    "level": "still-water level of the block for the hydrostatic start [m], above its bottom (default: top of its filled lattice; more than dx off it gets an advisory)",
     "soliton": "[x0, A]: a solitary wave of amplitude A [m] centred at x0 [m] on the block's surface, travelling "
                "towards -x (Serre-Green-Naghdi profile and depth-averaged velocity; geometry.py)",
 }
@@ -236,8 +236,10 @@ def _check_fluid(blocks, tree) -> list[dict]:
             clean[axis] = [lo, hi]
         level = block.get("level")
         if level is not None:
-            if isinstance(level, bool) or not isinstance(level, (int, float)) or level <= 0:
-                raise ConfigError(f"'{name}.level' = {level!r}: must be a positive height in metres")
+            if isinstance(level, bool) or not isinstance(level, (int, float)) or not math.isfinite(level) \
+                    or level <= clean["z"][0]:
+                raise ConfigError(f"'{name}.level' = {level!r}: must be a finite height in metres above the "
+                                  f"block's bottom z = {clean['z'][0]:g} m (its still-water level)")
             clean["level"] = float(level)
         if "soliton" in block:
             clean["soliton"] = _check_soliton(name, block["soliton"], clean)

@@ -434,3 +434,38 @@ def test_a_lattice_too_coarse_for_its_blocks_is_advised_against():
 
     said = [ln for ln in info_lines(dam_break(resolution={"delta": 0.5})) if ln.startswith("advisory        ")]
     assert [ln.split(None, 1)[1] for ln in said if "too coarse" in ln] == notes
+
+
+@pytest.mark.parametrize("level", ["nan", "inf", "0.05", "-0.1"])
+def test_a_block_level_must_be_finite_and_above_its_bottom(level):
+    """nan and inf ran and lost every particle at the first step (exit 3); a level at or below the bottom
+    (here z = [0.05, 0.15]) starts the block under tension."""
+    with pytest.raises(ConfigError, match=r"'fluid\[1\]\.level' = .*: must be a finite height in metres above "
+                                          r"the block's bottom z = 0.05 m"):
+        load_case(ROOT / "cases" / "default.toml", ["fluid.1.z=[0.05, 0.15]", f"fluid.1.level={level}"])
+
+
+def test_blocks_that_do_not_start_as_asked_are_advised():
+    """A level off its block's filled top, a block partly or wholly inside an earlier one (the first block
+    wins), and physics.depth off the ambient water: each runs, and each gets a note naming it."""
+    def notes(*sets):
+        return load_case(ROOT / "cases" / "default.toml", list(sets)).advisories()
+
+    assert any(n.startswith("fluid block 1: level = 0.5 m stands 0.257 m above its filled top 0.2425 m")
+               for n in notes("fluid.1.level=0.5"))
+    assert any(n.startswith("fluid block 1: level = 0.2 m stands 0.0425 m below") for n in notes("fluid.1.level=0.2"))
+    assert not any("level =" in n for n in notes("fluid.1.level=0.24"))  # within dx of its top: as asked
+    part = [n for n in notes("fluid.0.x=[0.0, 2.0]") if "overlaps" in n]
+    assert part == [part[0]] and part[0].startswith("fluid block 1 overlaps block 0: 221 of its 527 lattice points "
+                                                    "are theirs (the first block wins)")
+    inside = [n for n in notes("fluid.1.x=[1.0, 1.5]", "fluid.1.z=[0.0, 0.05]") if "overlaps" in n]
+    assert inside and inside[0].startswith("fluid block 1 overlaps block 0: all its lattice points are theirs")
+    deep = [n for n in notes("physics.depth=0.3") if n.startswith("physics.depth")]
+    assert deep and "is 195 % off the still level 0.1017 m of the lowest block on the bottom" in deep[0]
+
+
+def test_no_shipped_case_has_a_block_or_depth_note():
+    for case in sorted((ROOT / "cases").glob("*.toml")):
+        said = [n for n in load_case(case).advisories() if "overlaps" in n or "level =" in n
+                or n.startswith("physics.depth")]
+        assert not said, (case.name, said)
