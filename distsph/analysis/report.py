@@ -36,7 +36,7 @@ from . import wave
 from .record import load_run, run_parameters
 from .figures import run_figures, study_figures
 from .markdown import report_markdown
-from .messages import end_in, reversed_words, short_record, speed_message, time_end
+from .messages import end_in, fast_count, fast_words, reversed_words, short_record, speed_message, time_end
 from .settling import pair_with_sgn
 
 log = logging.getLogger(__name__)
@@ -116,12 +116,23 @@ def _summary_view(s: dict, speeds, t=None, A=None, window=None) -> dict:
 
 PEAK_DEFAULT = "crest"
 """Sub-cell peak estimate of ``distsph analyze`` (wave.track_peak; the paper's is "none")."""
-FOLLOW_DEFAULT = 0.25
-"""Search half-width around the previous peak [m] (wave.track_peak; the paper's is the global max)."""
+FOLLOW_DEFAULT = "auto"
+"""Search half-width around the previous peak (wave.track_peak; the paper's is the global max): metres, or
+"auto" for :func:`follow_distance` of the run's sample interval."""
+FOLLOW_M = 0.25
+"""The auto search half-width [m] at t_s <= 0.033 s: about six times the wave's travel per sample."""
+FOLLOW_SPEED = 7.5
+"""[m/s]: the auto half-width grows as FOLLOW_SPEED t_s beyond t_s = 0.033 s, so a coarsely sampled crest
+stays inside it."""
+
+
+def follow_distance(follow, t_s: float) -> float | None:
+    """The search half-width [m] for ``follow`` (metres, None: the global maximum, "auto") at interval t_s [s]."""
+    return max(FOLLOW_M, FOLLOW_SPEED * t_s) if follow == "auto" else follow
 
 
 def measure_run(run: dict, *, window: int = 20, resample: str = "filter", t_fit: float = 6.6,
-                refine: bool | str = PEAK_DEFAULT, follow: float | None = FOLLOW_DEFAULT,
+                refine: bool | str = PEAK_DEFAULT, follow: float | str | None = FOLLOW_DEFAULT,
                 stretch: tuple[float, float] | None = None) -> dict:
     """Still level, elevation, peak track, speeds and shape fit of one run (SCHEME.md).
 
@@ -149,10 +160,14 @@ def measure_run(run: dict, *, window: int = 20, resample: str = "filter", t_fit:
     eta = run["height"] - level
     g = run["gauges"]
     gauge_eta = g["height"] - level if g is not None and g["x"].size else None  # (nt, ng) [m]
+    follow = follow_distance(follow, p["t_s"])
     x_p, A = wave.track_peak(run["x"], eta, refine=refine, follow=follow)
     x_range = _x_range(p["length"], stretch)
     speeds = wave.wave_speed(run["time"], x_p, A, t_s=p["t_s"], window=window, resample=resample,
                              x_range=x_range)
+    c0 = wave.c0(p["g"], p["depth"])
+    if fast := fast_words(speeds, c0):
+        log.warning("%s: %s", run.get("name", "run"), fast)
     shape = wave.shape_fit(run["time"], run["x"], eta, p["depth"], t_fit=t_fit, refine=refine)
     if abs(shape.t - t_fit) > p["t_s"]:  # outside the record: the nearest sample is its first or last
         log.warning("%s: --t-fit %g s lies outside the record (t = %g to %g s): the shape is fitted at "
@@ -161,8 +176,7 @@ def measure_run(run: dict, *, window: int = 20, resample: str = "filter", t_fit:
     trough = wave.trailing_depression(run["x"], eta[j], shape.x_p, shape.A)
     return {"params": p, "level": level, "eta": eta, "gauge_eta": gauge_eta, "x_p": x_p, "A": A, "t": run["time"],
             "speeds": speeds, "x_range": x_range, "window": window, "shape": shape, "depression": trough,
-            "c0": wave.c0(p["g"], p["depth"]),
-            "peak": {"refine": str(refine), "follow_m": follow}}
+            "c0": c0, "peak": {"refine": str(refine), "follow_m": follow}}
 
 
 def _check_column_side(name: str, span, length: float) -> None:
@@ -294,7 +308,8 @@ def _speed_fields(s, depth: float, c0: float, model: str | None) -> dict:
     """
     a_h = s.A / depth
     law, per_sample = _law_fields(s.c, s.A, depth, c0, model)
-    return {"n_speeds": int(s.t.size), "n_speeds_reversed": s.reversed, "resample": s.resample,
+    return {"n_speeds": int(s.t.size), "n_speeds_reversed": s.reversed, "n_speeds_fast": fast_count(s, c0),
+            "resample": s.resample,
             "sigma_II": wave.sigma_II(s.c, s.A, depth, c0), "rms_c1": wave.rms_c1(s.c, s.A, depth, c0), **law,
             "mean_A_over_H": _mean(a_h), "A_over_H_range": _range(a_h),
             "speed_range_m_s": _range(s.c), "c_over_c0_range": _range(s.c / c0),
@@ -328,7 +343,7 @@ def remeasure_summary(s: dict, *, window: int, resample: str, stretch) -> tuple[
     short = short_record(s.get("t_end_s"), s.get("time_end_s", end_in(s.get("message"))), s["t_s"], x_p,
                          window, x_range[0])
     none = "" if sp.t.size else f"no wave speed in x = [{x_range[0]:.3f}, {x_range[1]:.3f}] m"
-    message = "; ".join(v for v in (none, reversed_words(sp), short) if v)
+    message = "; ".join(v for v in (none, reversed_words(sp), fast_words(sp, s["c0_m_s"]), short) if v)
     out = dict(s, **_clean(_speed_fields(sp, s["depth_used_m"], s["c0_m_s"], s.get("model"))), window_samples=window,
                x_range_m=list(x_range), message=message)
     return out, _summary_view(s, sp, t, A, window)
@@ -360,7 +375,7 @@ def _clean(value):
 
 def analyze_runs(run_dirs, out_dir=None, *, window: int = 20, resample: str = "filter",
                  t_fit: float = 6.6, refine: bool | str = PEAK_DEFAULT,
-                 follow: float | None = FOLLOW_DEFAULT,
+                 follow: float | str | None = FOLLOW_DEFAULT,
                  stretch: tuple[float, float] | None = None) -> list[dict]:
     """Analyse runs and write figures, ``summary_<name>.json`` and ``report.md``.
 
@@ -374,7 +389,7 @@ def analyze_runs(run_dirs, out_dir=None, *, window: int = 20, resample: str = "f
     dirs = [Path(run_dirs)] if isinstance(run_dirs, (str, Path)) else [Path(d) for d in run_dirs]
     alone = len(dirs) == 1 and dirs[0].suffix != ".json"
     out = Path(out_dir) if out_dir else (dirs[0] / "analysis" if alone else dirs[0].parent / "analysis")
-    if problem := folder_problem(out):  # before the measuring, not after it
+    if out_dir and (problem := folder_problem(out)):  # a given --out: before the measuring, not after it
         from ..schema import ConfigError
 
         raise ConfigError(f"analyze --out {out}: {problem}")
