@@ -90,8 +90,9 @@ def _parser() -> argparse.ArgumentParser:
                           "or at every smoothed sample (fine)")
     ana.add_argument("--peak", choices=("crest", "parabola", "cellmax", "none"), default="crest",
                      help="sub-cell peak estimate (none: the paper's highest cell centre)")
-    ana.add_argument("--follow", type=float, default=0.25, metavar="M",
-                     help="search the peak within M metres of the previous one (0: global maximum, the paper's)")
+    ana.add_argument("--follow", type=float, default=None, metavar="M",
+                     help="search the peak within M metres of the previous one (0: global maximum, the paper's; "
+                          "default: 0.25 m, or 7.5 m/s times the sample interval where that is more)")
     ana.add_argument("--stretch", type=float, nargs=2, metavar=("FAR", "NEAR"),
                      help="measure speeds from FAR to NEAR metres from the right-hand end (default: the paper's 9 4, "
                      "or its proportions 0.9 L and 0.4 L of a tank shorter than 9 m)")
@@ -259,7 +260,7 @@ def info_lines(cfg) -> list[str]:
 def cmd_analyze(args) -> int:
     from .analysis.report import analyze_runs, figure_text
 
-    for option, value in (("--t-fit", args.t_fit), ("--follow", args.follow)):
+    for option, value in (("--t-fit", args.t_fit), ("--follow", 0.0 if args.follow is None else args.follow)):
         if not (math.isfinite(value) and value >= 0):
             raise ConfigError(f"analyze {option} {value!r}: must be a finite value >= 0 "
                               f"({'a time [s]' if option == '--t-fit' else 'metres; 0 is the global maximum'})")
@@ -267,7 +268,7 @@ def cmd_analyze(args) -> int:
     stretch = None if args.stretch is None else tuple(args.stretch)  # None: the paper's, where the tank holds it
     for summary in analyze_runs([str(d) for d in args.run_dirs], str(args.out) if args.out else None,
                                 resample=args.resample, refine=args.peak, t_fit=args.t_fit,
-                                follow=args.follow if args.follow > 0 else None, stretch=stretch):
+                                follow="auto" if args.follow is None else (args.follow or None), stretch=stretch):
         print(f"{summary.get('name', '?')}: sigma_II = {figure_text(summary.get('sigma_II'))}, "
               f"rms vs c1 = {figure_text(summary.get('rms_c1'))}, speeds = {summary.get('n_speeds')}")
         if summary.get("message"):  # why there are no or few speeds: said here, not only in report.md

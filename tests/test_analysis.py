@@ -800,3 +800,44 @@ def test_analyze_prints_why_a_run_has_no_speed_and_where_the_report_is(tmp_path,
     for option, value in (("--t-fit", "-1"), ("--follow", "-2"), ("--t-fit", "nan")):
         assert cli.main(["analyze", str(tmp_path / "ref"), "--stretch", "1.5", "0.3", option, value]) == 2
         assert f"analyze {option} " in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("refine", ["parabola", "cellmax", "crest", "none"])
+def test_a_followed_peak_on_a_slope_keeps_a_finite_cell_centre(refine):
+    """The crest moved 0.35 m between samples, beyond follow = 0.25 m: the window's highest cell is its edge, on
+    the flank, not a crest. cellmax took the square root of a negative drop (NaN, and the speeds it touched
+    were lost); the parabola's vertex left the three cells. The edge cell's centre is kept."""
+    x = 0.01 * (np.arange(1000) + 0.5)
+    eta = np.stack([0.03 / np.cosh((x - xp) / 0.3) ** 2 for xp in (5.0, 4.65)])  # the edge on its upper flank
+    x_p, A = wave.track_peak(x, eta, refine=refine, follow=0.25)
+    assert np.all(np.isfinite(x_p)) and abs(x_p[0] - 5.0) < 0.006
+    edge = x[np.abs(x - x[np.argmax(eta[0])]) <= 0.25][0]  # the window is about the first peak's cell
+    if refine != "crest":  # the crest fit may follow the flank out of the window; it stays finite
+        assert x_p[1] == pytest.approx(edge, abs=1e-12)
+
+
+def test_speeds_faster_than_any_solitary_wave_are_flagged(tmp_path, caplog):
+    """A crest track that jumps between crests gives speeds no wave has: the summary counts those above
+    1.5 c0 (n_speeds_fast) and says what they are; a wave at c2 has none."""
+    fast = synthetic.soliton_record(amplitude=0.03, speed=2.0, delta=0.01, dx=0.0039)  # c0 = 1.005 m/s
+    _write_run(tmp_path / "fast", fast, meta=True)
+    with caplog.at_level(logging.WARNING):
+        (s,) = report.analyze_runs(tmp_path / "fast", tmp_path / "a")
+    assert s["n_speeds"] > 0 and s["n_speeds_fast"] == s["n_speeds"]
+    assert f"{s['n_speeds']} speeds above 1.5 c0 (c/c0 up to 1.99" in s["message"]
+    assert "the crest track jumped between crests" in caplog.text
+    _write_run(tmp_path / "c2", synthetic.soliton_record(amplitude=0.03, delta=0.01, dx=0.0039), meta=True)
+    (s,) = report.analyze_runs(tmp_path / "c2", tmp_path / "b")
+    assert s["n_speeds"] > 0 and s["n_speeds_fast"] == 0 and "above 1.5 c0" not in s["message"]
+
+
+def test_the_default_search_widens_with_the_sample_interval(tmp_path):
+    """0.25 m follows a crest sampled every 0.033 s (it moves ~4 cm); sampled every 0.1 s the crest moves
+    ~0.12 m a sample, and the search widens to 7.5 m/s t_s = 0.75 m; a given --follow is kept."""
+    assert report.follow_distance("auto", 0.033) == 0.25 and report.follow_distance("auto", 0.01) == 0.25
+    assert report.follow_distance("auto", 0.1) == pytest.approx(0.75) and report.follow_distance(0.1, 0.1) == 0.1
+    assert report.follow_distance(None, 0.1) is None
+    _write_run(tmp_path / "run", synthetic.soliton_record(amplitude=0.03, delta=0.01, dx=0.0039, t_s=0.1),
+               meta=True)
+    (s,) = report.analyze_runs(tmp_path / "run", tmp_path / "a")
+    assert s["peak_tracking"]["follow_m"] == pytest.approx(0.75)

@@ -17,9 +17,9 @@ from .record import config_value
 
 def speed_message(run: dict, m: dict) -> str:
     """Why a run has no speeds, or that its record stops before its ``time.end`` (``short_record_of``)."""
-    short, back = short_record_of(run, m), reversed_words(m["speeds"])
+    short, back, fast = short_record_of(run, m), reversed_words(m["speeds"]), fast_words(m["speeds"], m["c0"])
     if m["speeds"].t.size:
-        return "; ".join(v for v in (back, short) if v)
+        return "; ".join(v for v in (back, fast, short) if v)
     return "; ".join(v for v in (no_speed(run, m), back, short) if v)
 
 
@@ -28,6 +28,25 @@ def reversed_words(speeds) -> str:
     n = speeds.reversed
     return (f"{n} speed{'s' if n > 1 else ''} towards +x left out (a wave reflected from x = 0 into the "
             "stretch, or a lost crest track)") if n else ""
+
+
+FAST_RATIO = 1.5
+"""Speeds above FAST_RATIO c0 are flagged: no solitary wave runs faster than 1.29 c0 (A/H 0.83)."""
+
+
+def fast_count(speeds, c0: float) -> int:
+    """How many speeds of the series (wave.SpeedSeries) exceed ``FAST_RATIO`` c0 [m/s]."""
+    return int(np.count_nonzero(np.asarray(speeds.c) > FAST_RATIO * c0))
+
+
+def fast_words(speeds, c0: float) -> str:
+    """The flag for speeds faster than any solitary wave (kept in sigma_II, which they dominate), or ''."""
+    n = fast_count(speeds, c0)
+    if not n:
+        return ""
+    return (f"{n} speed{'s' if n > 1 else ''} above {FAST_RATIO:g} c0 (c/c0 up to {np.max(speeds.c) / c0:.2f}; "
+            "no solitary wave runs faster than 1.29 c0): the crest track jumped between crests, not a wave "
+            "speed; sigma_II holds them (analyze --follow M narrows the search, --peak none shows the raw track)")
 
 
 def short_record_of(run: dict, m: dict) -> str:

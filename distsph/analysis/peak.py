@@ -23,7 +23,10 @@ def track_peak(x, eta, *, refine: bool | str = True, follow: float | None = None
     the track stays on the leading crest when a trailing wave or the collapsing
     column momentarily stands higher (the paper takes the global maximum,
     ``follow=None``). The wave moves c t_s (about 4 cm at t_s = 0.033 s) per
-    sample; a quarter of a metre follows it with room to spare.
+    sample; a quarter of a metre follows it with room to spare (``distsph
+    analyze`` widens it for coarser sampling: report.follow_distance). Where
+    the highest cell in the window is not a local maximum (the window's edge
+    on a slope), its centre is kept: no sub-cell estimate.
 
     The paper's zeroth-order interpolation (its Fig. 3) puts x_p at the centre
     of the highest cell, quantised to the cell width delta; its moving average
@@ -129,7 +132,10 @@ def _subcell_offset(filled, i, mode: str):
     with np.errstate(invalid="ignore"):  # an all-NaN sample: -inf - -inf
         drop_l = top - filled[rows, np.clip(i - 1, 0, nc - 1)]
         drop_r = top - filled[rows, np.clip(i + 1, 0, nc - 1)]
-    ok = (i > 0) & (i < nc - 1) & np.isfinite(drop_l) & np.isfinite(drop_r) & (drop_l + drop_r > 0)
+    # a local maximum only: a followed search (track_peak's follow) may stop on a slope at its window's edge,
+    # where a drop is negative (cellmax's square root NaN, the parabola's vertex beyond the three cells)
+    ok = (i > 0) & (i < nc - 1) & np.isfinite(drop_l) & np.isfinite(drop_r) & (drop_l >= 0) & (drop_r >= 0) \
+        & (drop_l + drop_r > 0)
     drop_l, drop_r = np.where(ok, drop_l, 1.0), np.where(ok, drop_r, 1.0)
     if mode == "parabola":
         off = 0.5 * (drop_l - drop_r) / (drop_l + drop_r)
