@@ -98,13 +98,22 @@ def _run_dir_problem(out: Path, *, overwrite: bool, restart: bool) -> str | None
         return not_a_run(out)
     if out.exists() and any(out.iterdir()):
         if not overwrite:
-            return f"run directory {out} exists: pass --overwrite to replace it or --restart to continue it"
+            return f"run directory {out} exists: pass --overwrite to replace it{_continue_hint(out)}"
         problem = replace_problem(out)
         if problem:
             return problem
         shutil.rmtree(out)
     out.mkdir(parents=True, exist_ok=True)
     return None
+
+
+def _continue_hint(out: Path) -> str:
+    """' or --restart to continue it' where ``out`` keeps a complete checkpoint; else why it cannot."""
+    from .io.checkpoint import latest_checkpoint
+
+    if (out / "config.toml").is_file() and latest_checkpoint(out, warn=False) is not None:
+        return f" or distsph run --restart {out} to continue it"
+    return " (it keeps no complete checkpoint to continue from)"
 
 
 RUN_ENTRIES = ("config.toml", "log.txt", "run.h5", "h5", "vtk", "checkpoints", "analysis")  # docs/run_layout.md

@@ -30,7 +30,8 @@ def test_run_writes_outputs_and_refuses_to_overwrite(tmp_path):
         assert f["surface/height"].shape[1] == f["surface/x"].shape[0]
         assert f["snapshots/times"].shape[0] >= 2
     again = _run(args)
-    assert again.returncode == 2 and "--overwrite" in again.stderr
+    assert again.returncode == 2 and f"exists: pass --overwrite to replace it or distsph run --restart {out} to " \
+        "continue it" in again.stderr
     proc = _run(["render", out])
     assert proc.returncode == 0, proc.stderr
     png = ROOT / proc.stdout.strip().splitlines()[-1]
@@ -245,3 +246,16 @@ def test_the_output_share_counts_no_set_up(tmp_path):
     assert 0 < io <= wall, (io, wall)
     share = float(proc.stderr.rsplit("output ", 1)[1].split(" %")[0])
     assert share == pytest.approx(100 * io / wall, abs=0.1)
+
+
+def test_a_run_directory_without_a_checkpoint_is_not_offered_a_restart(tmp_path):
+    """A start interrupted before its first step leaves config.toml and log.txt only: --restart would find
+    nothing, so the refusal offers --overwrite alone and says why."""
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "config.toml").write_text((ROOT / "cases" / "default.toml").read_text())
+    (out / "log.txt").write_text("")
+    proc = _run(["run", "cases/default.toml", "--out", out, "--device", "cpu"])
+    assert proc.returncode == 2
+    assert f"run directory {out} exists: pass --overwrite to replace it (it keeps no complete checkpoint to " \
+        "continue from)" in proc.stderr, proc.stderr
