@@ -204,8 +204,8 @@ class Run:
         self.snapshot_step = int(scalars.get("snapshot_step", -1))
         self.checkpoint_step = solver.step_count
         self.solver = solver
-        log.info("restarted from %s at t = %.6g s, step %d (%s rank count)", path, solver.time,
-                 solver.step_count, "same" if same else f"new: {manifest['n_ranks']} -> {self.dist.size}")
+        log.info("restarted from %s at t = %.6g s, step %d (%s)", path, solver.time, solver.step_count,
+                 "same rank count" if same else f"new rank count: {manifest['n_ranks']} -> {self.dist.size}")
 
     def _open_writers(self, restart_time) -> None:
         from .io.hdf5 import HDF5RunWriter

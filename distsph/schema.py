@@ -185,7 +185,10 @@ def check_value(name: str, spec: Key, value):
         refused, why = NOT_IMPLEMENTED.get(name, ((), ""))
         if any(v in refused for v in bad):
             raise ConfigError(f"'{name}' = {value!r}: {why}; choose from {', '.join(spec.subset_of)}")
-        if bad or len(set(value)) != len(value):
+        if bad:
+            raise ConfigError(f"'{name}' = {value!r}: {bad[0]!r} is not allowed (choose from "
+                              f"{', '.join(spec.subset_of)})")
+        if len(set(value)) != len(value):
             raise ConfigError(f"'{name}' = {value!r}: items must be distinct, from {', '.join(spec.subset_of)}")
     if spec.lo is not None and spec.kind in (int, float):
         if value < spec.lo or (spec.lo_open and value == spec.lo) or value > spec.hi:
@@ -214,8 +217,12 @@ def _coerce(name: str, spec: Key, value):
 
 
 def _check_fluid(blocks, tree) -> list[dict]:
+    if isinstance(blocks, dict):
+        raise ConfigError("'fluid' is written as one table, [fluid]: write each block as [[fluid]] (double "
+                          "brackets, an array of tables)")
     if not isinstance(blocks, list) or not blocks:
-        raise ConfigError("'fluid': at least one [[fluid]] block is required")
+        got = "" if blocks in (None, []) else f" (got {blocks!r})"
+        raise ConfigError(f"'fluid': at least one [[fluid]] block is required{got}")
     out = []
     for n, block in enumerate(blocks):
         name = f"fluid[{n}]"

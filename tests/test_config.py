@@ -469,3 +469,22 @@ def test_no_shipped_case_has_a_block_or_depth_note():
         said = [n for n in load_case(case).advisories() if "overlaps" in n or "level =" in n
                 or n.startswith("physics.depth")]
         assert not said, (case.name, said)
+
+
+@pytest.mark.parametrize("key, value, said", [
+    ("physics.periodic", '["x"]', r"'physics\.periodic' = \['x'\]: 'x' is not allowed \(choose from y\)"),
+    ("physics.walls", '["x_min", "top"]', r"'physics\.walls' = .*: 'top' is not allowed \(choose from x_min"),
+    ("physics.walls", '["x_min", "x_min"]', r"'physics\.walls' = .*: items must be distinct"),
+])
+def test_a_list_key_names_the_item_it_refuses(key, value, said):
+    """An unknown item was told "items must be distinct" though the items were distinct."""
+    with pytest.raises(ConfigError, match=said):
+        load_case(ROOT / "cases" / "default.toml", [f"{key}={value}"])
+
+
+def test_fluid_written_as_one_table_is_named(tmp_path):
+    with pytest.raises(ConfigError, match=r"'fluid' is written as one table, \[fluid\]: write each block as "
+                                          r"\[\[fluid\]\]"):
+        load_case(_write(tmp_path, "[domain]\nlength = 1.0\n[fluid]\nx = [0.0, 1.0]\nz = [0.0, 0.1]\n"))
+    with pytest.raises(ConfigError, match=r"at least one \[\[fluid\]\] block is required \(got 3\)"):
+        load_case(_write(tmp_path, "fluid = 3\n[domain]\nlength = 1.0\n", "three.toml"))

@@ -268,7 +268,7 @@ def one_rank_restart(runs64, tmp_path_factory):
 def test_restart_on_one_rank_from_two_rank_checkpoint(runs64, one_rank_restart):
     run = one_rank_restart
     n = n_expected(run)
-    assert "new: 2 -> 1" in (run / "log.txt").read_text()
+    assert "new rank count: 2 -> 1" in (run / "log.txt").read_text()
     with h5py.File(run / "run.h5") as f:  # each session's devices, as its cards
         assert f["meta"].attrs["devices"] == "cpu,cpu, then cpu" and f["meta"].attrs["cards"] == "CPU,CPU, then CPU"
     fields, info = final_checkpoint(run)
@@ -296,7 +296,7 @@ def test_a_restart_on_more_ranks_cuts_at_the_checkpoints_water(runs64, tmp_path)
     step = read_manifest(latest_checkpoint(run))["step"]
     restart(run, "--set", f"time.end={2 * T}", "--set", "decomp.rebalance_threshold=0", n_ranks=3)
     log = (run / "log.txt").read_text()
-    assert "new: 2 -> 3" in log and f"rebalanced at step {step}:" in log, log[-2000:]
+    assert "new rank count: 2 -> 3" in log and f"rebalanced at step {step}:" in log, log[-2000:]
     ref, ref_info = final_checkpoint(runs64["full"])
     fields, info = final_checkpoint(run)
     assert info["n_ranks"] == 3 and info["step"] == ref_info["step"]
