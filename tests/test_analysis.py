@@ -841,3 +841,14 @@ def test_the_default_search_widens_with_the_sample_interval(tmp_path):
                meta=True)
     (s,) = report.analyze_runs(tmp_path / "run", tmp_path / "a")
     assert s["peak_tracking"]["follow_m"] == pytest.approx(0.75)
+
+
+def test_a_summary_re_analysed_says_why_it_has_no_speed_as_its_run_did(tmp_path):
+    """16 samples: the run's analysis and its summary's say the same (the summary's said only "no wave speed
+    in x = [...]")."""
+    rec = synthetic.soliton_record(amplitude=0.03, delta=0.01, dx=0.0039, duration=0.5)
+    _write_run(tmp_path / "short", rec, meta=True)
+    (first,) = report.analyze_runs(tmp_path / "short", tmp_path / "a")
+    assert first["n_speeds"] == 0 and "16 samples, fewer than the 20-sample moving average needs" in first["message"]
+    (again,) = report.analyze_runs([tmp_path / "a" / "summary_short.json"], tmp_path / "b")
+    assert again["message"] == first["message"]

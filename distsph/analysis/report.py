@@ -36,7 +36,8 @@ from . import wave
 from .record import load_run, run_parameters
 from .figures import run_figures, study_figures
 from .markdown import report_markdown
-from .messages import end_in, fast_count, fast_words, reversed_words, short_record, speed_message, time_end
+from .messages import (end_in, fast_count, fast_words, no_speed, reversed_words, short_record, speed_message,
+                       time_end)
 from .settling import pair_with_sgn
 
 log = logging.getLogger(__name__)
@@ -342,7 +343,8 @@ def remeasure_summary(s: dict, *, window: int, resample: str, stretch) -> tuple[
     sp = wave.wave_speed(t, x_p, A, t_s=s["t_s"], window=window, resample=resample, x_range=x_range)
     short = short_record(s.get("t_end_s"), s.get("time_end_s", end_in(s.get("message"))), s["t_s"], x_p,
                          window, x_range[0])
-    none = "" if sp.t.size else f"no wave speed in x = [{x_range[0]:.3f}, {x_range[1]:.3f}] m"
+    none = "" if sp.t.size else no_speed({"time": t}, {"x_p": x_p, "A": A, "x_range": x_range, "window": window,
+                                                       "params": {"t_s": s["t_s"]}, "speeds": sp})
     message = "; ".join(v for v in (none, reversed_words(sp), fast_words(sp, s["c0_m_s"]), short) if v)
     out = dict(s, **_clean(_speed_fields(sp, s["depth_used_m"], s["c0_m_s"], s.get("model"))), window_samples=window,
                x_range_m=list(x_range), message=message)
