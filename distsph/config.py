@@ -143,6 +143,13 @@ class Config:
             notes.append("output.hdf5 = false: the surface samples and wave gauges are written only to run.h5, so "
                          "this run keeps none (distsph analyze needs them); set output.sample_interval = 0 and "
                          "output.gauges = [] to say so, or output.hdf5 = true")
+        for key, what in (("interval", "snapshots only at t = 0 and at its end"),
+                          ("sample_interval", "surface samples only at t = 0"),
+                          ("checkpoint_interval", "a checkpoint only at its end")):
+            every = getattr(out, key)
+            if every > self.time.end:
+                notes.append(f"output.{key} = {every:g} s is longer than time.end = {self.time.end:g} s: the run "
+                             f"writes {what}")
         from .geometry import block_notes, coarse_fill_notes, depth_notes, soliton_notes, wall_gap_notes
         return (notes + coarse_fill_notes(self) + soliton_notes(self) + wall_gap_notes(self) + block_notes(self)
                 + depth_notes(self))

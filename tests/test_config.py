@@ -488,3 +488,13 @@ def test_fluid_written_as_one_table_is_named(tmp_path):
         load_case(_write(tmp_path, "[domain]\nlength = 1.0\n[fluid]\nx = [0.0, 1.0]\nz = [0.0, 0.1]\n"))
     with pytest.raises(ConfigError, match=r"at least one \[\[fluid\]\] block is required \(got 3\)"):
         load_case(_write(tmp_path, "fluid = 3\n[domain]\nlength = 1.0\n", "three.toml"))
+
+
+def test_an_output_interval_past_time_end_is_advised():
+    cfg = load_case(ROOT / "cases" / "default.toml", ["output.sample_interval=2", "output.checkpoint_interval=1.5"])
+    notes = [n for n in cfg.advisories() if "is longer than time.end" in n]
+    assert notes == ["output.sample_interval = 2 s is longer than time.end = 1 s: the run writes surface samples "
+                     "only at t = 0",
+                     "output.checkpoint_interval = 1.5 s is longer than time.end = 1 s: the run writes a "
+                     "checkpoint only at its end"]
+    assert not [n for n in load_case(ROOT / "cases" / "default.toml").advisories() if "longer than" in n]
