@@ -165,6 +165,7 @@ class Run:
         for c in (self.snap_clock, self.sample_clock, self.ckpt_clock):
             c.advance(s.time)
         self.last_ckpt_wall = wallclock.perf_counter()
+        self.wall_ckpt_due = np.zeros(1, dtype=bool)  # output.checkpoint_wall passed on every rank's reckoning
         self.sampler = SurfaceSampler(cfg.domain.length, cfg.sample_cell, cfg.dx, cfg.output.gauges, device)
         self._open_writers(restart_time=s.time if restart else None)
 
@@ -312,7 +313,10 @@ class Run:
         if s.step_count % 10:
             return False
         over = cfg.wall_limit > 0 and self.stats.session() > cfg.wall_limit
-        stop = self.dist.sum(np.array([over, self.signalled is not None], dtype=np.float64)) > 0
+        every = self.cfg.output.checkpoint_wall  # the wall-time checkpoint rides on this check's one reduction
+        ckpt = every > 0 and wallclock.perf_counter() - self.last_ckpt_wall > every
+        stop, self.wall_ckpt_due = np.split(
+            self.dist.sum(np.array([over, self.signalled is not None, ckpt], dtype=np.float64)) > 0, [2])
         if stop[1]:  # every rank stops at the same step; rank 0 says why, once
             self.signalled = self._signals_named()
         if self.dist.rank == 0 and stop[0]:
@@ -342,8 +346,7 @@ class Run:
         if self.sample_clock.due(s.time) or (force_snapshot and self.sample_clock.interval > 0):
             self.sample_clock.advance(s.time)
             self.sample()
-        every = self.cfg.output.checkpoint_wall  # the same on every rank: no collective when it is off
-        wall_due = every > 0 and self.dist.max(float(wallclock.perf_counter() - self.last_ckpt_wall > every)) > 0
+        wall_due, self.wall_ckpt_due = bool(self.wall_ckpt_due[0]), np.zeros(1, dtype=bool)  # from _step_limit
         if self.ckpt_clock.due(s.time) or wall_due:
             self.ckpt_clock.advance(s.time)
             self.write_checkpoint()

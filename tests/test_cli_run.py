@@ -259,3 +259,15 @@ def test_a_run_directory_without_a_checkpoint_is_not_offered_a_restart(tmp_path)
     assert proc.returncode == 2
     assert f"run directory {out} exists: pass --overwrite to replace it (it keeps no complete checkpoint to " \
         "continue from)" in proc.stderr, proc.stderr
+
+
+def test_a_wall_time_checkpoint_is_decided_with_the_stop_check(tmp_path):
+    """output.checkpoint_wall is judged every 10 steps in the stop check's one reduction (no reduction of its
+    own each step): with a 1 us interval, checkpoints follow the checks before steps 0, 10 and 20 (after steps
+    1, 11 and 21), and the final one comes at 25 (it was one a step: 24 and 25 the newest)."""
+    out = tmp_path / "run"
+    proc = _run(["run", "cases/default.toml", "--out", out, "--set", "time.max_steps=25", "--set",
+                 "output.checkpoint_wall=1e-6", "--set", "output.interval=0", "--device", "cpu"])
+    assert proc.returncode == 0, proc.stderr
+    said = [ln.split("checkpoints/")[1].split(":")[0] for ln in proc.stderr.splitlines() if "] checkpoint " in ln]
+    assert said == ["ckpt_00000001", "ckpt_00000011", "ckpt_00000021", "ckpt_00000025"], said
