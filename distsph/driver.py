@@ -425,7 +425,7 @@ class Run:
         wall = self.stats.wall()
         if self.h5:
             self.h5.update_metadata(wall_time_s=wall, particle_steps=s.particle_steps, steps=s.step_count,
-                                    io_time_s=self.stats.io_time)
+                                    io_time_s=self.stats.io_time, time_s=s.time, time_end_s=self.cfg.time.end)
         self._close()
         session = self.stats.session() - self.stats.setup_s
         since = f" since t = 0 ({session:.1f} s in this session)" if self.stats.wall_before > 0 else ""

@@ -13,6 +13,7 @@ import signal
 import subprocess
 import sys
 import time
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -226,6 +227,7 @@ from pathlib import Path
 import h5py
 from distsph.analysis import synthetic
 run_dir, speed, psteps = Path(sys.argv[1]), sys.argv[2], float(sys.argv[3])
+speed = speed if speed in ("c1", "c2") else float(speed)
 rec = synthetic.soliton_record(amplitude=0.045, amplitude_end=0.031, speed=speed, delta=0.01, dx=0.0039)
 run_dir.mkdir(parents=True)
 (run_dir / "config.toml").write_text("")
@@ -399,3 +401,77 @@ def test_a_spec_without_case_or_metric_names_both_as_required(tmp_path, capsys):
     path.write_text(f'case = "{ROOT / "cases" / "still_water.toml"}"\n[axes]\n"time.cfl" = [0.2]\n')
     assert cli.main(["study", str(path)]) == 2
     assert "'metric' is required" in capsys.readouterr().err
+
+
+SMALL = ('[set]\n"resolution.delta" = 0.03\n"time.end" = 0.02\n"output.interval" = 0.005\n"output.vtk" = false\n'
+         '"numerics.device" = "cpu"\n')
+
+
+def test_a_point_stopped_before_time_end_is_not_a_finished_one(tmp_path):
+    """time.max_steps (or time.wall_limit) ends a run with exit 0 before time.end: it was recorded ok, its
+    metrics a shorter run's, and it took the Pareto front at the lowest cost."""
+    spec = _spec(tmp_path, '[axes]\n"time.max_steps" = [0, 5]\n' + SMALL.replace('"numerics.device" = "cpu"\n', ""))
+    spec.write_text(spec.read_text().replace('metric = "still_water"\n', 'metric = "still_water"\ndevice = "cpu"\n'))
+    result = study.run_study(study.load_spec(spec, out=tmp_path / "stopped"))
+    full, cut = _rows(tmp_path / "stopped")
+    assert full["status"] == "ok" and cut["status"] == "failed", cut
+    assert cut["message"].startswith("exit 0 but it stopped at t = ") and "before time.end = 0.02 s" in cut["message"]
+    assert "stopped before time.end by time.max_steps = 5" in cut["message"] and result["front"] == [0]
+
+
+def test_a_record_of_other_settings_names_what_changed(tmp_path, monkeypatch, capsys):
+    """ranks, device or the case file edited since the run: the refusal says which (it listed the point's
+    unchanged --set items)."""
+    case = tmp_path / "tank.toml"
+    case.write_text((ROOT / "cases" / "still_water.toml").read_text())
+    spec = tmp_path / "s.toml"
+    spec.write_text(f'case = "{case}"\nmetric = "still_water"\ndevice = "cpu"\n[axes]\n"time.cfl" = [0.2]\n'
+                    + SMALL.replace('"numerics.device" = "cpu"\n', ""))
+    out = tmp_path / "edited"
+    study.run_study(study.load_spec(spec, out=out))  # a real run: its config.toml is the case it ran
+    length = tomllib.loads(case.read_text())["domain"]["length"]
+    case.write_text(case.read_text().replace(f"length = {length}", f"length = {length + 0.1:g}"))
+    assert cli.main(["study", str(spec), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert f"domain.length {length!r} -> {length + 0.1:g}" in err and "(the case file changed since the run)" in err
+    monkeypatch.setattr(study, "run_command", lambda *a, **k: [sys.executable, "-c", "raise SystemExit(3)"])
+    gone = tmp_path / "ranks"
+    study.run_study(study.load_spec(spec, out=gone))
+    spec.write_text(spec.read_text().replace('device = "cpu"', 'device = "auto"'))
+    assert cli.main(["study", str(spec), "--out", str(gone)]) == 2
+    assert "other settings (device 'cpu' -> 'auto')" in capsys.readouterr().err
+
+
+def test_the_study_reads_its_own_spec_copy_and_a_point_without_run_h5(tmp_path, monkeypatch):
+    """OUT/spec.toml is the spec with its case made absolute, so it runs from OUT too (it was a SameFileError,
+    and its relative case resolved against OUT); a finished point whose run.h5 was removed gets a message."""
+    rel = tmp_path / "specs"
+    rel.mkdir()
+    shutil.copy(ROOT / "cases" / "still_water.toml", tmp_path / "case.toml")
+    (rel / "s.toml").write_text('case = "../case.toml"\nmetric = "still_water"\ndevice = "cpu"\n'
+                                '[axes]\n"time.cfl" = [0.2, 0.3]\n' + SMALL.replace('"numerics.device" = "cpu"\n', ""))
+    out = tmp_path / "out"
+    study.run_study(study.load_spec(rel / "s.toml", out=out))
+    copy = out / "spec.toml"
+    assert f'case = "{tmp_path / "case.toml"}"' in copy.read_text()
+    (out / "point_1" / "run.h5").unlink()
+    result = study.run_study(study.load_spec(copy, out=out), report_only=True)
+    ok, gone = _rows(out)
+    assert ok["status"] == "ok" and math.isfinite(float(ok["p_err_max"])) and result["table"]
+    assert gone["message"].startswith("metric: ") and "run.h5" in gone["message"]
+
+
+def test_a_solitary_row_carries_what_the_analysis_flags(tmp_path, monkeypatch):
+    """A crest track that jumps (here every speed 2 m/s, 2 c0): n_speeds_fast and the analysis' message are
+    in the row and study.md, not on the console alone."""
+    script = tmp_path / "fake_run.py"
+    script.write_text(FAKE_SOLITARY_RUN)
+    monkeypatch.setattr(study, "run_command", lambda spec, point, run_dir, resume=False: [
+        sys.executable, str(script), str(run_dir), "2.0", "1e9"])
+    path = tmp_path / "fast.toml"
+    path.write_text(f'case = "{ROOT / "cases" / "solitary_e.toml"}"\nmetric = "solitary"\n[axes]\n"time.cfl" = [0.2]\n')
+    spec = study.load_spec(path, out=tmp_path / "fast")
+    study.run_study(spec)
+    (row,) = _rows(spec.out)
+    assert row["status"] == "ok" and int(row["n_speeds_fast"]) == int(row["n_speeds"]) > 0
+    assert "above 1.5 c0" in row["message"] and "above 1.5 c0" in (spec.out / "study.md").read_text()

@@ -70,8 +70,9 @@ t >= t_end / 2 (t = 0 excluded):
   t_end (the compression of the column, which the mass cannot show).
 
 Solitary metrics (``metric = "solitary"``): ``sigma_II`` (RMS deviation from
-the second-order speed c2), ``rms_c1``, ``n_speeds`` and ``mean_A_over_H``
-from ``analysis.report``'s ``load_run``, ``measure_run`` and ``summarize``
+the second-order speed c2), ``rms_c1``, ``n_speeds``, ``n_speeds_fast`` (speeds above 1.5 c0: a crest
+track that jumped, kept in sigma_II and named in the row's message with the analysis' other notes) and
+``mean_A_over_H`` from ``analysis.report``'s ``load_run``, ``measure_run`` and ``summarize``
 (the functions behind ``analyze_runs``, without its figures), the speeds
 measured in ``stretch`` = [FAR, NEAR] metres from the right-hand end (by
 default the paper's [9, 4], or its proportions of a tank shorter than 9 m,
@@ -99,7 +100,7 @@ from __future__ import annotations
 import json
 import logging
 import math
-import shutil
+import re
 import sys
 from pathlib import Path
 
@@ -137,15 +138,39 @@ def _record_key(spec: StudySpec, point: Point) -> dict:
 
 
 def previous_record(spec: StudySpec, point: Point) -> dict | None:
-    """The record of an earlier run of this point, or None; ConfigError if it was another point."""
+    """The record of an earlier run of this point, or None; ConfigError if it was another point: other
+    spec settings, or a case file edited since (the run's config.toml against the case loaded today)."""
     path = spec.out / f"{point.name}.json"
     if not path.is_file():
         return None
     record = json.loads(path.read_text())
-    if {k: record.get(k) for k in _record_key(spec, point)} != _record_key(spec, point):
-        raise ConfigError(f"{path} was made with other settings ({', '.join(record.get('settings', []))}): "
-                          f"use another study folder (--out) or delete {spec.out / point.name}*")
+    key = _record_key(spec, point)
+    changed = [f"{k} {record.get(k)!r} -> {v!r}" for k, v in key.items() if record.get(k) != v]
+    if not changed and (spec.out / point.name / "config.toml").is_file():
+        changed = _case_changes(spec, point)
+    if changed:
+        raise ConfigError(f"{path} was made with other settings ({'; '.join(changed)}): use another study "
+                          f"folder (--out) or delete {spec.out / point.name}*")
     return record
+
+
+def _case_changes(spec: StudySpec, point: Point) -> list[str]:
+    """The case values in which the point's run (its config.toml) differs from its case loaded now: a case file
+    edited since the study ran it ("domain.length 0.4 -> 0.6 (the case file changed since the run)")."""
+    try:
+        ran = _flat(_settings_of(load_case(spec.out / point.name / "config.toml")))
+    except ConfigError as exc:
+        return [f"its run's config.toml no longer loads: {exc}"]
+    now = _flat(_settings_of(load_case(spec.case, spec.overrides(point))))
+    return [f"{k} {ran.get(k)!r} -> {now.get(k)!r} (the case file changed since the run)"
+            for k in sorted(set(ran) | set(now)) if ran.get(k) != now.get(k)][:3]
+
+
+def _flat(tree: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in tree.items():
+        out.update(_flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
+    return out
 
 
 def resumable(spec: StudySpec, point: Point, run_dir: Path) -> bool:
@@ -190,10 +215,11 @@ def run_point(spec: StudySpec, point: Point, may_resume: bool = True) -> dict:
         log.error("%s: the study was stopped by %s; the run was ended and waited for, no record written: the "
                   "next `distsph study` continues it from its last checkpoint", point.name, how)
         raise
-    ok = done.exit_code == 0 and _finished(run_dir)
+    short = _unfinished(run_dir) if done.exit_code == 0 else None
+    ok = done.exit_code == 0 and short is None
     record = {**_record_key(spec, point), "index": point.index, "values": point.values,
               "status": "ok" if ok else "failed", "exit_code": done.exit_code,
-              "message": "" if ok else _failure_message(done, spec.out / f"{point.name}.log"),
+              "message": "" if ok else _failure_message(done, spec.out / f"{point.name}.log", short),
               "wall_s": done.wall_s, "peak_rss_mib": done.maxrss_kib / 1024.0}
     (spec.out / f"{point.name}.json").write_text(json.dumps(record, indent=2))
     log.info("%s: %s in %.1f s%s", point.name, record["status"], done.wall_s,
@@ -201,27 +227,39 @@ def run_point(spec: StudySpec, point: Point, may_resume: bool = True) -> dict:
     return record
 
 
-def _finished(run_dir: Path) -> bool:
-    """A run finished if run.h5 /meta has the wall time that the driver writes at the end."""
+def _unfinished(run_dir: Path) -> str | None:
+    """Why a run that exited 0 did not finish, or None: run.h5 lacks the /meta wall time the driver writes
+    at the end, or its /meta ``time_s`` (the time reached) stands before ``time_end_s``: a run stopped by
+    time.max_steps or time.wall_limit, whose metrics would be a shorter run's (runs before 2026-12-25 wrote
+    neither time: they count as finished)."""
     import h5py
 
     try:
         with h5py.File(run_dir / "run.h5", "r") as f:
-            return "wall_time_s" in f["meta"].attrs
+            meta = dict(f["meta"].attrs)
     except (OSError, KeyError):
-        return False
+        meta = {}
+    if "wall_time_s" not in meta:
+        return "run.h5 has no final /meta wall_time_s"
+    reached, end = meta.get("time_s"), meta.get("time_end_s")
+    if reached is not None and end is not None and reached < end * (1 - 1e-12):
+        return (f"it stopped at t = {reached:.6g} s, before time.end = {end:g} s (time.max_steps or "
+                "time.wall_limit): its metrics would be a shorter run's")
+    return None
 
 
-def _failure_message(done: Launch, log_path: Path) -> str:
-    """One line: the exit status and the child's most telling output line."""
+def _failure_message(done: Launch, log_path: Path, short: str | None = None) -> str:
+    """One line: the exit status and the child's most telling output line (``short``: why a run that exited
+    0 did not finish, :func:`_unfinished`)."""
     if done.timed_out:
         return "timed out"
     lines = [ln.strip() for ln in log_path.read_text(errors="replace").splitlines() if ln.strip()]
-    tell = [ln for ln in lines if "stopping:" in ln or ln.startswith("distsph:") or "Error" in ln]
+    tell = [ln for ln in lines if "stopping:" in ln or ln.startswith("distsph:") or "Error" in ln
+            or "stopped before time.end" in ln]
     what = {3: "exit 3, a fault of the run", 2: "exit 2, bad case or run directory"}.get(
         done.exit_code, f"exit {done.exit_code}")  # exit 3: a particle lost or the step collapsed (README)
     if done.exit_code == 0:
-        what = "exit 0 but run.h5 has no final /meta wall_time_s"
+        what = f"exit 0 but {short}"
     last = (tell or lines or ["no output"])[-1]
     return f"{what}: {last}"  # whole: the point's log line is study.md's bullet and its JSON's message
 
@@ -242,7 +280,7 @@ def run_study(spec: StudySpec, retry_failed: bool = False, report_only: bool = F
                           "study ran with)")
     records = [previous_record(spec, p) for p in spec.points]  # all checked before anything runs
     spec.out.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(spec.path, spec.out / "spec.toml")
+    copy_spec(spec)
     rows = []
     for point, record in zip(spec.points, records):
         if record is not None and (record["status"] == "ok" or not retry_failed or report_only):
@@ -258,6 +296,19 @@ def run_study(spec: StudySpec, retry_failed: bool = False, report_only: bool = F
     return write_outputs(spec, rows)
 
 
+def copy_spec(spec: StudySpec) -> None:
+    """``OUT/spec.toml``: the spec as given, its ``case`` line made absolute (the copy sits in another folder,
+    and a relative case would resolve against OUT); nothing when the spec given is that copy."""
+    target = spec.out / "spec.toml"
+    if target.exists() and target.resolve() == spec.path.resolve():
+        return
+    text, case = spec.path.read_text(), toml_value(str(spec.case))
+    head, sep, tables = text.partition("\n[")  # the top-level keys come before the first table
+    moved, n = re.subn(r"^(\s*case\s*=\s*)(\"[^\"\n]*\"|'[^'\n]*')", lambda m: m.group(1) + case, head,
+                       count=1, flags=re.M)
+    target.write_text((moved if n else head) + sep + tables)
+
+
 def point_row(spec: StudySpec, point: Point, record: dict) -> dict:
     """One CSV row: settings, status, costs and metrics (NaN where there are none)."""
     row = {"point": point.index, **{k: _cell(v) for k, v in point.values.items()},
@@ -268,8 +319,8 @@ def point_row(spec: StudySpec, point: Point, record: dict) -> dict:
     row.update(dict.fromkeys(METRICS[spec.metric], math.nan))
     if record["status"] == "ok":
         run_dir = spec.out / point.name
-        row.update(run_costs(run_dir, record["peak_rss_mib"]))
-        try:
+        try:  # a finished point whose run.h5 was moved or removed since: a message, not a traceback
+            row.update(run_costs(run_dir, record["peak_rss_mib"]))
             row.update(measure(spec.metric, run_dir, spec.stretch))
         except (ValueError, KeyError, OSError) as exc:
             row["message"] = f"metric: {exc}"

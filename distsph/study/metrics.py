@@ -48,7 +48,10 @@ def solitary_metrics(run_dir: Path, stretch: tuple[float, float] | None = None) 
     if nan:
         log.warning("%s: %s", run_dir.name, s["message"] or "no sigma_II")
     out = {k: math.nan if s[k] is None else float(s[k]) for k in ("sigma_II", "rms_c1", "mean_A_over_H")}
-    return {**out, "n_speeds": int(s["n_speeds"])}
+    out.update(n_speeds=int(s["n_speeds"]), n_speeds_fast=int(s["n_speeds_fast"]))
+    if s["message"]:  # why no speed, speeds left out or flagged (a crest track's jump): the row says it too
+        out["message"] = s["message"]
+    return out
 
 
 def read_snapshots(run_dir: Path) -> tuple[np.ndarray, list[dict]]:

@@ -20,7 +20,7 @@ PACKAGE_ROOT = Path(__file__).resolve().parents[2]
 
 METRICS = {
     "still_water": ("p_err_max", "p_err_rms", "vmax_over_c0", "energy_drift", "mass_drift", "density_drift"),
-    "solitary": ("sigma_II", "rms_c1", "n_speeds", "mean_A_over_H"),
+    "solitary": ("sigma_II", "rms_c1", "n_speeds", "n_speeds_fast", "mean_A_over_H"),
 }
 """The metric columns of each metric kind; the first is the default Pareto error."""
 
