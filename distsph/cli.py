@@ -282,6 +282,10 @@ def cmd_reference(args) -> int:
     if not 0.0 < args.cell <= 0.1:
         raise ConfigError(f"--cell {args.cell!r}: the SGN cell width must be in (0, 0.1] m")
     cfg = load_case(args.case, args.set)
+    if cfg.output.sample_interval <= 0:  # the reference is its surface record (the SGN solve hung without one)
+        raise ConfigError(f"reference {args.case}: output.sample_interval = {cfg.output.sample_interval:g}: the "
+                          "reference is its surface record, sampled every output.sample_interval; set it > 0 "
+                          "(--set output.sample_interval=0.033, the paper's)")
     taken = args.out.is_symlink() or (args.out.exists() and (not args.out.is_dir() or any(args.out.iterdir())))
     if taken and not args.overwrite:  # an SPH run's run.h5 is never replaced silently
         raise ConfigError(f"reference --out {args.out} exists: pass --overwrite to replace it")

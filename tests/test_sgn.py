@@ -243,3 +243,16 @@ def test_reference_never_replaces_a_run_silently_and_commands_refuse_what_is_not
         assert cli.main(argv) == 2, argv
         err = capsys.readouterr().err
         assert said in err and "Traceback" not in err, (argv, err)
+
+
+def test_a_reference_without_a_sample_interval_is_refused_not_a_hang(tmp_path, capsys):
+    """still_water.toml samples nothing (output.sample_interval = 0): the SGN loop's next sample time stayed 0,
+    its step 0, and it appended a row forever. The command is exit 2 naming the key; the solver refuses t_s 0."""
+    from distsph import cli
+
+    case = str(ROOT / "cases" / "still_water.toml")
+    assert cli.main(["reference", case, "--set", "time.end=0.3", "--out", str(tmp_path / "ref")]) == 2
+    assert "output.sample_interval = 0: the reference is its surface record" in capsys.readouterr().err
+    assert not (tmp_path / "ref").exists()
+    with pytest.raises(ValueError, match=r"t_s must be > 0"):
+        sgn.run_record(np.full(8, 0.1), np.zeros(8), 0.01, t_end=0.1, t_s=0.0)

@@ -144,6 +144,8 @@ def solitary_wave(x, A: float, H: float, x0: float, g: float = GRAVITY):
 
 def run_record(h, u, dx: float, t_end: float, t_s: float, cfl: float = 0.3, g: float = GRAVITY):
     """Integrate from (h, u) to t_end [s]; the depth every t_s [s] as (time (nt,), height (nt, n))."""
+    if not t_s > 0:  # every sample time would be 0: the step to the next one is 0 and time never moves
+        raise ValueError(f"run_record: the sample interval t_s must be > 0 [s] (got {t_s!r})")
     G = initial_G(np.asarray(h, dtype=float), np.asarray(u, dtype=float), dx)
     h = np.asarray(h, dtype=float).copy()
     times, rows, t, k = [], [], 0.0, 0
