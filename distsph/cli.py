@@ -170,9 +170,11 @@ def cmd_run(args) -> int:
         if dist.rank == 0:
             print(f"distsph: {exc}", file=sys.stderr)
         return 2
-    if problem := _rank_count_problem(cfg, dist.size):  # before --overwrite clears anything
+    from .decomp.balance import rank_count_problem
+
+    if problem := rank_count_problem(cfg, dist.size):  # before --overwrite clears anything
         if dist.rank == 0:
-            print(f"distsph: {problem}", file=sys.stderr)
+            print(f"distsph: {problem}; the launcher started {dist.size}", file=sys.stderr)
         return 2
     try:
         prepare_run_dir(out, dist, overwrite=args.overwrite, restart=args.restart is not None)
@@ -193,16 +195,6 @@ def cmd_run(args) -> int:
     except ParticleLost:
         return 3
     return 4 if run.signalled else 0
-
-
-def _rank_count_problem(cfg, n_ranks: int) -> str | None:
-    """Why this case cannot be cut into n_ranks slabs (each at least delta wide), or None."""
-    from .decomp.balance import too_many_slabs
-    from .geometry import column_span
-
-    problem = too_many_slabs(n_ranks, column_span(cfg), cfg.resolution.delta)
-    return problem and (f"{problem} (resolution.delta = {cfg.resolution.delta:g} m, domain.length = "
-                        f"{cfg.domain.length:g} m; the launcher started {n_ranks})")
 
 
 def _most_ranks_text(cfg) -> str:

@@ -227,7 +227,7 @@ def test_more_ranks_than_slabs_fit_is_exit_2_before_overwrite_clears_the_run(tmp
         run_mpi(4, *cmd, timeout=120)
     text = str(failed.value)
     assert "failed (2)" in text and "MPI_Abort" not in text and "Traceback" not in text, text
-    assert text.count("4 slabs of at least delta = 0.1 m do not fit in the 0.3") == 1, text
+    assert text.count("4 slabs of at least delta = 0.1 m do not fit along the tank (its lattice columns span 0.352") == 1, text
     assert "use at most 3 ranks" in text and "the launcher started 4" in text
     assert (out / "log.txt").read_text() == log_before
     info = _run(["info", case])  # says the limit before a run

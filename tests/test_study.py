@@ -475,3 +475,27 @@ def test_a_solitary_row_carries_what_the_analysis_flags(tmp_path, monkeypatch):
     (row,) = _rows(spec.out)
     assert row["status"] == "ok" and int(row["n_speeds_fast"]) == int(row["n_speeds"]) > 0
     assert "above 1.5 c0" in row["message"] and "above 1.5 c0" in (spec.out / "study.md").read_text()
+
+
+@pytest.mark.parametrize("body, said", [
+    ('ranks = 20\n[axes]\n"time.cfl" = [0.2]\n[set]\n"resolution.delta" = 0.03\n',
+     r"point_0 \(time.cfl=0.2\): 'ranks' = 20: 20 slabs of at least delta = 0.03 m do not fit along the tank "
+     r".*use at most 14 ranks"),
+    ('[axes]\n"time.cfl" = [0.2, 0.3]\n[axes.time]\ncfl = [0.4]\n', r"'time.cfl' is given twice"),
+    ('[axes]\n"time.cfl" = [0.2]\n[set]\n"time.end" = 0.3\n[set.time]\nend = 0.6\n', r"'time.end' is given twice"),
+])
+def test_a_spec_that_cannot_run_is_refused_before_any_point(tmp_path, body, said):
+    """Too many ranks for a point's tank (each point failed alone, exit 2), and a key given both quoted and in a
+    nested table (one of them was dropped without a word)."""
+    with pytest.raises(ConfigError, match=said):
+        study.load_spec(_spec(tmp_path, body))
+    assert not (tmp_path / "never").exists()
+
+
+def test_a_cuda_study_on_a_machine_without_a_gpu_is_refused(tmp_path):
+    import warp as wp
+
+    if wp.get_cuda_device_count():
+        pytest.skip("this machine has a CUDA device")
+    with pytest.raises(ConfigError, match=r"'device' = 'cuda': this machine has no CUDA device"):
+        study.load_spec(_spec(tmp_path, 'device = "cuda"\n[axes]\n"time.cfl" = [0.2]\n'))

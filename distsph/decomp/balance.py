@@ -50,8 +50,17 @@ def too_many_slabs(n_ranks: int, span: float, min_width: float) -> str | None:
     if n_ranks == 1 or n_ranks * min_width <= span:  # one rank has no cut
         return None
     most = most_slabs(span, min_width)
-    return (f"{n_ranks} slabs of at least delta = {min_width:.4g} m do not fit in the {span:.4g} m the tank's "
-            f"lattice spans: use at most {most} rank{'s' if most > 1 else ''}")
+    return (f"{n_ranks} slabs of at least delta = {min_width:.4g} m do not fit along the tank (its lattice "
+            f"columns span {span:.4g} m): use at most {most} rank{'s' if most > 1 else ''}")
+
+
+def rank_count_problem(cfg, n_ranks: int) -> str | None:
+    """Why the case ``cfg`` cannot be cut into n_ranks slabs (each at least delta wide), or None."""
+    from ..geometry import column_span
+
+    problem = too_many_slabs(n_ranks, column_span(cfg), cfg.resolution.delta)
+    return problem and (f"{problem} (resolution.delta = {cfg.resolution.delta:g} m, domain.length = "
+                        f"{cfg.domain.length:g} m)")
 
 
 def most_slabs(span: float, min_width: float) -> int:

@@ -11,6 +11,7 @@ from pathlib import Path
 
 from ..analysis.wave import PAPER_STRETCH, scaled_stretch
 from ..config import ConfigError, load_case
+from ..decomp.balance import rank_count_problem
 from ..schema import Key, check_value, toml_value
 
 
@@ -142,14 +143,17 @@ def _spec_value(where: str, key: str, spec: Key, value):
         raise ConfigError(f"{where}: {exc}") from None
 
 
-def _flatten(table: dict, prefix: str = "") -> dict:
-    """Nested tables to dotted keys: {"time": {"end": 1}} -> {"time.end": 1}."""
+def _flatten(table: dict, prefix: str = "", where: str = "study spec") -> dict:
+    """Nested tables to dotted keys: {"time": {"end": 1}} -> {"time.end": 1}; a key given both ways (a quoted
+    "time.end" beside [set.time] end) is a ConfigError, not one of them silently dropped."""
     out = {}
     for key, value in table.items():
-        if isinstance(value, dict):
-            out.update(_flatten(value, f"{prefix}{key}."))
-        else:
-            out[f"{prefix}{key}"] = value
+        items = _flatten(value, f"{prefix}{key}.", where) if isinstance(value, dict) else {f"{prefix}{key}": value}
+        for name, item in items.items():
+            if name in out:
+                raise ConfigError(f"{where}: '{name}' is given twice (as a quoted dotted key and in a nested "
+                                  "table): keep one")
+            out[name] = item
     return out
 
 
@@ -157,7 +161,7 @@ def _axes(where: str, table) -> dict:
     """[axes]: dotted case key -> non-empty list of distinct values."""
     if not isinstance(table, dict) or not table:
         raise ConfigError(f"{where}: '[axes]' is required: case key -> list of values")
-    axes = _flatten(table)
+    axes = _flatten(table, where=where)
     for key, values in axes.items():
         if not isinstance(values, list) or not values:
             raise ConfigError(f"{where}: axes '{key}' must be a non-empty list of values, got {values!r}")
@@ -169,7 +173,7 @@ def _axes(where: str, table) -> dict:
 def _common(where: str, table) -> dict:
     if not isinstance(table, dict):
         raise ConfigError(f"{where}: 'set' must be a table of case key = value")
-    return _flatten(table)
+    return _flatten(table, where=where)
 
 
 def _check_tables(where: str, axes: dict, common: dict) -> None:
@@ -232,7 +236,21 @@ def _with_points(spec: StudySpec) -> StudySpec:
         except ConfigError as exc:
             raise ConfigError(f"study spec {spec.path}: {point.name} ({_settings_text(point)}): {exc}") from None
         _check_outputs(spec, point, cfg)
+        if problem := rank_count_problem(cfg, spec.ranks):
+            raise ConfigError(f"study spec {spec.path}: {point.name} ({_settings_text(point)}): 'ranks' = "
+                              f"{spec.ranks}: {problem}")
+    if spec.device == "cuda":
+        _check_cuda(spec)
     return replace(spec, points=tuple(points))
+
+
+def _check_cuda(spec: StudySpec) -> None:
+    """device = "cuda" where this machine has no CUDA device: every point would fail (exit 2) one by one."""
+    from ..runtime import init_warp
+
+    if not init_warp().get_cuda_device_count():
+        raise ConfigError(f"study spec {spec.path}: 'device' = 'cuda': this machine has no CUDA device "
+                          "(allowed: 'auto', 'cpu', or 'cuda' where a GPU is)")
 
 
 def _settings_text(point: Point) -> str:
