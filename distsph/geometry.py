@@ -378,8 +378,26 @@ def _fit_hint(cfg, name: str) -> str:
     """The domain.length that moves the wall x = L to dx / 2 from the last column (none for x = 0)."""
     if name != "x_max":
         return ""
-    return (f"; domain.length = {fitted_length(cfg.domain.length, cfg.dx):.7g} m fits this lattice "
-            f"(domain.fit_length = true sets it)")
+    fits = f"; domain.length = {fitted_length(cfg.domain.length, cfg.dx):.7g} m fits this lattice"
+    if problem := fit_length_problem(cfg):
+        return f"{fits}, but domain.fit_length = true cannot set it here: {problem}"
+    return f"{fits} (domain.fit_length = true sets it)"
+
+
+def fit_length_problem(cfg) -> str | None:
+    """Why ``domain.fit_length = true`` would refuse this case (a block ending short of L but past the fitted
+    length: fitting moves only the blocks that end at L), or None."""
+    from copy import deepcopy
+
+    from .config import ConfigError, config_from_dict
+
+    tree = deepcopy(cfg._case_tree)
+    tree.setdefault("domain", {})["fit_length"] = True
+    try:
+        config_from_dict(tree)
+    except ConfigError as exc:
+        return str(exc)
+    return None
 
 
 def fill_text(cfg) -> tuple[str, str, str]:

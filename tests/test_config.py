@@ -498,3 +498,15 @@ def test_an_output_interval_past_time_end_is_advised():
                      "output.checkpoint_interval = 1.5 s is longer than time.end = 1 s: the run writes a "
                      "checkpoint only at its end"]
     assert not [n for n in load_case(ROOT / "cases" / "default.toml").advisories() if "longer than" in n]
+
+
+def test_the_fit_hint_says_where_fit_length_cannot_set_the_length():
+    """The default case in 2D at delta = 30 mm: the length that fits (1.997517 m) is short of its column's end
+    (2.0 m, not at L = 2.002627 m, so fitting does not move it): the hint says fit_length refuses it, not that
+    fit_length sets it (it was exit 2 when tried)."""
+    sets = ["domain.dimension=2", "physics.periodic=[]", "resolution.neighbours=20", "resolution.delta=0.03"]
+    notes = [n for n in load_case(ROOT / "cases" / "default.toml", sets).advisories() if "x_max" in n]
+    assert notes and "1.997517 m fits this lattice, but domain.fit_length = true cannot set it here" in notes[0]
+    assert "'fluid[1].x' = [1.87, 2.0]" in notes[0]
+    with pytest.raises(ConfigError, match="does not hold the case"):
+        load_case(ROOT / "cases" / "default.toml", sets + ["domain.fit_length=true"])
