@@ -313,9 +313,10 @@ class Solver:
     def _collapse_message(self, dt: float) -> str:
         """Why the run stops on a collapsed step: the particle that sets it, the fastest, the most accelerated."""
         (vmax, gv), (amax, ga) = self._largest("v"), self._largest("acc")
-        return (f"time step collapsed at step {self.step_count + 1} (t = {self.time:.6g} s): dt = {dt:.3g} s is "
-                f"below time.dt_min_ratio = {self.cfg.time.dt_min_ratio:g} times the still-water step "
-                f"cfl h / c_s = {self.cfg.still_water_dt:.3g} s; {self._limiter()}; largest speed {vmax:.3g} m/s "
+        return (f"time step collapsed at step {self.step_count + 1} (t = {self.time:.6g} s): dt = {dt:.4g} s is "
+                f"below {self.dt_floor:.4g} s, time.dt_min_ratio = {self.cfg.time.dt_min_ratio:g} times the "
+                f"still-water step cfl h / c_s = {self.cfg.still_water_dt:.4g} s; {self._limiter()}; largest speed "
+                f"{vmax:.3g} m/s "
                 f"at global id {gv}, largest acceleration {amax:.3g} m/s^2 at global id {ga}")
 
     def _limiter(self) -> str:

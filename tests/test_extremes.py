@@ -149,6 +149,8 @@ def test_a_collapsed_step_on_two_ranks_is_said_once(tmp_path):
     assert proc.returncode == 3, proc.stderr[-2000:]
     assert proc.stderr.count("stopping: time step collapsed") == 1, proc.stderr[-3000:]
     assert "[0] stopping: time step collapsed" in proc.stderr and "no checkpoint had been written" in proc.stderr
+    dt, floor = re.search(r"dt = (\S+) s is below (\S+) s, time.dt_min_ratio = 0.99", proc.stderr).groups()
+    assert float(dt) < float(floor) and dt != floor  # the step and the floor it fell under, told apart
 
 
 @pytest.mark.parametrize("mach", [0.2, 0.05])
