@@ -357,6 +357,7 @@ def test_a_study_stopped_mid_point_continues_it_from_its_checkpoint(tmp_path, ra
     listed = _study_cli(spec, "--out", out, "--report-only")  # runs nothing, says what the next study does
     assert listed.returncode == 0 and "stopped with a checkpoint: the next distsph study continues it" in (
         (out / "study.csv").read_text()), listed.stdout + listed.stderr
+    assert [r["status"] for r in _rows(out)] == ["stopped"]  # not "not run", as a point never started is
     again = _study_cli(spec, "--out", out)
     assert again.returncode == 0 and "point_0: continuing" in again.stdout + again.stderr, again.stdout + again.stderr
     log_text = log_path.read_text()

@@ -268,8 +268,8 @@ def run_study(spec: StudySpec, retry_failed: bool = False, report_only: bool = F
     """Run (or resume) every point, measure it, write the CSV, Markdown and Pareto plot.
 
     ``report_only``: run nothing, tabulate the points that have a record and
-    list the others as "not run" (a study cut short by a machine's time limit),
-    saying of a point stopped with a checkpoint that the next study continues it; an
+    list the others as "not run" (a study cut short by a machine's time limit), or as "stopped", a point
+    stopped with a checkpoint, saying that the next study continues it; an
     ``out`` folder that is not there is a ConfigError (a mistyped ``--out``).
     Returns {"rows": [...], "table": Markdown table, "front": [point indices]}.
     """
@@ -287,7 +287,8 @@ def run_study(spec: StudySpec, retry_failed: bool = False, report_only: bool = F
             log.info("%s: %s earlier, not run again", point.name, "finished" if record["status"] == "ok" else "failed")
         elif report_only:
             stopped = resumable(spec, point, spec.out / point.name)
-            record = {"status": "not run", "exit_code": -1, "wall_s": math.nan, "peak_rss_mib": math.nan,
+            record = {"status": "stopped" if stopped else "not run", "exit_code": -1, "wall_s": math.nan,
+                      "peak_rss_mib": math.nan,
                       "message": ("stopped with a checkpoint: the next distsph study continues it" if stopped
                                   else "not run")}
         else:
