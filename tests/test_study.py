@@ -485,18 +485,36 @@ def test_a_solitary_row_carries_what_the_analysis_flags(tmp_path, monkeypatch):
     ('[axes]\n"time.cfl" = [0.2, 0.3]\n[axes.time]\ncfl = [0.4]\n', r"'time.cfl' is given twice"),
     ('[axes]\n"time.cfl" = [0.2]\n[set]\n"time.end" = 0.3\n[set.time]\nend = 0.6\n', r"'time.end' is given twice"),
 ])
-def test_a_spec_that_cannot_run_is_refused_before_any_point(tmp_path, body, said):
+def test_a_spec_that_cannot_run_is_refused_before_any_point(tmp_path, capsys, body, said):
     """Too many ranks for a point's tank (each point failed alone, exit 2), and a key given both quoted and in a
-    nested table (one of them was dropped without a word)."""
-    with pytest.raises(ConfigError, match=said):
-        study.load_spec(_spec(tmp_path, body))
+    nested table (one of them was dropped without a word): exit 2, and the study folder is never made."""
+    assert cli.main(["study", str(_spec(tmp_path, body))]) == 2
+    assert re.search(said, capsys.readouterr().err)
     assert not (tmp_path / "never").exists()
 
 
-def test_a_cuda_study_on_a_machine_without_a_gpu_is_refused(tmp_path):
+def test_a_cuda_study_on_a_machine_without_a_gpu_is_refused(tmp_path, capsys):
+    """Before any point runs; --report-only, which runs nothing, still tabulates a GPU study here."""
     import warp as wp
 
     if wp.get_cuda_device_count():
         pytest.skip("this machine has a CUDA device")
-    with pytest.raises(ConfigError, match=r"'device' = 'cuda': this machine has no CUDA device"):
-        study.load_spec(_spec(tmp_path, 'device = "cuda"\n[axes]\n"time.cfl" = [0.2]\n'))
+    spec = _spec(tmp_path, 'device = "cuda"\n[axes]\n"time.cfl" = [0.2]\n')
+    assert cli.main(["study", str(spec)]) == 2
+    assert "'device' = 'cuda': this machine has no CUDA device" in capsys.readouterr().err
+    assert not (tmp_path / "never").exists()
+    (tmp_path / "never").mkdir()
+    assert cli.main(["study", str(spec), "--report-only"]) == 0
+
+
+def test_a_point_stopped_by_its_wall_limit_is_continued_by_the_next_study(tmp_path):
+    """time.wall_limit ends a session with exit 0 and a checkpoint: no record (it would have been 'failed' for
+    good, --retry-failed starting it again from t = 0 under the same limit); the next study continues it."""
+    spec = _spec(tmp_path, 'device = "cpu"\n[axes]\n"time.cfl" = [0.2]\n'
+                 + SMALL.replace('"numerics.device" = "cpu"\n', "").replace('"time.end" = 0.02', '"time.end" = 0.2')
+                 + '"time.wall_limit" = 0.5\n')
+    out = tmp_path / "limited"
+    first = study.run_study(study.load_spec(spec, out=out))
+    assert [r["status"] for r in first["rows"]] == ["stopped"] and not (out / "point_0.json").exists()
+    proc = _study_cli(spec, "--out", out)
+    assert proc.returncode == 0 and "point_0: continuing" in proc.stderr, proc.stderr[-2000:]

@@ -37,12 +37,13 @@ the running point, which checkpoints, and waits for it) is continued from its
 last checkpoint by the next study, with ``distsph run --restart``, if its
 run's ``config.toml`` holds the point's settings.
 Failed points (non-zero exit; 3 = a fault of the run: a particle non-finite or through a wall, or
-the step collapsed) are recorded, not run
-again unless ``retry_failed``, and never abort the study.
+the step collapsed; or exit 0 before ``time.end``, by ``time.max_steps``) are recorded, not run
+again unless ``retry_failed``, and never abort the study. A run stopped by its ``time.wall_limit``
+with a checkpoint gets no record, as a signalled one: the next study continues it.
 
 Outputs: ``OUT/study.csv``, ``OUT/study.md`` (the Markdown table),
 ``OUT/pareto.png`` (error against cost, log axes, Pareto front marked and
-labelled) and a copy of the spec, ``OUT/spec.toml``. Metrics are measured
+labelled) and a copy of the spec, ``OUT/spec.toml`` (its ``case`` made absolute). Metrics are measured
 again from each run directory every time the study is (re)run.
 
 Still-water metrics (``metric = "still_water"``), from the ``run.h5``
@@ -109,7 +110,8 @@ from ..schema import toml_value
 from .launch import Launch, Stopped, child_env, launch
 from .metrics import measure, read_snapshots, run_costs
 from .report import markdown_table, pareto_front, write_outputs
-from .spec import METRICS, Point, StudySpec, _settings_text, load_spec, make_points, mpiexec
+from .spec import (METRICS, Point, StudySpec, _flatten, _settings_text, check_device, load_spec, make_points,
+                   mpiexec)
 
 __all__ = ["METRICS", "Launch", "Point", "StudySpec", "child_env", "launch", "load_spec", "make_points",
            "markdown_table", "measure", "mpiexec", "pareto_front", "read_snapshots", "run_costs", "run_study",
@@ -158,22 +160,15 @@ def _case_changes(spec: StudySpec, point: Point) -> list[str]:
     """The case values in which the point's run (its config.toml) differs from its case loaded now: a case file
     edited since the study ran it ("domain.length 0.4 -> 0.6 (the case file changed since the run)")."""
     try:
-        ran = _flat(_settings_of(load_case(spec.out / point.name / "config.toml")))
+        ran = _flatten(_settings_of(load_case(spec.out / point.name / "config.toml")))
     except ConfigError as exc:
         return [f"its run's config.toml no longer loads: {exc}"]
-    now = _flat(_settings_of(load_case(spec.case, spec.overrides(point))))
+    now = _flatten(_settings_of(load_case(spec.case, spec.overrides(point))))
     return [f"{k} {ran.get(k)!r} -> {now.get(k)!r} (the case file changed since the run)"
             for k in sorted(set(ran) | set(now)) if ran.get(k) != now.get(k)][:3]
 
 
-def _flat(tree: dict, prefix: str = "") -> dict:
-    out = {}
-    for k, v in tree.items():
-        out.update(_flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
-    return out
-
-
-def resumable(spec: StudySpec, point: Point, run_dir: Path) -> bool:
+def resumable(spec: StudySpec, point: Point, run_dir: Path) -> bool:  # run_dir: OUT/point_K
     """True if ``run_dir`` holds a complete checkpoint of a run made with this point's settings.
 
     That is a point whose run was stopped before it wrote a record (a study
@@ -185,11 +180,7 @@ def resumable(spec: StudySpec, point: Point, run_dir: Path) -> bool:
 
     if not (run_dir / "config.toml").is_file() or latest_checkpoint(run_dir) is None:
         return False
-    try:
-        return _settings_of(load_case(run_dir / "config.toml")) == _settings_of(load_case(spec.case,
-                                                                                         spec.overrides(point)))
-    except ConfigError:
-        return False
+    return not _case_changes(spec, point)
 
 
 def _settings_of(cfg) -> dict:
@@ -216,6 +207,11 @@ def run_point(spec: StudySpec, point: Point, may_resume: bool = True) -> dict:
                   "next `distsph study` continues it from its last checkpoint", point.name, how)
         raise
     short = _unfinished(run_dir) if done.exit_code == 0 else None
+    if short and _wall_limited(run_dir) and resumable(spec, point, run_dir):
+        log.warning("%s: %s by its time.wall_limit: no record written, the next distsph study continues it from "
+                    "its last checkpoint", point.name, short.split(" (time.max_steps")[0])
+        return {"status": "stopped", "exit_code": 0, "wall_s": done.wall_s, "peak_rss_mib": math.nan,
+                "message": "stopped by time.wall_limit with a checkpoint: the next distsph study continues it"}
     ok = done.exit_code == 0 and short is None
     record = {**_record_key(spec, point), "index": point.index, "values": point.values,
               "status": "ok" if ok else "failed", "exit_code": done.exit_code,
@@ -248,6 +244,17 @@ def _unfinished(run_dir: Path) -> str | None:
     return None
 
 
+def _wall_limited(run_dir: Path) -> bool:
+    """Whether a run that stopped before time.end was stopped by its time.wall_limit (time.max_steps, which
+    counts from t = 0, was not reached): a stop the next session continues, not a failure."""
+    import h5py
+
+    cfg = load_case(run_dir / "config.toml")
+    with h5py.File(run_dir / "run.h5", "r") as f:
+        steps = int(f["meta"].attrs.get("steps", 0))
+    return cfg.time.wall_limit > 0 and not (cfg.time.max_steps > 0 and steps >= cfg.time.max_steps)
+
+
 def _failure_message(done: Launch, log_path: Path, short: str | None = None) -> str:
     """One line: the exit status and the child's most telling output line (``short``: why a run that exited
     0 did not finish, :func:`_unfinished`)."""
@@ -278,6 +285,8 @@ def run_study(spec: StudySpec, retry_failed: bool = False, report_only: bool = F
 
         raise ConfigError(f"study --report-only: no study in {spec.out} (no such folder; give the --out the "
                           "study ran with)")
+    if not report_only:
+        check_device(spec)
     records = [previous_record(spec, p) for p in spec.points]  # all checked before anything runs
     spec.out.mkdir(parents=True, exist_ok=True)
     copy_spec(spec)

@@ -239,16 +239,15 @@ def _with_points(spec: StudySpec) -> StudySpec:
         if problem := rank_count_problem(cfg, spec.ranks):
             raise ConfigError(f"study spec {spec.path}: {point.name} ({_settings_text(point)}): 'ranks' = "
                               f"{spec.ranks}: {problem}")
-    if spec.device == "cuda":
-        _check_cuda(spec)
     return replace(spec, points=tuple(points))
 
 
-def _check_cuda(spec: StudySpec) -> None:
-    """device = "cuda" where this machine has no CUDA device: every point would fail (exit 2) one by one."""
+def check_device(spec: StudySpec) -> None:
+    """device = "cuda" where this machine has no CUDA device: every point would fail (exit 2) one by one
+    (checked before running, not for --report-only, which tabulates a GPU study anywhere)."""
     from ..runtime import init_warp
 
-    if not init_warp().get_cuda_device_count():
+    if spec.device == "cuda" and not init_warp().get_cuda_device_count():
         raise ConfigError(f"study spec {spec.path}: 'device' = 'cuda': this machine has no CUDA device "
                           "(allowed: 'auto', 'cpu', or 'cuda' where a GPU is)")
 
