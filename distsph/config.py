@@ -145,7 +145,8 @@ class Config:
                          "output.gauges = [] to say so, or output.hdf5 = true")
         for key, what in (("interval", "snapshots only at t = 0 and at its end"),
                           ("sample_interval", "surface samples only at t = 0"),
-                          ("checkpoint_interval", "a checkpoint only at its end")):
+                          ("checkpoint_interval", "no interval checkpoint (only output.checkpoint_wall's "
+                           "and the one at its end)")):
             every = getattr(out, key)
             if every > self.time.end:
                 notes.append(f"output.{key} = {every:g} s is longer than time.end = {self.time.end:g} s: the run "
@@ -161,6 +162,12 @@ class Config:
 
     def to_toml(self) -> str:
         return dumps_toml(self.as_dict())
+
+    def with_fit_length(self) -> "Config":
+        """This case with ``domain.fit_length = true`` (a ConfigError where the fitted length does not hold it)."""
+        tree = deepcopy(self._case_tree)
+        tree.setdefault("domain", {})["fit_length"] = True
+        return config_from_dict(tree)
 
     def at_delta(self, delta: float) -> "Config":
         """This case at another ``resolution.delta`` [m] (distsph info's same fill), fitted anew where

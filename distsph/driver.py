@@ -111,7 +111,9 @@ def _continue_hint(out: Path) -> str:
     """' or --restart to continue it' where ``out`` keeps a complete checkpoint; else why it cannot."""
     from .io.checkpoint import latest_checkpoint
 
-    if (out / "config.toml").is_file() and latest_checkpoint(out, warn=False) is not None:
+    if not (out / "config.toml").is_file():
+        return " (it has no config.toml, so --restart cannot continue it)"
+    if latest_checkpoint(out, warn=False) is not None:
         return f" or distsph run --restart {out} to continue it"
     return " (it keeps no complete checkpoint to continue from)"
 
@@ -165,7 +167,7 @@ class Run:
         for c in (self.snap_clock, self.sample_clock, self.ckpt_clock):
             c.advance(s.time)
         self.last_ckpt_wall = wallclock.perf_counter()
-        self.wall_ckpt_due = np.zeros(1, dtype=bool)  # output.checkpoint_wall passed on every rank's reckoning
+        self.wall_ckpt_due = False  # output.checkpoint_wall passed on some rank (_step_limit)
         self.sampler = SurfaceSampler(cfg.domain.length, cfg.sample_cell, cfg.dx, cfg.output.gauges, device)
         self._open_writers(restart_time=s.time if restart else None)
 
@@ -182,10 +184,12 @@ class Run:
         manifest = self.dist.bcast(read_manifest(path) if self.dist.rank == 0 else None)
         same = manifest["n_ranks"] == self.dist.size
         solver = Solver(self.cfg, self.dist, device, layout=None)
+        restored = False  # the checkpoint's own cuts (same rank count), else the case fill's
         if same:
             cuts = tuple(np.atleast_1d(manifest["scalars"].get("cuts", np.array([]))).tolist())[: self.dist.size - 1]
             if len(cuts) == self.dist.size - 1:
                 solver.set_layout(SlabLayout(cuts, self.cfg.domain.length))
+                restored = True
         lo, hi = solver.layout.bounds(self.dist.rank)
         try:
             fields, scalars, _ = read_checkpoint(path, self.dist.comm,
@@ -195,7 +199,7 @@ class Run:
         solver.load(fields)
         solver.time = float(scalars["time"])
         solver.step_count = int(scalars["step"])
-        if not same and self.cfg.decomp.rebalance_every:  # the cuts came from the case's fill, not today's water
+        if not restored and self.cfg.decomp.rebalance_every:  # cuts from the case's fill, not today's water
             solver.rebalance()
         solver.particle_steps = float(scalars.get("particle_steps", 0.0))
         self.stats.wall_before = float(scalars.get("wall_time", 0.0))
@@ -296,7 +300,7 @@ class Run:
                  st.setup_s)
 
     def _kept(self) -> str:
-        """What a stopped run leaves to continue from (every rank reads the shared run directory)."""
+        """What a stopped run leaves to continue from (rank 0 reads the run directory, to say it)."""
         from .io.checkpoint import latest_checkpoint, read_manifest
 
         last = latest_checkpoint(self.out)
@@ -306,7 +310,11 @@ class Run:
                 f"(to go on from it with other settings: distsph run --restart {self.out} --set KEY=VALUE)")
 
     def _step_limit(self) -> bool:
-        """True at time.max_steps, at time.wall_limit (this session's wall time) or after SIGTERM/SIGINT."""
+        """True at time.max_steps, at time.wall_limit (this session's wall time) or after SIGTERM/SIGINT.
+
+        Every 10 steps, in one reduction; that reduction also decides whether any rank's
+        output.checkpoint_wall has passed, and sets ``self.wall_ckpt_due`` for the next ``_events``.
+        """
         cfg, s = self.cfg.time, self.solver
         if cfg.max_steps > 0 and s.step_count >= cfg.max_steps:
             return True
@@ -315,8 +323,8 @@ class Run:
         over = cfg.wall_limit > 0 and self.stats.session() > cfg.wall_limit
         every = self.cfg.output.checkpoint_wall  # the wall-time checkpoint rides on this check's one reduction
         ckpt = every > 0 and wallclock.perf_counter() - self.last_ckpt_wall > every
-        stop, self.wall_ckpt_due = np.split(
-            self.dist.sum(np.array([over, self.signalled is not None, ckpt], dtype=np.float64)) > 0, [2])
+        said = self.dist.sum(np.array([over, self.signalled is not None, ckpt], dtype=np.float64)) > 0
+        stop, self.wall_ckpt_due = said[:2], bool(said[2])
         if stop[1]:  # every rank stops at the same step; rank 0 says why, once
             self.signalled = self._signals_named()
         if self.dist.rank == 0 and stop[0]:
@@ -346,7 +354,7 @@ class Run:
         if self.sample_clock.due(s.time) or (force_snapshot and self.sample_clock.interval > 0):
             self.sample_clock.advance(s.time)
             self.sample()
-        wall_due, self.wall_ckpt_due = bool(self.wall_ckpt_due[0]), np.zeros(1, dtype=bool)  # from _step_limit
+        wall_due, self.wall_ckpt_due = self.wall_ckpt_due, False  # set by _step_limit's reduction
         if self.ckpt_clock.due(s.time) or wall_due:
             self.ckpt_clock.advance(s.time)
             self.write_checkpoint()

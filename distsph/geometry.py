@@ -387,14 +387,8 @@ def _fit_hint(cfg, name: str) -> str:
 def fit_length_problem(cfg) -> str | None:
     """Why ``domain.fit_length = true`` would refuse this case (a block ending short of L but past the fitted
     length: fitting moves only the blocks that end at L), or None."""
-    from copy import deepcopy
-
-    from .config import ConfigError, config_from_dict
-
-    tree = deepcopy(cfg._case_tree)
-    tree.setdefault("domain", {})["fit_length"] = True
     try:
-        config_from_dict(tree)
+        cfg.with_fit_length()
     except ConfigError as exc:
         return str(exc)
     return None
@@ -458,14 +452,19 @@ def _n_columns(cfg) -> int:
     return int(np.ceil(cfg.domain.length / cfg.dx)) + 1
 
 
+def column_edges(cfg) -> np.ndarray:
+    """Edges [m] of the balancer's lattice columns along x, (n_columns + 1,): its histogram's bins."""
+    return np.arange(_n_columns(cfg) + 1) * cfg.dx
+
+
 def column_span(cfg) -> float:
-    """Length [m] that the balancer's lattice columns span (``column_counts``' last edge)."""
-    return _n_columns(cfg) * cfg.dx
+    """Length [m] that the balancer's lattice columns span (``column_edges``' last)."""
+    return float(column_edges(cfg)[-1])
 
 
 def column_counts(cfg) -> tuple[np.ndarray, np.ndarray]:
     """Particles per lattice column along x and the column edges [m] (for the balancer)."""
-    dx, ny = cfg.dx, cfg.domain.n_y
+    ny = cfg.domain.n_y
     n_col = _n_columns(cfg)
     counts = np.zeros(n_col)
     lats = block_lattices(cfg)
@@ -473,4 +472,4 @@ def column_counts(cfg) -> tuple[np.ndarray, np.ndarray]:
         i, k = lat.points()
         keep = _not_in_earlier(i, k, lats[:b])
         np.add.at(counts, np.clip(i[keep], 0, n_col - 1), ny)
-    return counts, np.arange(n_col + 1) * dx
+    return counts, column_edges(cfg)

@@ -25,7 +25,7 @@ from .decomp.balance import cuts_from_histogram, imbalance
 from .decomp.layout import SlabLayout
 from .diagnostics import global_diagnostics, make_diagnostics_kernel
 from .forces import make_derivative_kernel
-from .geometry import build_particles, column_counts
+from .geometry import build_particles, column_counts, column_edges
 from .gradient import make_gradient_kernel
 from .halo.exchange import HaloExchange
 from .halo.periodic import PeriodicY
@@ -313,8 +313,8 @@ class Solver:
     def _collapse_message(self, dt: float) -> str:
         """Why the run stops on a collapsed step: the particle that sets it, the fastest, the most accelerated."""
         (vmax, gv), (amax, ga) = self._largest("v"), self._largest("acc")
-        return (f"time step collapsed at step {self.step_count + 1} (t = {self.time:.6g} s): dt = {dt:.4g} s is "
-                f"below {self.dt_floor:.4g} s, time.dt_min_ratio = {self.cfg.time.dt_min_ratio:g} times the "
+        return (f"time step collapsed at step {self.step_count + 1} (t = {self.time:.6g} s): dt = {dt:.6g} s is "
+                f"below {self.dt_floor:.6g} s, time.dt_min_ratio = {self.cfg.time.dt_min_ratio:g} times the "
                 f"still-water step cfl h / c_s = {self.cfg.still_water_dt:.4g} s; {self._limiter()}; largest speed "
                 f"{vmax:.3g} m/s "
                 f"at global id {gv}, largest acceleration {amax:.3g} m/s^2 at global id {ga}")
@@ -371,8 +371,7 @@ class Solver:
         counts = self.dist.allgather(self.state.n_own)
         if imbalance(counts) <= self.cfg.decomp.rebalance_threshold:
             return False
-        dx, length = self.cfg.dx, self.cfg.domain.length
-        edges = np.arange(int(np.ceil(length / dx)) + 2) * dx
+        length, edges = self.cfg.domain.length, column_edges(self.cfg)  # the bins of the initial cut's histogram
         x = self.state["x"].numpy()[: self.state.n_own, 0]
         hist = self.dist.sum(np.histogram(np.clip(x, 0, edges[-1] - 1e-12), bins=edges)[0].astype(float))
         cuts = cuts_from_histogram(hist, edges, self.dist.size, self.cfg.resolution.delta)

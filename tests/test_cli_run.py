@@ -271,3 +271,25 @@ def test_a_wall_time_checkpoint_is_decided_with_the_stop_check(tmp_path):
     assert proc.returncode == 0, proc.stderr
     said = [ln.split("checkpoints/")[1].split(":")[0] for ln in proc.stderr.splitlines() if "] checkpoint " in ln]
     assert said == ["ckpt_00000001", "ckpt_00000011", "ckpt_00000021", "ckpt_00000025"], said
+
+
+def test_a_run_directory_without_config_toml_says_why_it_cannot_be_continued(tmp_path):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "log.txt").write_text("")
+    proc = _run(["run", "cases/default.toml", "--out", out, "--device", "cpu"])
+    assert proc.returncode == 2 and "(it has no config.toml, so --restart cannot continue it)" in proc.stderr
+
+
+def test_a_dangling_link_in_an_out_path_is_named():
+    import os
+    import tempfile
+    from pathlib import Path
+
+    from distsph.io.layout import folder_problem
+
+    with tempfile.TemporaryDirectory() as tmp:
+        link = Path(tmp) / "gone"
+        os.symlink(Path(tmp) / "nowhere", link)
+        assert folder_problem(link / "a") == f"{link} is a link to nothing ({Path(tmp) / 'nowhere'})"
+        assert folder_problem(Path(tmp) / "new" / "a") is None

@@ -495,8 +495,8 @@ def test_an_output_interval_past_time_end_is_advised():
     notes = [n for n in cfg.advisories() if "is longer than time.end" in n]
     assert notes == ["output.sample_interval = 2 s is longer than time.end = 1 s: the run writes surface samples "
                      "only at t = 0",
-                     "output.checkpoint_interval = 1.5 s is longer than time.end = 1 s: the run writes a "
-                     "checkpoint only at its end"]
+                     "output.checkpoint_interval = 1.5 s is longer than time.end = 1 s: the run writes no "
+                     "interval checkpoint (only output.checkpoint_wall's and the one at its end)"]
     assert not [n for n in load_case(ROOT / "cases" / "default.toml").advisories() if "longer than" in n]
 
 

@@ -53,3 +53,16 @@ def test_the_most_slabs_is_where_one_more_does_not_fit(span, width):
     most = most_slabs(span, width)
     assert too_many_slabs(most, span, width) is None  # one rank always fits: it has no cut
     assert too_many_slabs(most + 1, span, width) is not None
+
+
+def test_the_halo_reaches_a_hair_past_delta():
+    """A slab exactly delta wide: its outer neighbours are delta apart, which r^2 < delta^2 in float32 can
+    count as a pair; the exchange names them neighbours (halo.exchange.HALO_MARGIN), the bare layout not."""
+    from types import SimpleNamespace
+
+    from distsph.halo.exchange import HALO_MARGIN, HaloExchange
+
+    lay = SlabLayout((0.25, 0.5), 1.0)
+    assert lay.halo_neighbours(0, 0.25) == [1]
+    halo = HaloExchange(SimpleNamespace(rank=0, size=3), lay, 0.25)
+    assert halo.neighbours == [1, 2] and halo.delta == pytest.approx(0.25 * (1 + HALO_MARGIN), rel=1e-15)

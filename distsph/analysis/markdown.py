@@ -27,7 +27,7 @@ def _devices(s: dict) -> str:
 def _peak_words(summaries: list) -> str:
     kinds = {(s.get("peak_tracking") or {}).get("refine") for s in summaries}
     follows = {(s.get("peak_tracking") or {}).get("follow_m") for s in summaries}
-    follow = ", ".join("global maximum" if f is None else f"within {f} m of the previous peak" for f in follows)
+    follow = ", ".join("global maximum" if f is None else f"within {f:.3g} m of the previous peak" for f in follows)
     return f"sub-cell estimate {', '.join(map(str, kinds))}, {follow}"
 
 

@@ -7,7 +7,9 @@ Per derivative evaluation (two per step):
    predictor and corrector). Destinations come from the layout, so a
    particle may jump several slabs (after a rebalance).
 2. ``exchange``: each rank sends every neighbour the owned particles within
-   delta of that neighbour's slab; they become the x-halo slots.
+   delta (1 + ``HALO_MARGIN``) of that neighbour's slab; they become the
+   x-halo slots (the margin: the kernels' r^2 < delta^2 in float32 can count
+   a pair ~1e-7 delta beyond delta).
 3. After the gradient pass, ``refresh(state, "grad")`` sends G of the very
    same particles, in the same order, to the same slots.
 

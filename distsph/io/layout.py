@@ -32,7 +32,9 @@ def folder_problem(folder: Path) -> str | None:
     in ``/proc``, the command says so too: ``make_folder``.)
     """
     for part in (folder, *folder.parents):
-        if part.exists() or part.is_symlink():
+        if part.is_symlink() and not part.exists():
+            return f"{part} is a link to nothing ({os.readlink(part)})"
+        if part.exists():
             if not part.is_dir():
                 return f"{part} is a file, not a folder"
             if not os.access(part, os.W_OK | os.X_OK):
