@@ -179,6 +179,7 @@ def test_failed_runs_are_recorded_and_do_not_stop_the_study(tmp_path, monkeypatc
     assert calls == [0, 1] and result["front"] == []
     for r in _rows(spec.out):
         assert r["status"] == "failed" and r["exit_code"] == "3"
+        assert r["peak_mem_mib"] == "nan"  # not measured: "n/a" is kept for a run on a GPU
         assert r["message"] == "exit 3, a fault of the run: " + said  # not called a lost particle, not cut
         assert all(math.isnan(float(r[k])) for k in METRIC_COLUMNS)
     assert (spec.out / "pareto.png").stat().st_size > 1000 and "| failed |" in result["table"]

@@ -325,7 +325,7 @@ def point_row(spec: StudySpec, point: Point, record: dict) -> dict:
            "status": record["status"], "exit_code": record["exit_code"], "message": record["message"],
            "wall_s": record["wall_s"], "peak_rss_mib": record["peak_rss_mib"]}
     row.update(dict.fromkeys(("n_particles", "steps", "particle_steps", "run_wall_s", "psteps_per_s"), math.nan))
-    row.update(peak_mem_mib="n/a", devices="")
+    row.update(peak_mem_mib=math.nan, devices="")  # "n/a" (a GPU's, not measured) only for a run that ran on one
     row.update(dict.fromkeys(METRICS[spec.metric], math.nan))
     if record["status"] == "ok":
         run_dir = spec.out / point.name
