@@ -246,6 +246,10 @@ def test_the_output_share_counts_no_set_up(tmp_path):
     assert 0 < io <= wall, (io, wall)
     share = float(proc.stderr.rsplit("output ", 1)[1].split(" %")[0])
     assert share == pytest.approx(100 * io / wall, abs=0.1)
+    first = float(proc.stderr.split("step 0: ")[1].split("written in ")[1].split(" s")[0])  # t = 0's write
+    later = sum(float(ln.split("written in ")[1].split(" s")[0]) for ln in proc.stderr.splitlines()
+                if "written in " in ln and "step 0: " not in ln)
+    assert io < first + later, (io, first, later)  # the old count held both writes and the samples besides
 
 
 def test_a_run_directory_without_a_checkpoint_is_not_offered_a_restart(tmp_path):
