@@ -249,9 +249,12 @@ def _wall_limited(run_dir: Path) -> bool:
     counts from t = 0, was not reached): a stop the next session continues, not a failure."""
     import h5py
 
-    cfg = load_case(run_dir / "config.toml")
-    with h5py.File(run_dir / "run.h5", "r") as f:
-        steps = int(f["meta"].attrs.get("steps", 0))
+    try:  # a run without its config.toml or run.h5 is not one to continue
+        cfg = load_case(run_dir / "config.toml")
+        with h5py.File(run_dir / "run.h5", "r") as f:
+            steps = int(f["meta"].attrs.get("steps", 0))
+    except (ConfigError, OSError, KeyError):
+        return False
     return cfg.time.wall_limit > 0 and not (cfg.time.max_steps > 0 and steps >= cfg.time.max_steps)
 
 
