@@ -5,6 +5,7 @@ an idle core); the resume test, which changes that study folder, comes last.
 """
 
 import csv
+import json
 import math
 import os
 import re
@@ -519,3 +520,23 @@ def test_a_point_stopped_by_its_wall_limit_is_continued_by_the_next_study(tmp_pa
     assert [r["status"] for r in first["rows"]] == ["stopped"] and not (out / "point_0.json").exists()
     proc = _study_cli(spec, "--out", out)
     assert proc.returncode == 0 and "point_0: continuing" in proc.stderr, proc.stderr[-2000:]
+
+
+def test_a_retried_point_continues_only_a_run_that_timed_out(tmp_path, monkeypatch):
+    """--retry-failed: a point that timed out was checkpointed by the timeout's SIGTERM, so its retry may go
+    on from there (it started again from t = 0, under the same timeout); one that failed otherwise restarts."""
+    asked = []
+
+    def fake_run_point(spec, point, may_resume=True):
+        asked.append((point.index, may_resume))
+        return {"status": "failed", "exit_code": 1, "message": "again", "wall_s": 1.0, "peak_rss_mib": 1.0}
+
+    spec = study.load_spec(_spec(tmp_path, '[axes]\n"time.cfl" = [0.2, 0.3]\n'), out=tmp_path / "retry")
+    spec.out.mkdir()
+    for point, message in zip(spec.points, ("timed out", "exit 3, a fault of the run: ...")):
+        record = {**study._record_key(spec, point), "index": point.index, "values": point.values,
+                  "status": "failed", "exit_code": -15, "message": message, "wall_s": 1.0, "peak_rss_mib": 1.0}
+        (spec.out / f"{point.name}.json").write_text(json.dumps(record))
+    monkeypatch.setattr(study, "run_point", fake_run_point)
+    study.run_study(spec, retry_failed=True)
+    assert asked == [(0, True), (1, False)]

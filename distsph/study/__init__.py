@@ -304,7 +304,7 @@ def run_study(spec: StudySpec, retry_failed: bool = False, report_only: bool = F
                       "message": ("stopped with a checkpoint: the next distsph study continues it" if stopped
                                   else "not run")}
         else:
-            record = run_point(spec, point, may_resume=record is None)
+            record = run_point(spec, point, may_resume=_may_continue(record))
         rows.append(point_row(spec, point, record))
     return write_outputs(spec, rows)
 
@@ -320,6 +320,13 @@ def copy_spec(spec: StudySpec) -> None:
     moved, n = re.subn(r"^(\s*case\s*=\s*)(\"[^\"\n]*\"|'[^'\n]*')", lambda m: m.group(1) + case, head,
                        count=1, flags=re.M)
     target.write_text((moved if n else head) + sep + tables)
+
+
+def _may_continue(record: dict | None) -> bool:
+    """Whether a point run again may continue its run's last checkpoint (:func:`resumable` then decides): one
+    without a record (stopped by a signal or its wall limit) or a retried one that timed out, whose SIGTERM
+    checkpointed it; a run that failed otherwise starts again from t = 0."""
+    return record is None or record.get("message") == "timed out"
 
 
 def point_row(spec: StudySpec, point: Point, record: dict) -> dict:
