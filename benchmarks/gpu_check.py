@@ -46,7 +46,8 @@ def compare(a: dict, b: dict) -> dict:
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("ref_dir", type=Path)
-    ap.add_argument("--steps", type=int, default=200)
+    ap.add_argument("--steps", type=int, default=200, help="steps of each run (the reference's and the check's "
+                    "must agree)")
     ap.add_argument("--make-ref", action="store_true", help="write the CPU references (run on a CPU machine)")
     ap.add_argument("--mpirun", help="launcher of the 2-rank runs (default: distsph.study.spec.launcher())")
     ap.add_argument("--only", default="", help="comma-separated case names (default: all of CASES)")
@@ -61,11 +62,15 @@ def main() -> int:
     if args.make_ref:
         for case, prec in cases:
             run([*py, case, str(args.steps), prec, str(args.ref_dir / f"cpu_{case}_{prec}.npz")], "cpu")
+            print(f"{args.ref_dir}/cpu_{case}_{prec}.npz: {args.steps} steps on the CPU", flush=True)
         return 0
     rows = ["| case | precision | ranks | particles | same set | max |dx| / dx | max |dv| [m/s] | max |d dt| [s] |",
             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     for case, prec in cases:
         ref = dict(np.load(args.ref_dir / f"cpu_{case}_{prec}.npz"))
+        if len(ref["dts"][0]) != args.steps:  # before the GPU runs, not a broadcast error after them
+            ap.error(f"{args.ref_dir}/cpu_{case}_{prec}.npz holds {len(ref['dts'][0])} steps, this check runs "
+                     f"--steps {args.steps}: give the reference's --steps, or make it again with this one")
         for ranks in (1, 2):
             out = args.ref_dir / f"gpu_{case}_{prec}_{ranks}.npz"
             mpi = args.mpirun.split() if args.mpirun else spec_launcher()

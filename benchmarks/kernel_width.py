@@ -84,6 +84,9 @@ def main() -> None:
                     help="random offsets of up to this many dx per axis (0: the lattice)")
     ap.add_argument("--device", default="cpu")
     a = ap.parse_args()
+    from distsph.runtime import init_warp
+
+    init_warp()  # Warp's banner and module-load lines at their quiet level, not inside the table
     print(f"still water, H = {DEPTH} m, dx = {a.dx * 1e3:.2f} mm, mirrored walls, device {a.device}\n")
     print("| jitter [dx] | N | delta [mm] | h/dx | particles | RMS a_z/g, deep | RMS a_z/g, whole depth "
           "| max abs(a_z)/g |")

@@ -179,7 +179,13 @@ def main() -> int:
     if args.worker:
         worker(args)
         return 0
-    ranks = [int(r) for r in args.ranks.split(",")]
+    try:
+        ranks = [int(r) for r in args.ranks.split(",")]
+    except ValueError:
+        ranks = [0]
+    if min(ranks) < 1 or args.repeats < 1 or args.steps < 1:
+        ap.error(f"--ranks {args.ranks!r}, --repeats {args.repeats}, --steps {args.steps}: rank counts are "
+                 "whole numbers >= 1, repeats and steps >= 1")
     tmp = Path(tempfile.mkdtemp())
     walls, info, alone = {r: [] for r in ranks}, {}, {r: [] for r in ranks}
     for rep in range(args.repeats):

@@ -12,7 +12,7 @@ sorting, both neighbour passes of both evaluations, integration and the CFL
 reduction included) and prints a table: particles, steps, wall seconds,
 particle-steps per second (PSPS), neighbour pairs evaluated per second,
 device memory per particle (steady and peak), and the share of each kernel in the step
-(CUDA activity timing on a GPU, host timing of the phases on a CPU).
+(CUDA activity timing, on a GPU only: a CPU run prints none).
 It also times Warp's own ``example_sph`` at a similar particle count, as a
 fixed reference point for the card.
 """
@@ -217,15 +217,32 @@ def card(device: str) -> str:
     return f"{card_name(device)}, driver {drv}"
 
 
+def _check_args(ap, args) -> None:
+    """Sizes positive numbers, at least one step, a device this machine has: one line (argparse's exit 2)."""
+    if args.steps < 1:
+        ap.error(f"--steps {args.steps}: must be >= 1")
+    for option in ("sizes", "block_sizes", "sizes_2d"):
+        for item in (x for x in getattr(args, option).split(",") if x):
+            try:
+                ok = float(item) > 0
+            except ValueError:
+                ok = False
+            if not ok:
+                ap.error(f"--{option.replace('_', '-')} {item!r}: sizes are positive numbers [millions of particles]")
+    if args.device.startswith("cuda") and not wp.get_cuda_device_count():
+        ap.error(f"--device {args.device}: this machine has no CUDA device (use --device cpu)")
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--device", default="cuda:0" if wp.get_cuda_device_count() else "cpu")
-    ap.add_argument("--sizes", default="0.25,1,2.5,5")
-    ap.add_argument("--block-sizes", default="1")
+    ap.add_argument("--sizes", default="0.25,1,2.5,5", help="3D channel sizes [millions of particles]")
+    ap.add_argument("--block-sizes", default="1", help="3D block sizes [millions of particles; at least about "
+                    "0.065, its n_y >= 5]")
     ap.add_argument("--sizes-2d", default="", help="true 2D channel sizes [millions]")
     ap.add_argument("--case-2d", default=str(ROOT / "cases" / "solitary_e_2d.toml"),
                     help="the 2D case --sizes-2d scales (e.g. cases/solitary_e_2d_wide.toml)")
-    ap.add_argument("--steps", type=int, default=20)
+    ap.add_argument("--steps", type=int, default=20, help="timed steps of each size (>= 1)")
     ap.add_argument("--precision", default="float32")
     ap.add_argument("--set", action="append", default=[])
     ap.add_argument("--y-cells", type=int, default=0,
@@ -233,6 +250,7 @@ def main():
     ap.add_argument("--no-reference", action="store_true")
     ap.add_argument("--out")
     args = ap.parse_args()
+    _check_args(ap, args)
     if args.y_cells:
         import distsph.neighbors as nb
 
