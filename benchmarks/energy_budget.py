@@ -49,6 +49,9 @@ def main(argv=None) -> int:
     ap.add_argument("run_dirs", nargs="+", type=Path)
     ap.add_argument("--times", type=float, nargs="+", default=[0.5, 3.0, 6.0, 9.0])
     args = ap.parse_args(argv)
+    missing = [str(d) for d in args.run_dirs if not (d / "run.h5").is_file()]
+    if missing:
+        ap.error(f"no run.h5 in {', '.join(missing)} (give run directories)")
     head = " | ".join(f"E({t:g} s) - E(0)" for t in args.times)
     print(f"| run | setting | {head} | rate, last two [J/m/s] |")
     print("| --- | --- |" + " --- |" * (len(args.times) + 1))

@@ -61,16 +61,23 @@ def measure(dist, rows: int, n_own: int, repeats: int, device: str) -> float:
 
 
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--rows", default="300,3000,30000")
-    ap.add_argument("--owned", type=int, default=100_000)
-    ap.add_argument("--repeats", type=int, default=50)
-    ap.add_argument("--device", default="cpu")
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--rows", default="300,3000,30000", help="halo rows a side, comma separated (each <= --owned)")
+    ap.add_argument("--owned", type=int, default=100_000, help="owned particles per rank")
+    ap.add_argument("--repeats", type=int, default=50, help="timed exchanges per size (the median is printed)")
+    ap.add_argument("--device", default="cpu", help="cpu or cuda:N")
     args = ap.parse_args()
+    try:
+        rows = [int(r) for r in args.rows.split(",")]
+    except ValueError:
+        rows = [-1]
+    if min(rows) < 1 or max(rows) > args.owned or args.repeats < 1:
+        ap.error(f"--rows {args.rows!r} --owned {args.owned} --repeats {args.repeats}: each row count a whole "
+                 "number from 1 to --owned, repeats >= 1")
     dist = Distributor()
     if dist.size != 2:
         raise SystemExit(f"halo_bench.py runs on exactly 2 ranks (mpiexec -n 2), not {dist.size}")
-    out = [(int(r), measure(dist, int(r), args.owned, args.repeats, args.device)) for r in args.rows.split(",")]
+    out = [(r, measure(dist, r, args.owned, args.repeats, args.device)) for r in rows]
     if dist.rank == 0:
         print(f"| halo rows a side | exchange + refresh [ms], median of {args.repeats}, slower rank |")
         print("| --- | --- |")

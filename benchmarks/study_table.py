@@ -133,6 +133,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--root", type=Path, default=ROOT, help="checkout whose TABLES and docs/results are read")
     args = ap.parse_args(argv)
+    if not (args.root / "docs" / "results").is_dir():
+        ap.error(f"--root {args.root}: no docs/results in it (give a distsph checkout)")
     by_name = load_all(args.root / "docs" / "results")
     bad = total = 0
     print("| table | run | summary that holds every cell | mismatches |\n| --- | --- | --- | --- |")
