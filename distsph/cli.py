@@ -134,7 +134,8 @@ def _load(args):
 
 def cmd_run(args) -> int:
     from .decomp.distributor import Distributor, setup_logging
-    from .driver import Run, RunDirError, prepare_run_dir
+    from .driver import Run
+    from .run_dir import RunDirError, prepare_run_dir
     from .io._collective import CollectiveIOError
     from .solver import ParticleLost
 
@@ -282,7 +283,7 @@ def cmd_reference(args) -> int:
     if taken and not args.overwrite:  # an SPH run's run.h5 is never replaced silently
         raise ConfigError(f"reference --out {args.out} exists: pass --overwrite to replace it")
     if taken:
-        from .driver import replace_problem
+        from .run_dir import replace_problem
 
         problem = replace_problem(args.out)  # a run directory only (a file or other folder is left alone)
         if problem:

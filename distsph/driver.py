@@ -1,6 +1,7 @@
 """One run from start (or checkpoint) to end: the schedule around the solver step.
 
-The driver owns the run directory (docs/run_layout.md), the writers, the
+The driver owns what a run writes into its directory (docs/run_layout.md;
+``run_dir.py`` makes or refuses the folder itself), the writers, the
 sampling and checkpoint clocks and the progress line; the solver owns the
 physics. Events (snapshot, sample, checkpoint) fire at the end of the first
 step whose time reaches them: dt is never shortened to hit an output time,
@@ -13,7 +14,6 @@ newest, and the CLI exits with status 3.
 
 import logging
 import math
-import shutil
 import signal
 import time as wallclock
 from dataclasses import dataclass, field
@@ -26,6 +26,7 @@ from .config import Config
 from .decomp.layout import SlabLayout
 from .geometry import fill_text, filled_levels
 from .provenance import card_name, commit_id
+from .run_dir import RunDirError
 from .sampling import SurfaceSampler
 from .solver import ParticleLost, Solver
 from .state import HALO
@@ -33,10 +34,6 @@ from .state import HALO
 log = logging.getLogger(__name__)
 
 CHECKPOINT_FIELDS = ("x", "v", "drho", "mass", "gid")
-
-
-class RunDirError(RuntimeError):
-    """The run directory cannot be used as asked (exists, or nothing to restart)."""
 
 
 @dataclass
@@ -75,67 +72,6 @@ class RunStats:
 
     def wall(self) -> float:
         return self.wall_before + self.session() - self.setup_s
-
-
-def prepare_run_dir(out: Path, dist, *, overwrite: bool, restart: bool) -> None:
-    """Refuse to clobber an existing run unless asked; all ranks agree."""
-    problem = None
-    if dist.rank == 0:
-        try:
-            problem = _run_dir_problem(out, overwrite=overwrite, restart=restart)
-        except OSError as exc:  # rank 0 alone would leave the others waiting in the bcast
-            problem = f"run directory {out}: {exc}"
-    problem = dist.bcast(problem)
-    if problem:
-        raise RunDirError(problem)
-
-
-def _run_dir_problem(out: Path, *, overwrite: bool, restart: bool) -> str | None:
-    """Rank 0's check (and making) of the run directory: why it cannot be used, or None."""
-    if restart:
-        from .restart import not_a_run
-
-        return not_a_run(out)
-    if out.exists() and any(out.iterdir()):
-        if not overwrite:
-            return f"run directory {out} exists: pass --overwrite to replace it{_continue_hint(out)}"
-        problem = replace_problem(out)
-        if problem:
-            return problem
-        shutil.rmtree(out)
-    out.mkdir(parents=True, exist_ok=True)
-    return None
-
-
-def _continue_hint(out: Path) -> str:
-    """' or --restart to continue it' where ``out`` keeps a complete checkpoint; else why it cannot."""
-    from .io.checkpoint import latest_checkpoint
-
-    if not (out / "config.toml").is_file():
-        return " (it has no config.toml, so --restart cannot continue it)"
-    if latest_checkpoint(out, warn=False) is not None:
-        return f" or distsph run --restart {out} to continue it"
-    return " (it keeps no complete checkpoint to continue from)"
-
-
-RUN_ENTRIES = ("config.toml", "log.txt", "run.h5", "h5", "vtk", "checkpoints", "analysis")  # docs/run_layout.md
-
-
-def replace_problem(out: Path) -> str | None:
-    """Why ``--overwrite`` may not remove the folder ``out``, or None: it must hold only what a run (or
-    ``distsph reference``, ``analyze``, ``render``) writes there, and not the current directory."""
-    here = Path.cwd().resolve()
-    if out.resolve() == here or out.resolve() in here.parents:
-        return f"--overwrite {out}: it holds the current directory; give the run its own --out"
-    if not out.is_dir():
-        return f"--overwrite {out}: not a folder; choose another --out"
-    foreign = sorted(p.name for p in out.iterdir()
-                     if p.name not in RUN_ENTRIES and not (p.name.startswith("render_") and p.suffix == ".png"))
-    if foreign:
-        shown = ", ".join(foreign[:5]) + (f" and {len(foreign) - 5} more" if len(foreign) > 5 else "")
-        return (f"--overwrite {out}: not a distsph run directory (it holds {shown}), so nothing in it is "
-                "removed; choose another --out")
-    return None
 
 
 class Run:
