@@ -216,7 +216,8 @@ def cmd_info(args) -> int:
 
 def info_lines(cfg) -> list[str]:
     """What ``distsph info`` prints: counts, memory, step and cost estimates, and the run's advisories."""
-    from .geometry import count_particles, fill_text, same_fill_text, wall_gap_text
+    from .case_notes import wall_gap_text
+    from .geometry import count_particles, fill_text, same_fill_text
 
     n = count_particles(cfg)
     levels, widths, layers = fill_text(cfg)

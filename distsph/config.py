@@ -151,9 +151,8 @@ class Config:
             if every > self.time.end:
                 notes.append(f"output.{key} = {every:g} s is longer than time.end = {self.time.end:g} s: the run "
                              f"writes {what}")
-        from .geometry import block_notes, coarse_fill_notes, depth_notes, soliton_notes, wall_gap_notes
-        return (notes + coarse_fill_notes(self) + soliton_notes(self) + wall_gap_notes(self) + block_notes(self)
-                + depth_notes(self))
+        from .case_notes import lattice_notes  # it reads the config: imported here, not at the top
+        return notes + lattice_notes(self)
 
     @property
     def width(self) -> float:

@@ -27,7 +27,7 @@ Decisions (SCHEME.md asks to decide and document them):
   tank of cases/soliton_2d_cpu.toml, 0.26 dx in the paper's 10.13 m tank
   at delta 5 mm, 0.84 dx in cases c and d). ``x_wall_gaps`` measures it,
   ``distsph info`` prints it with the ``domain.length`` that fits, and a run
-  logs a warning beyond a quarter dx off (``wall_gap_notes``). The lattice
+  logs a warning beyond a quarter dx off (``case_notes.wall_gap_notes``). The lattice
   is left as it was: every result so far was measured on it. It matters:
   at dx 3.96 mm a column 0.90 dx from its back wall instead of 0.43 dx made
   the dam-break wave 2.8 % lower (docs/results/wide_kernel/ section 24);
@@ -135,11 +135,12 @@ def count_particles(cfg) -> int:
     lats = block_lattices(cfg)
     for b, lat in enumerate(lats):
         i, k = lat.points()
-        total += int(np.count_nonzero(_not_in_earlier(i, k, lats[:b]))) * ny
+        total += int(np.count_nonzero(not_in_earlier(i, k, lats[:b]))) * ny
     return total
 
 
-def _not_in_earlier(i, k, earlier) -> np.ndarray:
+def not_in_earlier(i, k, earlier) -> np.ndarray:
+    """Mask of the lattice points (i, k) that no ``earlier`` block holds (the first block wins)."""
     keep = np.ones(i.shape, dtype=bool)
     for lat in earlier:
         keep &= ~lat.contains(i, k)
@@ -227,9 +228,6 @@ def same_fill_text(cfg, finest: float = 0.3) -> str:
     return ", ".join(f"{d * 1e3:.5g} mm ({n} layers, {p:,d} particles)" for d, n, p in found)
 
 
-WALL_GAP_RANGE = (0.25, 0.75)  # [dx] outermost column's distance from an x wall past which a note is logged
-
-
 def x_wall_gaps(cfg) -> list[tuple[int, str, float, float]]:
     """(block, wall, wall x [m], gap [dx]) for each fluid block whose lattice holds the tank's first or last
     column, at an x wall of ``physics.walls``.
@@ -262,138 +260,6 @@ def fitted_length(length: float, dx: float) -> float:
     return length + (0.5 - end_gap(length, dx)) * dx
 
 
-def wall_gap_text(cfg) -> str:
-    """The outermost columns' distances from the x walls, as text (distsph info)."""
-    found = x_wall_gaps(cfg)
-    gaps = ", ".join(f"block {b} {name} {gap:.2f} dx" for b, name, _, gap in found) or "no block reaches an x wall"
-    off = [_fit_hint(cfg, name) for _, name, _, gap in found if name == "x_max" and abs(gap - 0.5) > 1e-3]
-    return f"{gaps} (a lattice that fits leaves 0.5 dx{off[0] if off else ''})"
-
-
-FILL_TOLERANCE = 0.10
-"""A block's filled top or width this far (relative) from the asked one is called too coarse (Config.advisories)."""
-
-
-def coarse_fill_notes(cfg) -> list[str]:
-    """A note for each fluid block whose lattice misses its asked top or width by more than ``FILL_TOLERANCE``.
-
-    The run goes on (the log's "filled levels" line says the same in per cent), but a block filled at,
-    say, +90 % of its height is not the case that was asked for: resolution.delta is too coarse for it.
-    """
-    notes = []
-    for b, ((top, top_got), (width, width_got)) in enumerate(zip(fill_report(cfg), width_report(cfg))):
-        off = [f"its {what} as {got:.4g} m against the asked {asked:.4g} m ({100 * (got / asked - 1.0):+.1f} %)"
-               for what, asked, got in (("top", top, top_got), ("width", width, width_got))
-               if abs(got / asked - 1.0) > FILL_TOLERANCE]
-        if off:
-            notes.append(f"fluid block {b}: the lattice (dx = {cfg.dx * 1e3:.4g} mm) fills {' and '.join(off)}, "
-                         f"more than {100 * FILL_TOLERANCE:g} % off: resolution.delta = {cfg.resolution.delta:g} m "
-                         "is too coarse for this block; lower it")
-    return notes
-
-
-SOLITON_CUT = 0.05
-"""A soliton whose elevation at its block's end exceeds this fraction of A is cut there (soliton_notes)."""
-
-
-def soliton_notes(cfg) -> list[str]:
-    """A note for each ``fluid[].soliton`` whose profile A sech^2(kappa (x - x0)) stands higher than
-    ``SOLITON_CUT`` A at an end of its block: the block starts a cut wave, not the solitary one."""
-    notes = []
-    for b, (block, lat) in enumerate(zip(cfg.fluid, block_lattices(cfg))):
-        if lat.soliton is None:
-            continue
-        x0, amp = lat.soliton
-        for end in block.x:
-            share = float(lat.eta(end)) / amp
-            if share > SOLITON_CUT:
-                room = math.acosh(math.sqrt(1.0 / SOLITON_CUT)) / lat.kappa
-                notes.append(f"fluid block {b}: its soliton at x0 = {x0:g} m is cut by the block's end x = {end:g} m, "
-                             f"where it stands {100 * share:.0f} % of A = {amp:g} m: set x0 at least {room:.3g} m "
-                             f"from each end (its elevation there {100 * SOLITON_CUT:g} % of A)")
-    return notes
-
-
-def block_notes(cfg) -> list[str]:
-    """Notes on blocks that do not start as asked: a ``level`` off its filled top by more than dx (the
-    hydrostatic start of water that is not there, or missing), and a block with points an earlier block
-    took (the first block wins: that part keeps the earlier block's level)."""
-    notes, lats = [], block_lattices(cfg)
-    for b, (block, lat) in enumerate(zip(cfg.fluid, lats)):
-        top = lat.k1 * cfg.dx
-        if "level" in block.as_dict() and abs(lat.level - top) > cfg.dx:
-            way = "above" if lat.level > top else "below"
-            notes.append(f"fluid block {b}: level = {lat.level:g} m stands {abs(lat.level - top):.3g} m {way} "
-                         f"its filled top {top:.4g} m: its particles start with the pressure of water up to "
-                         f"{lat.level:g} m and will {'rise' if way == 'above' else 'fall'} (leave level out "
-                         "for the block's own top)")
-        i, k = lat.points()
-        taken = int(np.count_nonzero(~_not_in_earlier(i, k, lats[:b])))
-        if taken:
-            firsts = [a for a in range(b) if np.any(lats[a].contains(i, k))]
-            whole = "all its" if taken == len(i) else f"{taken:,d} of its {len(i):,d}"
-            notes.append(f"fluid block {b} overlaps block{'s' if len(firsts) > 1 else ''} "
-                         f"{', '.join(map(str, firsts))}: {whole} lattice points are theirs (the first "
-                         "block wins) and start at their level, not this block's; cut the blocks apart to "
-                         "start each as asked")
-    return notes
-
-
-DEPTH_OFF = 0.1  # relative: physics.depth this far from the ambient water's still level gets a note
-
-
-def depth_notes(cfg) -> list[str]:
-    """A note where ``physics.depth`` (H: c_s = sqrt(g H) / M) is more than ``DEPTH_OFF`` off the lowest still
-    level of the blocks on the bottom (the ambient water; its default 0.103 m is the paper's)."""
-    on_bottom = [lat.level for block, lat in zip(cfg.fluid, block_lattices(cfg)) if block.z[0] == 0.0]
-    depth = cfg.physics.depth
-    if not on_bottom or abs(depth - min(on_bottom)) <= DEPTH_OFF * min(on_bottom):
-        return []
-    return [f"physics.depth = {depth:g} m (H: it sets c_s = sqrt(g H) / M = {cfg.sound_speed:.3g} m/s) is "
-            f"{100 * abs(depth / min(on_bottom) - 1):.0f} % off the still level {min(on_bottom):.4g} m of the "
-            "lowest block on the bottom: set physics.depth to the ambient depth (the default 0.103 m is the "
-            "paper's)"]
-
-
-def wall_gap_notes(cfg) -> list[str]:
-    """A note for each outermost column outside ``WALL_GAP_RANGE`` of its wall (Config.advisories)."""
-    lo, hi = WALL_GAP_RANGE
-    return [f"fluid block {b} leaves its outermost column {gap:.2f} dx from the wall {name} (x = {x:g} m), where "
-            f"a lattice that fits leaves 0.5 dx: {_gap_effect(cfg, gap)}{_fit_hint(cfg, name)}"
-            for b, name, x, gap in x_wall_gaps(cfg) if not lo <= gap <= hi]
-
-
-def _gap_effect(cfg, gap: float) -> str:
-    """What a column ``gap`` dx from a wall meets at t = 0, by wall model (walls.py, mirror.py)."""
-    if gap > 0.5:
-        return f"a gap of {gap - 0.5:.2f} dx more than the lattice's opens there at the start"
-    if cfg.physics.wall_model == "mirror":
-        return (f"its particles start {2 * gap:.2f} dx from their own mirror images"
-                + (", inside the backstop spring" if gap < cfg.walls.mirror_contact else ""))
-    return (f"the penalty spring (walls.contact = {cfg.walls.contact:g} dx) pushes it from the start"
-            if gap < cfg.walls.contact else "it starts nearer the wall than the lattice spacing")
-
-
-def _fit_hint(cfg, name: str) -> str:
-    """The domain.length that moves the wall x = L to dx / 2 from the last column (none for x = 0)."""
-    if name != "x_max":
-        return ""
-    fits = f"; domain.length = {fitted_length(cfg.domain.length, cfg.dx):.7g} m fits this lattice"
-    if problem := fit_length_problem(cfg):
-        return f"{fits}, but domain.fit_length = true cannot set it here: {problem}"
-    return f"{fits} (domain.fit_length = true sets it)"
-
-
-def fit_length_problem(cfg) -> str | None:
-    """Why ``domain.fit_length = true`` would refuse this case (a block ending short of L but past the fitted
-    length: fitting moves only the blocks that end at L), or None."""
-    try:
-        cfg.with_fit_length()
-    except ConfigError as exc:
-        return str(exc)
-    return None
-
-
 def fill_text(cfg) -> tuple[str, str, str]:
     """(filled tops, filled widths, whole-layer deltas) as text (distsph info, the run log).
 
@@ -416,7 +282,7 @@ def build_particles(cfg, x_lo: float = -np.inf, x_hi: float = np.inf) -> dict[st
     for b, lat in enumerate(lats):
         i2, k2 = lat.points()
         i, k, j = np.repeat(i2, ny), np.repeat(k2, ny), np.tile(np.arange(ny), i2.size)
-        keep = _not_in_earlier(i, k, lats[:b])
+        keep = not_in_earlier(i, k, lats[:b])
         local_id = np.cumsum(keep) - 1
         x = (i + 0.5) * dx
         mine = keep & (x >= x_lo) & (x < x_hi)
@@ -470,6 +336,6 @@ def column_counts(cfg) -> tuple[np.ndarray, np.ndarray]:
     lats = block_lattices(cfg)
     for b, lat in enumerate(lats):
         i, k = lat.points()
-        keep = _not_in_earlier(i, k, lats[:b])
+        keep = not_in_earlier(i, k, lats[:b])
         np.add.at(counts, np.clip(i[keep], 0, n_col - 1), ny)
     return counts, column_edges(cfg)
