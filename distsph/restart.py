@@ -19,6 +19,7 @@ import tomllib
 from pathlib import Path
 
 from .config import Config, ConfigError, config_from_dict
+from .io.layout import run_meta
 
 RESTART_KEYS = {
     "time": ("end", "max_steps", "wall_limit", "cfl", "dt_min_ratio"),
@@ -38,18 +39,6 @@ def not_a_run(run_dir: Path) -> str | None:
     return None
 
 
-def _model(run_dir: Path) -> str | None:
-    """run.h5 /meta model ("SGN" for distsph reference; SPH runs write none), None without one."""
-    import h5py
-
-    try:
-        with h5py.File(run_dir / "run.h5", "r") as f:
-            value = f["meta"].attrs.get("model")
-    except (OSError, KeyError):
-        return None
-    return value.decode() if isinstance(value, bytes) else value
-
-
 def check_restart(cfg: Config, run_dir: Path) -> str | None:
     """Raise ConfigError if ``cfg`` (RUN_DIR's config.toml with the call's --set items) may not continue
     RUN_DIR's newest checkpoint: a key outside RESTART_KEYS changed, ``time.end`` was moved to before the
@@ -59,7 +48,7 @@ def check_restart(cfg: Config, run_dir: Path) -> str | None:
     from .io.checkpoint import latest_checkpoint, read_manifest
 
     folder = latest_checkpoint(run_dir, warn=False)  # the run's own search says what it skips, once
-    if folder is None and _model(run_dir) == "SGN":
+    if folder is None and run_meta(run_dir).get("model") == "SGN":
         raise ConfigError(f"--restart {run_dir}: an SGN reference (distsph reference), which keeps no checkpoint: "
                           "make it again with distsph reference CASE ... --overwrite --out " + str(run_dir) +
                           " (its config.toml holds the case it was made from)")

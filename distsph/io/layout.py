@@ -53,6 +53,18 @@ def make_folder(folder: Path, command: str) -> None:
         raise ConfigError(f"{command} --out {folder}: cannot make the folder ({exc.strerror or exc})") from exc
 
 
+def run_meta(run_dir: Path) -> dict:
+    """``RUN_DIR/run.h5`` /meta attributes (str for bytes), {} where the file or the group cannot be read."""
+    import h5py
+
+    try:
+        with h5py.File(run_dir / "run.h5", "r") as f:
+            attrs = dict(f["meta"].attrs)
+    except (OSError, KeyError):
+        return {}
+    return {k: v.decode() if isinstance(v, bytes) else v for k, v in attrs.items()}
+
+
 def output_settings(run_dir: Path) -> dict:
     """The ``[output]`` table of a run's own config.toml, {} where it has none or cannot be read (what a
     command says of a file the run did not write)."""

@@ -106,6 +106,7 @@ import sys
 from pathlib import Path
 
 from ..config import ConfigError, load_case
+from ..io.layout import run_meta
 from ..schema import toml_value
 from .launch import Launch, Stopped, child_env, launch
 from .metrics import measure, read_snapshots, run_costs
@@ -228,13 +229,7 @@ def _unfinished(run_dir: Path) -> str | None:
     at the end, or its /meta ``time_s`` (the time reached) stands before ``time_end_s``: a run stopped by
     time.max_steps or time.wall_limit, whose metrics would be a shorter run's (runs before 2026-12-25 wrote
     neither time: they count as finished)."""
-    import h5py
-
-    try:
-        with h5py.File(run_dir / "run.h5", "r") as f:
-            meta = dict(f["meta"].attrs)
-    except (OSError, KeyError):
-        meta = {}
+    meta = run_meta(run_dir)
     if "wall_time_s" not in meta:
         return "run.h5 has no final /meta wall_time_s"
     reached, end = meta.get("time_s"), meta.get("time_end_s")
@@ -247,14 +242,11 @@ def _unfinished(run_dir: Path) -> str | None:
 def _wall_limited(run_dir: Path) -> bool:
     """Whether a run that stopped before time.end was stopped by its time.wall_limit (time.max_steps, which
     counts from t = 0, was not reached): a stop the next session continues, not a failure."""
-    import h5py
-
-    try:  # a run without its config.toml or run.h5 is not one to continue
+    try:  # a run without its config.toml is not one to continue
         cfg = load_case(run_dir / "config.toml")
-        with h5py.File(run_dir / "run.h5", "r") as f:
-            steps = int(f["meta"].attrs.get("steps", 0))
-    except (ConfigError, OSError, KeyError):
+    except ConfigError:
         return False
+    steps = int(run_meta(run_dir).get("steps", 0))
     return cfg.time.wall_limit > 0 and not (cfg.time.max_steps > 0 and steps >= cfg.time.max_steps)
 
 

@@ -10,6 +10,7 @@ import numpy as np
 
 from ..config import load_case
 from ..io.hdf5 import snapshot_group
+from ..io.layout import run_meta
 from ..provenance import HISTORY_SEP
 
 log = logging.getLogger(__name__)
@@ -17,12 +18,10 @@ log = logging.getLogger(__name__)
 
 def run_costs(run_dir: Path, peak_rss_mib: float) -> dict:
     """Particle count, steps, particle-steps, solver wall time [s] and rate [1/s] from run.h5 /meta."""
-    import h5py
-
-    with h5py.File(run_dir / "run.h5", "r") as f:
-        meta = dict(f["meta"].attrs)
-    devices = meta.get("devices", b"")
-    devices = devices.decode() if isinstance(devices, bytes) else str(devices)
+    meta = run_meta(run_dir)
+    if not meta:
+        raise OSError(f"no readable /meta in {run_dir / 'run.h5'}")
+    devices = str(meta.get("devices", ""))
     wall, psteps = float(meta["wall_time_s"]), float(meta["particle_steps"])
     on_cpu = all(d.strip().startswith("cpu") for d in devices.replace(HISTORY_SEP, ",").split(","))
     return {"n_particles": int(meta["n_particles"]), "steps": int(meta.get("steps", -1)),
