@@ -190,6 +190,7 @@ def check_value(name: str, spec: Key, value):
                               f"{', '.join(spec.subset_of)})")
         if len(set(value)) != len(value):
             raise ConfigError(f"'{name}' = {value!r}: items must be distinct, from {', '.join(spec.subset_of)}")
+        value = [v for v in spec.subset_of if v in value]  # one order: the same walls are the same case
     if spec.lo is not None and spec.kind in (int, float):
         if value < spec.lo or (spec.lo_open and value == spec.lo) or value > spec.hi:
             left = "(" if spec.lo_open else "["

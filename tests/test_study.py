@@ -21,6 +21,7 @@ import pytest
 
 from conftest import ROOT
 from distsph import cli, study
+from distsph.config import load_case
 from distsph.schema import ConfigError
 
 QUICK = ROOT / "studies" / "quick_still.toml"
@@ -159,6 +160,18 @@ def test_nested_tables_are_dotted_keys(tmp_path):
     spec = study.load_spec(_spec(tmp_path, body))
     assert spec.common == ("time.end=0.05", "output.interval=0.01")
     assert [p.values for p in spec.points] == [{"time.cfl": 0.2}, {"time.cfl": 0.3}]
+
+
+def test_points_that_are_one_run_are_refused(tmp_path, capsys):
+    """Walls listed in another order are the same case (one order once loaded); two such points would be
+    run twice and tabulated as two."""
+    body = '[axes]\n"physics.walls" = [["x_min", "x_max", "z_min"], ["z_min", "x_max", "x_min"]]\n'
+    code = cli.main(["study", str(_spec(tmp_path, body))])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and "point_1" in err and "same run as point_0" in err and len(err.splitlines()) == 1, err
+    assert not (tmp_path / "never").exists()
+    assert load_case(ROOT / "cases" / "still_water.toml",
+                     ["physics.walls=['z_min', 'x_min']"]).physics.walls == ["x_min", "z_min"]
 
 
 def test_failed_runs_are_recorded_and_do_not_stop_the_study(tmp_path, monkeypatch):
@@ -445,9 +458,10 @@ def test_a_record_of_other_settings_names_what_changed(tmp_path, monkeypatch, ca
     assert "other settings (device 'cpu' -> 'auto')" in capsys.readouterr().err
 
 
-def test_the_study_reads_its_own_spec_copy_and_a_point_without_run_h5(tmp_path, monkeypatch):
+def test_the_study_reads_its_own_spec_copy_and_a_point_without_run_h5(tmp_path, monkeypatch, caplog):
     """OUT/spec.toml is the spec with its case made absolute, so it runs from OUT too (it was a SameFileError,
-    and its relative case resolved against OUT); a finished point whose run.h5 was removed gets a message."""
+    and its relative case resolved against OUT); a finished point whose run.h5 was removed gets a message; another
+    spec given for this OUT (a --report-only with another stretch) replaces the copy with a warning."""
     rel = tmp_path / "specs"
     rel.mkdir()
     shutil.copy(ROOT / "cases" / "still_water.toml", tmp_path / "case.toml")
@@ -462,6 +476,12 @@ def test_the_study_reads_its_own_spec_copy_and_a_point_without_run_h5(tmp_path, 
     ok, gone = _rows(out)
     assert ok["status"] == "ok" and math.isfinite(float(ok["p_err_max"])) and result["table"]
     assert gone["message"].startswith("metric: ") and "run.h5" in gone["message"]
+    caplog.clear()
+    study.run_study(study.load_spec(rel / "s.toml", out=out), report_only=True)  # the same spec: no word
+    assert "replaced" not in caplog.text
+    (rel / "t.toml").write_text('description = "re-tabulated"\n' + (rel / "s.toml").read_text())
+    study.run_study(study.load_spec(rel / "t.toml", out=out), report_only=True)
+    assert f"{copy}: replaced by {rel / 't.toml'}" in caplog.text and "re-tabulated" in copy.read_text()
 
 
 def test_a_solitary_row_carries_what_the_analysis_flags(tmp_path, monkeypatch):

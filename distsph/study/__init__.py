@@ -61,7 +61,7 @@ t >= t_end / 2 (t = 0 excluded):
   ``physics.depth``.
 - ``energy_drift``: (E(t_end) - E(0)) / E(0) with E = sum m (|v|^2/2 + g z)
   (kinetic + potential about z = 0; the elastic energy of the weakly
-  compressible fluid is not included), m = density(t = 0) dx^3 per particle,
+  compressible fluid is not included), m = density(t = 0) dx^d per particle (dx^3, or dx^2 in 2D),
   which is exactly the mass ``geometry.build_particles`` gives (snapshots do
   not store mass).
 - ``mass_drift``: (M(t_end) - M(0)) / M(0) with the same m per gid: masses are
@@ -311,7 +311,10 @@ def copy_spec(spec: StudySpec) -> None:
     head, sep, tables = text.partition("\n[")  # the top-level keys come before the first table
     moved, n = re.subn(r"^(\s*case\s*=\s*)(\"[^\"\n]*\"|'[^'\n]*')", lambda m: m.group(1) + case, head,
                        count=1, flags=re.M)
-    target.write_text((moved if n else head) + sep + tables)
+    text = (moved if n else head) + sep + tables
+    if target.exists() and target.read_text() != text:  # another spec on this OUT (a --report-only stretch)
+        log.warning("%s: replaced by %s (each point's settings stay in its config.toml)", target, spec.path)
+    target.write_text(text)
 
 
 def _may_continue(record: dict | None) -> bool:

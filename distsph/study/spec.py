@@ -230,6 +230,7 @@ def make_points(axes: dict, mode: str) -> list[Point]:
 def _with_points(spec: StudySpec) -> StudySpec:
     """Load the case of every point with its overrides (the check of every axis key and value)."""
     points = make_points(spec.axes, spec.mode)
+    seen = {}
     for point in points:
         try:
             cfg = load_case(spec.case, spec.overrides(point) + [f'numerics.device="{spec.device}"'])
@@ -239,6 +240,9 @@ def _with_points(spec: StudySpec) -> StudySpec:
         if problem := rank_count_problem(cfg, spec.ranks):
             raise ConfigError(f"study spec {spec.path}: {point.name} ({_settings_text(point)}): 'ranks' = "
                               f"{spec.ranks}: {problem}")
+        if (twin := seen.setdefault(repr(cfg.as_dict()), point)) is not point:
+            raise ConfigError(f"study spec {spec.path}: {point.name} ({_settings_text(point)}) is the same run as "
+                              f"{twin.name} ({_settings_text(twin)}): give each point other settings")
     return replace(spec, points=tuple(points))
 
 
