@@ -1,4 +1,4 @@
-"""Command line: ``distsph run | info | analyze | render | study``.
+"""Command line: ``distsph run | info | analyze | render | reference | study``.
 
 Exit status: 0 done (or stopped at time.max_steps / time.wall_limit, with a
 checkpoint); 1 an error on one rank of several (its traceback logged, then

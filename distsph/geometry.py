@@ -36,7 +36,8 @@ Decisions (SCHEME.md asks to decide and document them):
 - Hydrostatic start: each block's still-water level is ``level`` if given,
   else the top of its filled lattice (n_z dx); p = rho_0 g (level - z) and
   rho = rho_0 + p / c_s^2 (the EOS), at rest.
-- Mass: m_i = rho_i dx^3, so every particle starts with volume exactly dx^3.
+- Mass: m_i = rho_i dx^d (``cfg.cell_volume``: dx^3 in 3D, dx^2 per metre of span in 2D), so every
+  particle starts with volume exactly one lattice cell.
 - Global ids: block by block, x-major then z then y, computable per slab, so
   each rank builds only its own particles and ids agree for any rank count.
 - A solitary wave on a block (``soliton = [x0, A]``): the block's surface is

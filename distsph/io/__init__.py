@@ -9,7 +9,9 @@
   plain-HDF5 restart data, written aside and renamed into place.
 - ``render.py``: ``render_png``, a picture of one snapshot coloured by speed.
 - ``layout.py``: ``run_dir_problem``, whether a folder is a run directory that ``analyze`` or
-  ``render`` can read.
+  ``render`` can read; ``run_meta`` and ``output_settings``, a run's ``/meta`` and output keys;
+  ``folder_problem`` and ``make_folder``, an ``--out`` folder checked and made.
+- ``_collective.py``: ``run_on_all``, a failure on one rank raised on every rank (no writer hangs).
 
 The file layout is ``docs/run_layout.md``. Every writer takes an mpi4py
 communicator (size 1 is fine) and never imports mpi4py at module import time; a rank

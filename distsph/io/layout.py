@@ -1,5 +1,8 @@
 """What makes a folder a run directory (docs/run_layout.md), for the commands that read one.
 
+Also a run's ``/meta`` (``run_meta``) and output settings (``output_settings``), and an ``--out``
+folder checked and made for the commands that write one (``folder_problem``, ``make_folder``).
+
 ``analyze`` needs ``run.h5``; ``render`` needs ``run.h5`` or ``vtk/run.pvd``. Each
 names its own prefix and raises the message as a ``ConfigError`` (exit 2).
 """
