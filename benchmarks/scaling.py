@@ -161,17 +161,19 @@ def phase_row(ranks: int, info: dict) -> str:
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--case", default=str(ROOT / "cases" / "default.toml"))
-    ap.add_argument("--mode", choices=("strong", "weak"), default="strong")
-    ap.add_argument("--ranks", default="1,2")
-    ap.add_argument("--steps", type=int, default=100)
-    ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--device", choices=("cpu", "cuda"), default="cpu")
-    ap.add_argument("--set", action="append", default=[])
+    ap = argparse.ArgumentParser(description="Strong and weak scaling over rank counts (module docstring).")
+    ap.add_argument("--case", default=str(ROOT / "cases" / "default.toml"), help="case TOML (default: %(default)s)")
+    ap.add_argument("--mode", choices=("strong", "weak"), default="strong",
+                    help="strong: the case as it is; weak: the channel stretched R times along x (default: strong)")
+    ap.add_argument("--ranks", default="1,2", help="comma-separated rank counts (default: 1,2)")
+    ap.add_argument("--steps", type=int, default=100, help="timed steps per run, after 5 warm-up steps (default: 100)")
+    ap.add_argument("--repeats", type=int, default=3, help="alternating repeats; the table gives medians (default: 3)")
+    ap.add_argument("--device", choices=("cpu", "cuda"), default="cpu",
+                    help="cuda: rank r on cuda:(local rank mod GPUs) (default: cpu)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="case override, repeatable")
     ap.add_argument("--independent", action="store_true",
                     help="also start R one-rank runs at once: the machine's ceiling without MPI")
-    ap.add_argument("--out")
+    ap.add_argument("--out", metavar="FILE.md", help="also write the tables to this Markdown file")
     ap.add_argument("--worker", help=argparse.SUPPRESS)
     ap.add_argument("--profile", metavar="DIR", help="one more run per rank count under cProfile: DIR/ranksR_rankK.prof")
     ap.add_argument("--phases", action="store_true", help=argparse.SUPPRESS)
