@@ -10,12 +10,14 @@ checkpoint is kept); 4 stopped by SIGTERM or SIGINT, checkpointed (continue
 with --restart); 130 interrupted (Ctrl-C) outside a run's loop: a run still
 starting (before its loop takes the signal: nothing to continue from), a study
 (its running point ended by SIGTERM, checkpointed if stepping; the next study
-goes on), or another command.
+goes on), or another command; 143 a run ended by SIGTERM while starting (one
+line, as for Ctrl-C).
 """
 
 import argparse
 import logging
 import math
+import signal
 import sys
 from pathlib import Path
 
@@ -37,14 +39,23 @@ def main(argv=None) -> int:
         if launcher_rank() == 0:
             print(f"distsph: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:  # the run's loop turns SIGINT into a checkpoint (status 4); this is before it
+    except KeyboardInterrupt as exc:  # the run's loop turns SIGINT into a checkpoint (status 4); this is before it
         from .decomp.distributor import abort_if_parallel, launcher_rank
 
+        what, code = ("SIGTERM", 143) if isinstance(exc, Terminated) else ("Ctrl-C", 130)
         detail = _interrupted_run(args) if args.command == "run" else _INTERRUPTED.get(args.command, "")
         if launcher_rank() == 0:
-            print(f"distsph {args.command}: interrupted (Ctrl-C){detail}", file=sys.stderr)
-        abort_if_parallel(130)  # a rank still waiting in a collective would not hear of it
-        return 130
+            print(f"distsph {args.command}: interrupted ({what}){detail}", file=sys.stderr)
+        abort_if_parallel(code)  # a rank still waiting in a collective would not hear of it
+        return code
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM while a run starts (a batch system's limit before its loop takes the signal): said as Ctrl-C is."""
+
+
+def _terminated(signum, frame):
+    raise Terminated()
 
 
 def _interrupted_run(args) -> str:
@@ -133,6 +144,30 @@ def _load(args):
 
 
 def cmd_run(args) -> int:
+    previous = signal.signal(signal.SIGTERM, _terminated)  # until Run.execute's handler takes it
+    try:
+        return _run(args)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _restart_case(run_dir: Path) -> str:
+    """The case a restart continues: RUN_DIR/config.toml, written back from the newest intact checkpoint
+    where it is missing (said once); a ConfigError where RUN_DIR is no run."""
+    from .decomp.distributor import launcher_rank
+    from .restart import not_a_run, restore_config
+
+    if (case := restore_config(run_dir, write=launcher_rank() == 0)) is not None:
+        if launcher_rank() == 0:
+            print(f"distsph: --restart {run_dir}: config.toml was missing: written back from the newest intact "
+                  "checkpoint, which holds the case it stepped", file=sys.stderr)
+        return case
+    if problem := not_a_run(run_dir):
+        raise ConfigError(problem)
+    return str(run_dir / "config.toml")
+
+
+def _run(args) -> int:
     from .decomp.distributor import Distributor, setup_logging
     from .driver import Run
     from .run_dir import RunDirError, prepare_run_dir
@@ -143,12 +178,10 @@ def cmd_run(args) -> int:
         if args.case or args.out or args.overwrite:
             raise ConfigError(f"--restart {args.restart} continues that run with its own config.toml: give no "
                               "CASE, --out or --overwrite (what a restart may change goes in --set)")
-        from .restart import not_a_run
-
-        if problem := not_a_run(args.restart):
-            raise ConfigError(problem)
-        args.case = str(args.restart / "config.toml")
+        args.case = _restart_case(args.restart)
     cfg = _load(args)  # validated before MPI starts or anything is written
+    if args.restart and Path(args.case) != args.restart / "config.toml":
+        Path(args.case).unlink(missing_ok=True)  # this rank's copy of the checkpoint's case (_restart_case)
     if args.restart:
         from .restart import check_restart
 
@@ -190,8 +223,9 @@ def cmd_run(args) -> int:
                 log.warning("%s", dist.device_warning)
             run = Run(cfg, dist, device, out, restart=args.restart is not None)
             run.execute()
-    except RunDirError as exc:
-        log.error("%s", exc)
+    except RunDirError as exc:  # raised on every rank together (a restart's checkpoint): said once
+        if dist.rank == 0:
+            log.error("%s", exc)
         return 2
     except ParticleLost:
         return 3

@@ -173,8 +173,8 @@ class Run:
         from .io.checkpoint import latest_checkpoint
 
         older = self.dist.bcast(str(latest_checkpoint(self.out, before=step)) if self.dist.rank == 0 else None)
-        hint = (f"the older {Path(older).name} is complete: move {path.name} out of {path.parent} and "
-                f"restart again to go on from it" if older != "None" else "no older checkpoint is complete")
+        hint = (f"the older {Path(older).name} is intact: move {path.name} out of {path.parent} and "
+                f"restart again to go on from it" if older != "None" else "no older checkpoint is intact")
         return f"--restart {self.out}: checkpoint {path.name} cannot be read ({exc}); {hint}"
 
     # The loop ---------------------------------------------------------------
@@ -186,7 +186,7 @@ class Run:
         state is checkpointed and ``self.signalled`` names the signal (the CLI
         then exits with status 4; continue with ``--restart``).
         """
-        self.signalled = None
+        self.signalled, self.signal_agreed = None, False
         previous = {sig: signal.signal(sig, self._on_signal) for sig in (signal.SIGTERM, signal.SIGINT)}
         try:
             return self._loop()
@@ -223,6 +223,7 @@ class Run:
                 log.error("stopping: %s; %s", exc, self._kept())
             self._close()
             raise
+        self._late_signal()
         final = self._finish()
         return final
 
@@ -262,7 +263,7 @@ class Run:
         said = self.dist.sum(np.array([over, self.signalled is not None, ckpt], dtype=np.float64)) > 0
         stop, self.wall_ckpt_due = said[:2], bool(said[2])
         if stop[1]:  # every rank stops at the same step; rank 0 says why, once
-            self.signalled = self._signals_named()
+            self.signalled, self.signal_agreed = self._signals_named(), True
         if self.dist.rank == 0 and stop[0]:
             log.warning("wall limit %.0f s reached at t = %.4f s (step %d): checkpointing; "
                         "continue with distsph run --restart %s", cfg.wall_limit, s.time, s.step_count, self.out)
@@ -271,6 +272,15 @@ class Run:
                         "distsph run --restart %s",
                         self.signalled, s.time, s.step_count, self.out)
         return bool(stop.any())
+
+    def _late_signal(self) -> None:
+        """A signal that came after the last stop check, as the run reached time.end or time.max_steps: the
+        run ended for that reason on every rank (exit 0, its last line says which), the signal is logged by the
+        ranks that got it. Counted, it gave exit 4 beside "done" on those ranks only."""
+        if self.signalled and not self.signal_agreed:
+            log.warning("%s came as the run ended (%s): no restart needed", self.signalled,
+                        "time.end reached" if self._reached_end() else "time.max_steps reached")
+            self.signalled = None
 
     def _signals_named(self) -> str:
         """The signals the ranks got, the same words on every rank: "SIGINT", "SIGTERM on rank 1 of 2"."""

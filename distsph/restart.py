@@ -32,6 +32,34 @@ RESTART_KEYS = {
 }
 
 
+def restore_config(run_dir: Path, write: bool) -> str | None:
+    """Where RUN_DIR/config.toml is missing but a checkpoint is intact: the path of the case that checkpoint
+    stepped (each holds its resolved case, which the restart writes to config.toml anyway), written back to
+    config.toml where ``write`` (rank 0 of the launch), else to a file of this process's own; None otherwise.
+    """
+    import os
+    import tempfile
+
+    from .io.checkpoint import checkpoint_search, read_manifest
+
+    target = Path(run_dir) / "config.toml"
+    if target.is_file() or not (Path(run_dir) / "checkpoints").is_dir():
+        return None
+    folder, _ = checkpoint_search(run_dir)
+    if folder is None:
+        return None
+    text = read_manifest(folder)["config_toml"]
+    if not write:  # rank 0 writes config.toml; the others must not wait for it (no MPI yet)
+        fd, path = tempfile.mkstemp(prefix="distsph_case_", suffix=".toml")
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        return path
+    tmp = target.with_name(f".config.toml.{os.getpid()}")
+    tmp.write_text(text)
+    os.replace(tmp, target)
+    return str(target)
+
+
 def not_a_run(run_dir: Path) -> str | None:
     """Why ``--restart RUN_DIR`` has nothing to continue (no config.toml), or None."""
     if not (Path(run_dir) / "config.toml").is_file():
@@ -45,9 +73,11 @@ def check_restart(cfg: Config, run_dir: Path) -> str | None:
     checkpoint, or ``time.max_steps`` (counted from t = 0) is already reached. A finished run restarted
     as it was returns what to say instead of running (nothing is left to do: a batch script may resubmit
     it; a session run anyway rewrote run.h5's /meta for 0 steps)."""
-    from .io.checkpoint import latest_checkpoint, read_manifest
+    from .io.checkpoint import checkpoint_search, read_manifest
 
-    folder = latest_checkpoint(run_dir, warn=False)  # the run's own search says what it skips, once
+    folder, damaged = checkpoint_search(run_dir)
+    if damaged:  # never stepped past silently: a rollback would delete the newer folder (the run prunes it)
+        raise ConfigError(damaged_text(run_dir, folder, damaged))
     if folder is None and run_meta(run_dir).get("model") == "SGN":
         raise ConfigError(f"--restart {run_dir}: an SGN reference (distsph reference), which keeps no checkpoint: "
                           "make it again with distsph reference CASE ... --overwrite --out " + str(run_dir) +
@@ -76,6 +106,23 @@ def check_restart(cfg: Config, run_dir: Path) -> str | None:
         return (f"--restart {run_dir}: the run already reached time.end = {cfg.time.end:g} s ({at}): nothing "
                 "to run, nothing written; --set time.end=T continues it to a later T")
     return None
+
+
+def damaged_text(run_dir: Path, intact: Path | None, damaged: list) -> str:
+    """The refusal of a restart whose newest checkpoint(s) cannot be used: each named with why, and the way on."""
+    from .io.checkpoint import read_manifest
+
+    root = Path(run_dir) / "checkpoints"
+    said = "; ".join(f"{folder.name}: {why}" for folder, why in damaged)
+    names = ", ".join(folder.name for folder, _ in damaged)
+    if intact is None:
+        return (f"--restart {run_dir}: no checkpoint in {root} can be used ({said}); nothing is left to "
+                "continue from: start the case again into another --out (--overwrite would also remove this "
+                "run's run.h5 and snapshots)")
+    info = read_manifest(intact)
+    return (f"--restart {run_dir}: the newest checkpoint{'s' if len(damaged) > 1 else ''} cannot be used ({said}); "
+            f"the older {intact.name} (step {info['step']}, t = {info['time']:.6g} s) is intact: move {names} "
+            f"out of {root} and restart again to go on from it (the restart then drops the later record)")
 
 
 def _changed(old: Config, new: Config) -> list[str]:

@@ -47,10 +47,10 @@ def _continue_hint(out: Path) -> str:
     """' or --restart to continue it' where ``out`` keeps a complete checkpoint; else why it cannot."""
     from .io.checkpoint import latest_checkpoint
 
-    if not (out / "config.toml").is_file():
-        return " (it has no config.toml, so --restart cannot continue it)"
-    if latest_checkpoint(out, warn=False) is not None:
+    if latest_checkpoint(out, warn=False) is not None:  # config.toml, if missing, comes back from it
         return f" or distsph run --restart {out} to continue it"
+    if not (out / "config.toml").is_file():
+        return " (it has no config.toml and no checkpoint, so --restart cannot continue it)"
     return " (it keeps no complete checkpoint to continue from)"
 
 

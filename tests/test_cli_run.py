@@ -282,7 +282,7 @@ def test_a_run_directory_without_config_toml_says_why_it_cannot_be_continued(tmp
     out.mkdir()
     (out / "log.txt").write_text("")
     proc = _run(["run", "cases/default.toml", "--out", out, "--device", "cpu"])
-    assert proc.returncode == 2 and "(it has no config.toml, so --restart cannot continue it)" in proc.stderr
+    assert proc.returncode == 2 and "(it has no config.toml and no checkpoint, so --restart cannot continue it)" in proc.stderr
 
 
 def test_a_dangling_link_in_an_out_path_is_named():

@@ -290,3 +290,45 @@ def test_wall_limit_checkpoints_and_stops_cleanly(tmp_path):
     assert "since t = 0" not in proc.stderr  # a first session's wall time is the run's
     manifest = read_manifest(latest_checkpoint(out))
     assert 0 < manifest["step"] and manifest["step"] % 10 == 0 and manifest["time"] < 1.0
+
+
+def test_a_signal_as_the_run_ends_is_no_stop(tmp_path, monkeypatch):
+    """SIGTERM in the last steps, after the last stop check (every 10 steps): the run reached time.end, so
+    it exits 0 and says the signal came as it ended. It gave exit 4 ("continue with --restart") beside a
+    last line "done", and a batch script resubmitting on 4 was told there was nothing to run."""
+    from distsph import cli, driver
+
+    real = driver.Run._events
+
+    def events(self, force_snapshot=False):
+        real(self, force_snapshot)
+        if self._reached_end():
+            self.signalled = "SIGTERM"  # what _on_signal sets, here after the last check
+
+    monkeypatch.setattr(driver.Run, "_events", events)
+    out = tmp_path / "run"
+    code = cli.main(["run", str(ROOT / "cases" / "default.toml"), "--out", str(out), "--device", "cpu",
+                     "--set", "time.end=0.003", "--set", "output.interval=0"])
+    text = (out / "log.txt").read_text()
+    assert code == 0, text[-2000:]
+    assert "SIGTERM came as the run ended (time.end reached): no restart needed" in text
+    assert "done: t = " in text.strip().splitlines()[-1]
+
+
+def test_sigterm_while_a_run_starts_is_one_line_and_143(tmp_path, monkeypatch, capsys):
+    """A batch limit's SIGTERM before the loop takes signals (Warp's start, the set-up): one line saying
+    what to run next and exit 143, as Ctrl-C there is 130. The process died silently by the signal."""
+    from distsph import cli, driver
+
+    real = driver.Run.__init__
+
+    def init(self, *args, **kwargs):
+        os.kill(os.getpid(), signal.SIGTERM)  # delivered at the next bytecode, inside the set-up
+        real(self, *args, **kwargs)
+
+    monkeypatch.setattr(driver.Run, "__init__", init)
+    before = signal.getsignal(signal.SIGTERM)
+    code = cli.main(["run", str(ROOT / "cases" / "default.toml"), "--out", str(tmp_path / "run"), "--device", "cpu"])
+    err = capsys.readouterr().err
+    assert code == 143 and "distsph run: interrupted (SIGTERM) while starting, before its first step" in err, err
+    assert signal.getsignal(signal.SIGTERM) is before  # the command's handler is gone with it

@@ -24,7 +24,7 @@ import pytest
 
 from distsph.io import checkpoint, hdf5, render
 from distsph.io.checkpoint import (
-    latest_checkpoint, read_checkpoint, write_checkpoint)
+    latest_checkpoint, read_checkpoint, read_manifest, write_checkpoint)
 from distsph.io.hdf5 import HDF5RunWriter
 from distsph.io.vtk import VTKSeriesWriter, read_pvd
 from distsph.schema import ConfigError
@@ -584,3 +584,22 @@ def test_a_run_directory_without_its_files_says_why(tmp_path, capsys):
     assert "the run stopped before its first output, or the files were moved" in said(["analyze", str(run)])
     (run / "config.toml").unlink()
     assert f"{run}: not a run directory (no run.h5 in it)" in said(["analyze", str(run)])
+
+
+def test_a_piece_of_another_step_makes_a_checkpoint_damaged(tmp_path):
+    """A piece copied in from another checkpoint (same file name, another step): every piece now carries its
+    step, checked against the manifest, so the restart cannot step half the particles from another time."""
+    from distsph.io.checkpoint import checkpoint_problem, checkpoint_search
+
+    fields = scenario.all_particles(10)
+    for step in (1, 2):
+        write_checkpoint(tmp_path, world(), step=step, time=0.1 * step, fields=fields, scalars={},
+                         config_toml="x = 1", max_piece_bytes=scenario.MAX_PIECE)
+    one, two = (tmp_path / "checkpoints" / f"ckpt_0000000{k}" for k in (1, 2))
+    assert checkpoint_problem(two) is None
+    name = read_manifest(two)["pieces"][0][1]
+    shutil.copy(one / name, two / name)
+    assert f"piece {name} is not this checkpoint's: step 1," in checkpoint_problem(two)
+    assert checkpoint_search(tmp_path) == (one, [(two, checkpoint_problem(two))])
+    (two / name).write_bytes((one / name).read_bytes()[:200])  # truncated: found without reading the rows
+    assert f"piece {name} cannot be read" in checkpoint_problem(two)

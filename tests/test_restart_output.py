@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, run_mpi
-from distsph import provenance
+from distsph import cli, provenance
 from distsph.config import load_case
 from distsph.geometry import count_particles
 from distsph.io.checkpoint import latest_checkpoint, read_checkpoint, read_manifest
@@ -356,7 +356,6 @@ def test_render_after_rank_count_change(one_rank_restart, tmp_path):
 def test_a_restart_may_change_only_stop_output_and_speed_keys(runs64, tmp_path, capsys):
     """Refused before MPI starts (exit 2, config.toml untouched): another case, --out, a changed geometry or
     physics key, a time.end before the checkpoint, a time.max_steps already reached, a folder without a run."""
-    from distsph import cli
 
     run = tmp_path / "run"
     shutil.copytree(runs64["half"], run)  # checkpoint at step 16, t = T
@@ -380,9 +379,9 @@ def test_a_restart_may_change_only_stop_output_and_speed_keys(runs64, tmp_path, 
 
 
 def test_a_damaged_checkpoint_is_named_with_the_older_one_to_go_on_from(runs64, tmp_path):
-    """A piece of the newest checkpoint cut short (a full disk, a copy broken off): --restart is exit 2 on
-    both ranks, naming the damaged checkpoint and the newest older one that is complete; moved aside, the run
-    goes on from the older one. With no older one, it says so."""
+    """A piece of the newest checkpoint cut short (a full disk, a copy broken off): --restart is exit 2,
+    said once, naming the damaged checkpoint and the newest older one that is intact; moved aside, the run
+    goes on from the older one. With no older one, it says so, and offers no --overwrite of the run."""
     from conftest import mpiexec
 
     def cut(folder):
@@ -404,8 +403,8 @@ def test_a_damaged_checkpoint_is_named_with_the_older_one_to_go_on_from(runs64, 
     cut(newest)
     proc = attempt(run)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr[-3000:]
-    assert f"checkpoint {newest.name} cannot be read" in proc.stderr
-    assert f"the older {older.name} is complete: move {newest.name} out of" in proc.stderr
+    assert proc.stderr.count(f"{newest.name}: piece rank_00000_piece_0000.h5 cannot be read") == 1, proc.stderr
+    assert f"the older {older.name} (step " in proc.stderr and f"is intact: move {newest.name} out of" in proc.stderr
     shutil.move(newest, tmp_path / newest.name)
     assert attempt(run).returncode == 0
     assert read_manifest(latest_checkpoint(run))["time"] >= 3 * T * (1 - 1e-9)
@@ -414,4 +413,45 @@ def test_a_damaged_checkpoint_is_named_with_the_older_one_to_go_on_from(runs64, 
     shutil.copytree(runs64["half"], lone)
     cut(latest_checkpoint(lone))
     proc = attempt(lone, n_ranks=1)
-    assert proc.returncode == 2 and "no older checkpoint is complete" in proc.stderr, proc.stderr[-3000:]
+    assert proc.returncode == 2 and "can be used" in proc.stderr and "nothing is left to continue from" in \
+        proc.stderr and "another --out" in proc.stderr, proc.stderr[-3000:]
+
+
+def test_a_checkpoint_with_a_piece_missing_is_no_silent_rollback(runs64, tmp_path, capsys):
+    """A piece missing from the newest checkpoint (an incomplete copy): the restart named it in a warning,
+    went on from the older one and deleted the newer folder. It is now refused as a damaged piece is, and
+    the newer folder stays."""
+    run = tmp_path / "run"
+    shutil.copytree(runs64["full"], run)
+    newest = latest_checkpoint(run)
+    older = latest_checkpoint(run, before=read_manifest(newest)["step"])
+    gone = read_manifest(newest)["pieces"][-1][1]
+    (newest / gone).unlink()
+    assert cli.main(["run", "--restart", str(run), "--set", f"time.end={3 * T}"]) == 2
+    err = capsys.readouterr().err
+    assert f"{newest.name}: missing pieces ['{gone}']" in err and f"the older {older.name}" in err, err
+    assert newest.is_dir() and latest_checkpoint(run) == older
+
+
+def test_a_restart_without_config_toml_takes_the_checkpoints_case(runs64, tmp_path, capsys):
+    """config.toml deleted beside intact checkpoints (each holds the case it stepped): the restart writes it
+    back, says so, and goes on; it was "not a run directory", and a plain run offered only --overwrite."""
+    run = tmp_path / "run"
+    shutil.copytree(runs64["half"], run)
+    before = (run / "config.toml").read_text()
+    (run / "config.toml").unlink()
+    assert cli.main(["run", str(CASE), "--out", str(run), "--device", "cpu"]) == 2
+    assert f"or distsph run --restart {run} to continue it" in capsys.readouterr().err
+    step = read_manifest(latest_checkpoint(run))["step"]
+    assert cli.main(["run", "--restart", str(run), "--set", f"time.end={2 * T}",
+                     "--set", f"time.max_steps={step + 2}"]) == 0
+    err = capsys.readouterr().err
+    assert "config.toml was missing: written back from the newest intact checkpoint" in err, err
+    now, was = load_case(run / "config.toml").as_dict(), load_case_text(before, tmp_path).as_dict()
+    assert now.pop("time") == dict(was.pop("time"), end=2 * T, max_steps=step + 2) and now == was
+    assert read_manifest(latest_checkpoint(run))["step"] == step + 2, (run / "log.txt").read_text()[-3000:]
+
+
+def load_case_text(text: str, folder: Path):
+    (folder / "case_copy.toml").write_text(text)
+    return load_case(folder / "case_copy.toml")

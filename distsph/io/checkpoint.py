@@ -3,7 +3,7 @@
 One checkpoint folder holds::
 
     rank_NNNNN_piece_PPPP.h5   rank NNNNN's rows PPPP-th slice: one dataset per field,
-                               attributes rank, piece, start (first row), rows
+                               attributes rank, piece, start (first row), rows, step
     manifest.h5                rank 0: attributes format, n_ranks, step, time [s],
                                n_rows; datasets config_toml (str), rank_rows (n_ranks,),
                                pieces/rank, pieces/file, pieces/rows (one entry per piece,
@@ -12,7 +12,10 @@ One checkpoint folder holds::
 Each piece holds at most ``max_piece_bytes`` (16 MiB by default, HDF5 overhead
 included). The folder is written as ``checkpoints/.tmp_SSSSSSSS/``; rank 0 writes the
 manifest after every rank's pieces are closed and then renames the folder into place,
-so a crash mid-write leaves ``.tmp_*`` behind and the previous checkpoint intact.
+so a crash mid-write leaves ``.tmp_*`` behind and the previous checkpoint intact. A
+``ckpt_*`` folder is therefore whole when written; one that is not (a piece missing,
+truncated, or of another step: an incomplete copy, a file put back from elsewhere) is
+named by :func:`checkpoint_problem`, and a restart refuses to skip it silently.
 Fields are the solver's particle arrays (position m, velocity m/s, density kg/m^3,
 pressure Pa, rank, gid, and whatever else the integrator needs), all with the same
 leading dimension n (n may be 0).
@@ -79,7 +82,7 @@ def write_checkpoint(run_dir: str | os.PathLike, comm, *, step: int, time: float
     tmp = root / f".tmp_{int(step):08d}"
     final = root / checkpoint_name(step)
     run_on_root(comm, _fresh_folder, tmp)
-    pieces = run_on_all(comm, _write_pieces, tmp, comm.rank, fields, max_piece_bytes)
+    pieces = run_on_all(comm, _write_pieces, tmp, comm.rank, fields, max_piece_bytes, int(step))
     run_on_root(comm, _finish, tmp, final, pieces,
                 dict(step=int(step), time=float(time), scalars=scalars, config_toml=config_toml))
     run_on_root(comm, _prune, root, int(step), keep)
@@ -102,17 +105,17 @@ def _rows_per_piece(spec: dict, max_piece_bytes: int) -> int:
 
 
 def _write_pieces(folder: Path, rank: int, fields: dict[str, np.ndarray],
-                  max_piece_bytes: int) -> list[tuple[int, str, int]]:
+                  max_piece_bytes: int, step: int) -> list[tuple[int, str, int]]:
     """Write this rank's rows as pieces; return [(rank, file name, rows)] (at least one)."""
     n, spec = describe_fields(fields)
-    step = _rows_per_piece(spec, max_piece_bytes)
+    per_piece = _rows_per_piece(spec, max_piece_bytes)
     folder.mkdir(parents=True, exist_ok=True)  # rank 0 made it; a stale client cache may lag
     pieces = []
-    for piece, start in enumerate(range(0, max(n, 1), step)):
-        rows = min(step, n - start) if n else 0
+    for piece, start in enumerate(range(0, max(n, 1), per_piece)):
+        rows = min(per_piece, n - start) if n else 0
         name = f"rank_{rank:05d}_piece_{piece:04d}.h5"
         with h5py.File(folder / name, "w") as f:
-            f.attrs.update(rank=rank, piece=piece, start=start, rows=rows)
+            f.attrs.update(rank=rank, piece=piece, start=start, rows=rows, step=step)
             for field, values in fields.items():
                 f.create_dataset(field, data=np.ascontiguousarray(values[start:start + rows]))
         _fsync(folder / name)
@@ -162,7 +165,7 @@ def _prune(root: Path, step: int, keep: int) -> None:
                      key=_step_of, reverse=True)
     later = [p for p in folders if _step_of(p) > step]
     upto = [p for p in folders if _step_of(p) <= step]
-    broken = [p for p in upto[1:] if _incomplete(p) is not None]  # upto[0]: the one just written
+    broken = [p for p in upto[1:] if checkpoint_problem(p) is not None]  # upto[0]: the one just written
     older = [p for p in upto if p not in broken][max(keep, 1):] + broken
     debris = [p for p in root.glob(".tmp_*") if p.name != f".tmp_{step:08d}"]
     for folder in later + older + debris + list(root.glob(".old_*")):
@@ -204,28 +207,48 @@ def latest_checkpoint(run_dir: str | os.PathLike, *, before: int | None = None,
     before the logging is set up, on every rank, which the run's own search says again).
     Local (no communication): call it on one rank and broadcast, or on all.
     """
+    intact, skipped = checkpoint_search(run_dir, before=before)
+    for folder, problem in skipped if warn else ():
+        logger.warning("skipping checkpoint %s: %s", folder, problem)
+    return intact
+
+
+def checkpoint_search(run_dir: str | os.PathLike, *, before: int | None = None) -> tuple[Path | None, list]:
+    """(the newest intact ``ckpt_*`` folder of RUN_DIR, or None; [(folder, why)] for each newer one that is
+    not intact, newest first). A restart refuses to go on while that list is not empty."""
     root = Path(run_dir) / "checkpoints"
-    if not root.is_dir():
-        return None
     folders = sorted((p for p in root.iterdir() if p.is_dir() and _step_of(p) is not None
-                      and (before is None or _step_of(p) < before)), key=_step_of, reverse=True)
+                      and (before is None or _step_of(p) < before)), key=_step_of, reverse=True) \
+        if root.is_dir() else []
+    skipped = []
     for folder in folders:
-        problem = _incomplete(folder)
+        problem = checkpoint_problem(folder)
         if problem is None:
-            return folder
-        if warn:
-            logger.warning("skipping checkpoint %s: %s", folder, problem)
-    return None
+            return folder, skipped
+        skipped.append((folder, problem))
+    return None, skipped
 
 
-def _incomplete(folder: Path) -> str | None:
-    """Why a checkpoint folder cannot be restarted from (its manifest unreadable, pieces missing), or None."""
+def checkpoint_problem(folder: Path) -> str | None:
+    """Why a checkpoint folder cannot be restarted from, or None: its manifest unreadable, a piece missing
+    or unreadable (truncated), or a piece that is not the manifest's (another step, other rows)."""
     try:
         info = read_manifest(folder)
     except (OSError, KeyError, ValueError) as exc:
         return f"unreadable manifest ({exc})"
     missing = [name for _, name, _ in info["pieces"] if not (folder / name).is_file()]
-    return f"missing pieces {missing}" if missing else None
+    if missing:
+        return f"missing pieces {missing}"
+    for _, name, rows in info["pieces"]:
+        try:
+            with h5py.File(folder / name, "r") as f:
+                step, got = int(f.attrs.get("step", info["step"])), int(f.attrs.get("rows", -1))
+        except (OSError, TypeError, ValueError) as exc:
+            return f"piece {name} cannot be read ({exc})"
+        if step != info["step"] or got != rows:
+            return (f"piece {name} is not this checkpoint's: step {step}, {got} rows, where the manifest "
+                    f"lists step {info['step']}, {rows} rows")
+    return None
 
 
 def read_checkpoint(path: str | os.PathLike, comm, *,
