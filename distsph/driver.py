@@ -150,12 +150,14 @@ class Run:
 
     def _open_writers(self, restart_time) -> None:
         from .io.hdf5 import HDF5RunWriter
-        from .io.vtk import VTKSeriesWriter
+        from .io.vtk import VTKSeriesWriter, trim_series
 
         cfg, comm = self.cfg, self.dist.comm
         compression = None if cfg.output.vtk_compression == "none" else cfg.output.vtk_compression
         self.vtk = VTKSeriesWriter(self.out, comm, restart_time=restart_time,
                                    compression=compression) if cfg.output.vtk else None
+        if self.vtk is None and restart_time is not None:  # an earlier session's series: cut as run.h5 is
+            trim_series(self.out, comm, restart_time)
         self.h5 = None
         if cfg.output.hdf5:
             meta = {"config_toml": cfg.to_toml(), "version": __version__, "n_ranks": self.dist.size,
@@ -341,12 +343,13 @@ class Run:
         d = s.diagnostics()
         per = "/m" if self.cfg.dim == 2 else ""  # 2D: per metre of width
         bottom = ("n/a (mirrored walls)" if math.isnan(d["bottom_force"])
-                  else f"{d['bottom_force']:.5g} N{per}")
+                  else "n/a (no step yet)" if s.step_count == 0 else f"{d['bottom_force']:.5g} N{per}")
+        parts = [f"{name} {t:.4f} s" for name, t, on in (("VTK", t_vtk - t0, self.vtk), ("HDF5", t_h5 - t_vtk, self.h5))
+                 if on]
         log.info("output t = %.4f s step %d: N = %d, mass = %.6g kg%s, momentum = (%.3g, %.3g, %.3g) kg m/s%s, "
-                 "KE = %.4g J%s, PE = %.6g J%s, max |v| = %.4g m/s, bottom force = %s; "
-                 "written in %.4f s (VTK %.4f s, HDF5 %.4f s)",
+                 "KE = %.4g J%s, PE = %.6g J%s, max |v| = %.4g m/s, bottom force = %s; written in %.4f s%s",
                  s.time, s.step_count, d["count"], d["mass"], per, d["px"], d["py"], d["pz"], per, d["kinetic"],
-                 per, d["potential"], per, d["vmax"], bottom, t_h5 - t0, t_vtk - t0, t_h5 - t_vtk)
+                 per, d["potential"], per, d["vmax"], bottom, t_h5 - t0, f" ({', '.join(parts)})" if parts else "")
 
     def sample(self) -> None:
         height, gauges = self.sampler.sample(self.solver.state, self.dist)

@@ -852,3 +852,16 @@ def test_a_summary_re_analysed_says_why_it_has_no_speed_as_its_run_did(tmp_path)
     assert first["n_speeds"] == 0 and "16 samples, fewer than the 20-sample moving average needs" in first["message"]
     (again,) = report.analyze_runs([tmp_path / "a" / "summary_short.json"], tmp_path / "b")
     assert again["message"] == first["message"]
+
+
+def test_the_gauge_plot_of_a_short_tank_sits_where_its_scaled_stretch_ends():
+    """The gauge plot is the paper's Fig. 8 at x = L - 4 m; a 2 m tank (its stretch scaled to 1.8 to 0.8 m
+    from x = L) had it at -2 m, clamped to the cell at the far wall, which plotted noise."""
+    from distsph.analysis import figures
+
+    assert figures.gauge_from_right(10.0) == 4.0 and figures.gauge_from_right(20.13) == 4.0
+    assert figures.gauge_from_right(2.0) == pytest.approx(0.8)
+    x = np.arange(0.035, 2.0, 0.07)
+    run = {"x": x, "time": np.arange(3.0), "gauges": None}
+    m = {"params": {"length": 2.0, "delta": 0.02}, "gauge_eta": None, "eta": np.zeros((3, x.size))}
+    assert figures.gauge_series(run, m)[2] == "surface cell at x = 1.225 m"  # the cell nearest 1.2 m

@@ -413,6 +413,20 @@ def test_render_png_matplotlib_from_h5(channel_run, tmp_path, monkeypatch, caplo
     assert "run.h5:/snapshots/00000005 with matplotlib" in caplog.text
 
 
+def test_a_slab_one_particle_wide_is_one_layer_however_its_y_drifts():
+    """The default case (n_y = 1) after float32 drift: a y span of 8e-6 m on a 2 m tank was taken for
+    several layers, so the marker was the 3-D spacing (cube root with that tiny span) and drew 1 px dots."""
+    rng = np.random.default_rng(0)
+    dx = 0.0078
+    x, z = np.meshgrid(np.arange(dx / 2, 2.0, dx), np.arange(dx / 2, 0.1, dx))
+    flat = np.column_stack([x.ravel(), np.zeros(x.size), z.ravel()])
+    drifted = flat + np.column_stack([np.zeros(x.size), rng.uniform(0, 8e-6, x.size), np.zeros(x.size)])
+    assert render._layout(drifted)[3] == pytest.approx(render._layout(flat)[3], rel=1e-9)
+    assert render._layout(flat)[3] == pytest.approx(dx * render._layout(flat)[2], rel=0.15)  # centre spans
+    layers = np.concatenate([flat + [0.0, k * dx, 0.0] for k in range(4)])  # a slab four particles wide
+    assert render._layout(layers)[3] == pytest.approx(dx * render._layout(layers)[2], rel=0.15)
+
+
 def test_a_shallow_channel_drawn_to_vertical_scale_is_drawn_solid(tmp_path):
     """A 10 m x 0.1 m lattice (dx 4 mm) is drawn at vertical scale x13: its rows land 13 spacings apart on
     the page, and the markers must cover them (one spacing wide, they drew 25 faint separate lines)."""
@@ -459,6 +473,13 @@ def test_render_warns_of_unreadable_vtk_output_and_draws_from_run_h5(channel_run
     shutil.copytree(channel_run, bare, ignore=shutil.ignore_patterns("vtk", "*.png"))
     assert render.load_snapshot(bare).source.startswith("run.h5")
     assert not [r for r in caplog.records if r.levelno >= logging.WARNING]
+    assert "could not be read" not in caplog.text  # VTK off is no failure to read it (it said FileNotFoundError)
+    lone = tmp_path / "vtk_only"  # a piece gone and no run.h5: no "drawing from run.h5" before "no run.h5"
+    shutil.copytree(one, lone, ignore=shutil.ignore_patterns("run.h5", "h5"))
+    caplog.clear()
+    with pytest.raises(ConfigError, match="no run.h5, and the VTK snapshots could not be read"):
+        render.load_snapshot(lone)
+    assert "drawing from run.h5" not in caplog.text
 
 
 def test_render_writes_where_out_says(channel_run, tmp_path, capsys, caplog):

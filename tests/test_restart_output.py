@@ -455,3 +455,20 @@ def test_a_restart_without_config_toml_takes_the_checkpoints_case(runs64, tmp_pa
 def load_case_text(text: str, folder: Path):
     (folder / "case_copy.toml").write_text(text)
     return load_case(folder / "case_copy.toml")
+
+
+def test_a_restart_without_vtk_cuts_the_earlier_series_too(runs64, tmp_path):
+    """Restarted from an older checkpoint with output.vtk = false: run.pvd listed the dropped trajectory's
+    later times (ParaView showed a run to its old end, render drew a discarded state); it is now cut at the
+    restart time as run.h5 is, and the later .pvtu files are gone."""
+    run = tmp_path / "run"
+    shutil.copytree(runs64["full"], run)
+    newest = latest_checkpoint(run)
+    shutil.move(newest, tmp_path / newest.name)
+    at = read_manifest(latest_checkpoint(run))["time"]
+    assert max(pvd_times(run)) > at * (1 + 1e-9)
+    assert cli.main(["run", "--restart", str(run), "--set", "output.vtk=false",
+                     "--set", f"time.max_steps={read_manifest(latest_checkpoint(run))['step'] + 1}"]) == 0
+    assert max(pvd_times(run)) <= at * (1 + 1e-12)
+    listed = set(pvd_files(run))
+    assert {p.name for p in (run / "vtk").glob("*.pvtu")} == {Path(name).name for name in listed}

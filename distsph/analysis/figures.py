@@ -25,8 +25,13 @@ from . import wave
 from .settling import own_error
 
 DPI = 100
-GAUGE_FROM_RIGHT = 4.0
-"""The gauge plot sits 4 m from the right-hand end [m]."""
+
+
+def gauge_from_right(length: float) -> float:
+    """Where the gauge plot sits [m from x = L]: 4 m (the paper's Fig. 8, the stretch's near end), or in a
+    tank shorter than the paper's stretch that end of its scaled stretch, 0.4 L (wave.default_stretch).
+    At L - 4 m a 2 m tank's plot was clamped to the cell at the far wall."""
+    return wave.default_stretch(length)[1]
 
 
 def _axes(width: float = 5.0, height: float = 3.5):
@@ -108,9 +113,10 @@ def _fig7(run: dict, m: dict):
 
 
 def gauge_series(run: dict, m: dict) -> tuple:
-    """(t, eta, source) at x = L - 4 m: /gauges if one lies within delta, else the surface cell."""
+    """(t, eta, source) at x = L - :func:`gauge_from_right`: /gauges if one lies within delta, else the
+    surface cell."""
     p = m["params"]
-    x_g = p["length"] - GAUGE_FROM_RIGHT
+    x_g = p["length"] - gauge_from_right(p["length"])
     if m["gauge_eta"] is not None:
         x = run["gauges"]["x"]
         i = int(np.argmin(np.abs(x - x_g)))
@@ -121,7 +127,7 @@ def gauge_series(run: dict, m: dict) -> tuple:
 
 
 def _gauge(run: dict, m: dict):
-    """Elevation at x = L - 4 m against time, shifted so that its peak is at t = 0."""
+    """Elevation at x = L - 4 m (:func:`gauge_from_right`) against time, shifted so that its peak is at t = 0."""
     fig, ax = _axes()
     t, eta, source = gauge_series(run, m)
     if np.any(np.isfinite(eta)):

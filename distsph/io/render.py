@@ -95,18 +95,20 @@ def _from_pvd(run_dir: Path, time: float | None) -> tuple[Snapshot, np.ndarray]:
                     np.asarray(velocity).reshape(n, 3), f"vtk/{name}"), times
 
 
-def _from_h5(run_dir: Path, time: float | None, vtk_error: Exception) -> Snapshot:
+def _from_h5(run_dir: Path, time: float | None, vtk_error: Exception | None) -> Snapshot:
+    """run.h5's snapshot nearest ``time``; ``vtk_error``: why vtk/ could not be read (None: it has no series)."""
+    vtk = (f"the VTK snapshots could not be read ({vtk_error!r})" if vtk_error is not None
+           else "the run wrote no VTK series (vtk/run.pvd; output.vtk = false?)")
     if not (run_dir / "run.h5").is_file():
-        raise ConfigError(f"render {run_dir}: no run.h5, and the VTK snapshots could not be read ({vtk_error!r})")
+        raise ConfigError(f"render {run_dir}: no run.h5, and {vtk}")
     with open_unlocked(run_dir / "run.h5", "r") as f:
         if "snapshots/times" not in f or not f["snapshots/times"].shape[0]:
             raise ConfigError(f"render {run_dir}: no particle snapshot in run.h5 (an SGN reference, or "
-                              f"output.interval = 0?), and none readable in vtk/ ({vtk_error!r})")
+                              f"output.interval = 0?), and {vtk}")
         try:
             return _h5_snapshot(f, _nearest(f["snapshots/times"][:], time), run_dir)
         except ConfigError as exc:
-            raise ConfigError(f"render {run_dir}: {exc}, and the VTK snapshots could not be read "
-                              f"({vtk_error!r})") from None
+            raise ConfigError(f"render {run_dir}: {exc}, and {vtk}") from None
 
 
 def _h5_snapshot(f, i: int, run_dir: Path) -> Snapshot:
@@ -151,13 +153,14 @@ def load_snapshot(run_dir: str | os.PathLike, *, time: float | None = None) -> S
         raise ConfigError(f"render {problem}")
     if time is not None and not math.isfinite(time):
         raise ConfigError(f"render {run_dir}: --time must be a finite time [s], not {time}")
+    if not (run_dir / "vtk" / "run.pvd").is_file():  # written without VTK (output.vtk = false): run.h5's
+        return _from_h5(run_dir, time, None)
     try:
         snap, times = _from_pvd(run_dir, time)
     except Exception as exc:  # noqa: BLE001 - any unreadable VTK output: try run.h5
-        # A run written without VTK (output.vtk = false) is expected to come from run.h5; a vtk/run.pvd that
-        # cannot be read is damaged output the user should hear of, even where run.h5 draws instead.
-        say = logger.warning if (run_dir / "vtk" / "run.pvd").is_file() else logger.info
-        say("render %s: the VTK snapshots could not be read (%r); drawing from run.h5", run_dir, exc)
+        # a vtk/run.pvd that cannot be read is damaged output the user should hear of, even where run.h5 draws
+        if (run_dir / "run.h5").is_file():
+            logger.warning("render %s: the VTK snapshots could not be read (%r); drawing from run.h5", run_dir, exc)
         return _from_h5(run_dir, time, exc)
     snap, times = _nearer_in_h5(run_dir, time, snap) or (snap, times)
     if time is not None:
@@ -199,16 +202,17 @@ def _layout(position: np.ndarray) -> tuple[float, float, float, float]:
     at vertical scale x8 puts its particle rows 8 spacings apart on the page, and markers one spacing
     wide drew them as faint separate lines (the 10 m solitary channels); this size makes the rows touch
     up to the renderers' largest marker (8 px, 6 pt), beyond which (a 20 m channel at dx 10 mm is drawn
-    at about x25) they part again.
+    at about x25) they part again. A slab one particle wide is one layer however far its y has drifted
+    (float32 moved the default case's to a span of 8e-6 m by t = 0.2 s, which a test against 1e-6 of
+    the length took for several layers and drew as 1 px dots).
     """
     n = max(len(position), 1)
     spans = np.ptp(position, axis=0) if len(position) else np.ones(3)
     span_x, span_y, span_z = (max(float(s), 1e-9) for s in spans)
     exaggeration = max(1.0, span_x / (MAX_ASPECT * span_z))
-    if span_y > 1e-6 * span_x:  # 3-D: the particles of all y layers overlap in the view
+    spacing = np.sqrt(span_x * span_z / n)  # one y layer (2D, or a slab one particle wide)
+    if span_y > 0.5 * spacing:  # several y layers, whose particles overlap in the view
         spacing = (span_x * span_y * span_z / n) ** (1 / 3)
-    else:
-        spacing = np.sqrt(span_x * span_z / n)
     return span_x, span_z, exaggeration, spacing * exaggeration
 
 
@@ -323,5 +327,5 @@ def render_png(run_dir: str | os.PathLike, *, time: float | None = None,
             logger.warning("VTK rendering failed (%r); using matplotlib", exc)
     if used == "matplotlib":
         _render_matplotlib(snap, out)
-    logger.info("render_png: %s from %s with %s", out, snap.source, used)
+    logger.info("render_png: %s, t = %.6g s, from %s with %s", out, snap.time, snap.source, used)
     return out

@@ -149,6 +149,14 @@ def missing_pieces(pvtu: str | os.PathLike) -> list[str]:
     return [s for s in sources if not (pvtu.parent / s).is_file()]
 
 
+def trim_series(run_dir: str | os.PathLike, comm, restart_time: float) -> None:
+    """A restart that writes no VTK (``output.vtk = false``): the earlier sessions' ``run.pvd`` keeps its
+    entries with time <= restart_time and the later files go, as with VTK on; left, ParaView and ``render``
+    showed a trajectory the restart had dropped. Collective; nothing where the run has no series."""
+    if (Path(run_dir) / "vtk" / "run.pvd").exists():
+        VTKSeriesWriter(run_dir, comm, restart_time=restart_time)
+
+
 class VTKSeriesWriter:
     """Write the ParaView time series of a run under ``RUN_DIR/vtk/``.
 
