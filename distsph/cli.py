@@ -135,62 +135,60 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _load(args):
+def _overrides(args) -> list[str]:
     overrides = list(args.set)
     if getattr(args, "device", None):
         overrides.append(f'numerics.device="{args.device}"')
-    case = args.case or str(DEFAULT_CASE)
-    return load_case(case, overrides)
+    return overrides
+
+
+def _load(args):
+    return load_case(args.case or str(DEFAULT_CASE), _overrides(args))
 
 
 def cmd_run(args) -> int:
-    previous = signal.signal(signal.SIGTERM, _terminated)  # until Run.execute's handler takes it
-    try:
+    """``distsph run``; SIGTERM before the run's loop takes signals is :class:`Terminated` (exit 143)."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():  # signal handlers: the main thread only
         return _run(args)
+    previous = signal.signal(signal.SIGTERM, _terminated)
+    try:  # the loop installs its own handlers, then restores what it found: the caller's, not _terminated
+        return _run(args, looping=lambda: signal.signal(signal.SIGTERM, previous))
     finally:
         signal.signal(signal.SIGTERM, previous)
 
 
-def _restart_case(run_dir: Path) -> str:
-    """The case a restart continues: RUN_DIR/config.toml, written back from the newest intact checkpoint
-    where it is missing (said once); a ConfigError where RUN_DIR is no run."""
+def _case_of(args):
+    """(the validated case, what to say and return 0 instead of running); before MPI starts or anything is
+    written. A restart: RUN_DIR's case (restart.restart_config) checked against its newest checkpoint."""
+    if not args.restart:
+        return _load(args), None
+    if args.case or args.out or args.overwrite:
+        raise ConfigError(f"--restart {args.restart} continues that run with its own config.toml: give no "
+                          "CASE, --out or --overwrite (what a restart may change goes in --set)")
     from .decomp.distributor import launcher_rank
-    from .restart import not_a_run, restore_config
+    from .restart import check_restart, restart_config
 
-    if (case := restore_config(run_dir, write=launcher_rank() == 0)) is not None:
-        if launcher_rank() == 0:
-            print(f"distsph: --restart {run_dir}: config.toml was missing: written back from the newest intact "
-                  "checkpoint, which holds the case it stepped", file=sys.stderr)
-        return case
-    if problem := not_a_run(run_dir):
-        raise ConfigError(problem)
-    return str(run_dir / "config.toml")
+    cfg, note = restart_config(args.restart, _overrides(args))
+    done = check_restart(cfg, args.restart)  # the checkpoint's case, a later time.end, max_steps
+    if note and launcher_rank() == 0:
+        print(f"distsph: {note}", file=sys.stderr)
+    return cfg, done
 
 
-def _run(args) -> int:
-    from .decomp.distributor import Distributor, setup_logging
+def _run(args, looping=lambda: None) -> int:
+    from .decomp.distributor import Distributor, launcher_rank, setup_logging
     from .driver import Run
     from .run_dir import RunDirError, prepare_run_dir
     from .io._collective import CollectiveIOError
     from .solver import ParticleLost
 
-    if args.restart:
-        if args.case or args.out or args.overwrite:
-            raise ConfigError(f"--restart {args.restart} continues that run with its own config.toml: give no "
-                              "CASE, --out or --overwrite (what a restart may change goes in --set)")
-        args.case = _restart_case(args.restart)
-    cfg = _load(args)  # validated before MPI starts or anything is written
-    if args.restart and Path(args.case) != args.restart / "config.toml":
-        Path(args.case).unlink(missing_ok=True)  # this rank's copy of the checkpoint's case (_restart_case)
-    if args.restart:
-        from .restart import check_restart
-
-        if done := check_restart(cfg, args.restart):  # the checkpoint's case, a later time.end, max_steps
-            from .decomp.distributor import launcher_rank
-
-            if launcher_rank() == 0:
-                print(f"distsph: {done}", file=sys.stderr)
-            return 0
+    cfg, done = _case_of(args)
+    if done:  # a finished run restarted as it was: nothing to run
+        if launcher_rank() == 0:
+            print(f"distsph: {done}", file=sys.stderr)
+        return 0
     from .runtime import init_warp
 
     init_warp()
@@ -222,6 +220,7 @@ def _run(args) -> int:
             if dist.device_warning:  # more ranks on this node than GPUs
                 log.warning("%s", dist.device_warning)
             run = Run(cfg, dist, device, out, restart=args.restart is not None)
+            looping()
             run.execute()
     except RunDirError as exc:  # raised on every rank together (a restart's checkpoint): said once
         if dist.rank == 0:
@@ -229,7 +228,7 @@ def _run(args) -> int:
         return 2
     except ParticleLost:
         return 3
-    return 4 if run.signalled else 0
+    return 4 if run.signal_agreed else 0  # a signal the ranks stopped on together, not one as the run ended
 
 
 def _most_ranks_text(cfg) -> str:

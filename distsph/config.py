@@ -68,7 +68,7 @@ class Config:
     @property
     def dx(self) -> float:
         """Lattice spacing [m]: N particles in the support, (4 pi delta^3 / (3 N))^(1/3) in 3D,
-        (pi delta^2 / N)^(1/2) in 2D (N = 20 in 2D gives the dx of N = 70 in 3D)."""
+        (pi delta^2 / N)^(1/2) in 2D (N = 20 in 2D gives a dx 1.3 % coarser than N = 70 in 3D; 20.5 matches)."""
         d, n = self.resolution.delta, self.resolution.neighbours
         if self.dim == 2:
             return math.sqrt(math.pi * d**2 / n)
@@ -183,6 +183,17 @@ class Config:
 def load_case(path: str | Path, overrides: list[str] | None = None) -> Config:
     """Read a case file (following ``extends``), apply ``key=value`` overrides, validate."""
     raw = _read_with_extends(Path(path), seen=())
+    for item in overrides or []:
+        _apply_override(raw, item)
+    return _fitted(validate(raw))
+
+
+def load_case_text(text: str, overrides: list[str] | None = None, where: str = "case") -> Config:
+    """A resolved case held as text (a checkpoint's ``config_toml``: no ``extends``), with overrides."""
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{where}: not valid TOML: {exc}") from None
     for item in overrides or []:
         _apply_override(raw, item)
     return _fitted(validate(raw))

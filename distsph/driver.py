@@ -110,12 +110,12 @@ class Run:
     # Set-up -----------------------------------------------------------------
     def _restore(self, device: str) -> None:
         from .io._collective import CollectiveIOError
-        from .io.checkpoint import latest_checkpoint, read_checkpoint
+        from .io.checkpoint import read_checkpoint, read_manifest
+        from .restart import newest_intact
 
-        path = self.dist.bcast(str(latest_checkpoint(self.out)) if self.dist.rank == 0 else None)
-        if path == "None":
-            raise RunDirError(f"--restart {self.out}: no complete checkpoint in {self.out / 'checkpoints'}")
-        from .io.checkpoint import read_manifest
+        path, problem = self.dist.bcast(newest_intact(self.out) if self.dist.rank == 0 else None)
+        if problem:  # a piece cut short or of another step: every rank exits 2 before anything is written
+            raise RunDirError(problem)
 
         manifest = self.dist.bcast(read_manifest(path) if self.dist.rank == 0 else None)
         same = manifest["n_ranks"] == self.dist.size
@@ -171,13 +171,13 @@ class Run:
                                     restart_time=restart_time)
 
     def _unreadable(self, path: Path, step: int, exc: Exception) -> str:
-        """The message for a checkpoint whose pieces cannot be read, naming the newest older one."""
+        """The message for a checkpoint whose pieces passed the search but cannot be read, naming the newest
+        older intact one (rank 0's words, on every rank)."""
         from .io.checkpoint import latest_checkpoint
+        from .restart import damaged_text
 
-        older = self.dist.bcast(str(latest_checkpoint(self.out, before=step)) if self.dist.rank == 0 else None)
-        hint = (f"the older {Path(older).name} is intact: move {path.name} out of {path.parent} and "
-                f"restart again to go on from it" if older != "None" else "no older checkpoint is intact")
-        return f"--restart {self.out}: checkpoint {path.name} cannot be read ({exc}); {hint}"
+        return self.dist.bcast(damaged_text(self.out, latest_checkpoint(self.out, before=step),
+                                            [(path, f"cannot be read ({exc})")]) if self.dist.rank == 0 else None)
 
     # The loop ---------------------------------------------------------------
     def execute(self) -> dict:
@@ -225,8 +225,9 @@ class Run:
                 log.error("stopping: %s; %s", exc, self._kept())
             self._close()
             raise
-        self._late_signal()
+        self._late_signal()  # before the last line, which says why the run ended
         final = self._finish()
+        self._late_signal()  # one during the final output
         return final
 
     def _first_step_done(self) -> None:
@@ -280,8 +281,8 @@ class Run:
         run ended for that reason on every rank (exit 0, its last line says which), the signal is logged by the
         ranks that got it. Counted, it gave exit 4 beside "done" on those ranks only."""
         if self.signalled and not self.signal_agreed:
-            log.warning("%s came as the run ended (%s): no restart needed", self.signalled,
-                        "time.end reached" if self._reached_end() else "time.max_steps reached")
+            log.warning("%s came as the run ended (%s): it is not what stopped the run", self.signalled,
+                        "time.end reached" if self._reached_end() else self._stop_cause())
             self.signalled = None
 
     def _signals_named(self) -> str:
@@ -398,18 +399,20 @@ class Run:
 
     def _ended(self) -> str:
         """The last line's first words: done, or what stopped the run before time.end."""
-        s, cfg = self.solver, self.cfg.time
         if self._reached_end():
             return "done"
-        more = ""
-        if self.signalled:
-            why = f"{self.signalled}"
-        elif cfg.max_steps > 0 and s.step_count >= cfg.max_steps:
-            why = f"time.max_steps = {cfg.max_steps}"
-            more = " --set time.max_steps=0"  # it counts from t = 0: the restart needs another (0: none)
-        else:
-            why = f"time.wall_limit = {cfg.wall_limit:g} s"
-        return f"stopped before time.end by {why}; distsph run --restart {self.out}{more} continues"
+        more = " --set time.max_steps=0" if self._stop_cause().startswith("time.max_steps") else ""
+        # (max_steps counts from t = 0: the restart needs another, 0 for none)
+        return f"stopped before time.end by {self._stop_cause()}; distsph run --restart {self.out}{more} continues"
+
+    def _stop_cause(self) -> str:
+        """What stopped the run before time.end: the agreed signal, time.max_steps or time.wall_limit."""
+        s, cfg = self.solver, self.cfg.time
+        if self.signalled and self.signal_agreed:
+            return f"{self.signalled}"
+        if cfg.max_steps > 0 and s.step_count >= cfg.max_steps:
+            return f"time.max_steps = {cfg.max_steps}"
+        return f"time.wall_limit = {cfg.wall_limit:g} s"
 
     def _close(self) -> None:
         if self.h5:

@@ -18,7 +18,7 @@ from __future__ import annotations
 import tomllib
 from pathlib import Path
 
-from .config import Config, ConfigError, config_from_dict
+from .config import Config, ConfigError, config_from_dict, load_case, load_case_text
 from .io.layout import run_meta
 
 RESTART_KEYS = {
@@ -32,39 +32,48 @@ RESTART_KEYS = {
 }
 
 
-def restore_config(run_dir: Path, write: bool) -> str | None:
-    """Where RUN_DIR/config.toml is missing but a checkpoint is intact: the path of the case that checkpoint
-    stepped (each holds its resolved case, which the restart writes to config.toml anyway), written back to
-    config.toml where ``write`` (rank 0 of the launch), else to a file of this process's own; None otherwise.
+def restart_config(run_dir: Path, overrides: list[str]) -> tuple[Config, str | None]:
+    """The case a restart continues, with the call's ``--set`` items, and what to say of it.
+
+    RUN_DIR/config.toml, or where it is missing the case its newest checkpoint holds (each holds the
+    resolved case it stepped; the restart writes it back to config.toml once it starts, as it always
+    rewrites it). Nothing is written here: every rank calls it before MPI starts. A ConfigError where
+    RUN_DIR holds neither.
     """
-    import os
-    import tempfile
+    from .io.checkpoint import latest_checkpoint, read_manifest
 
-    from .io.checkpoint import checkpoint_search, read_manifest
-
-    target = Path(run_dir) / "config.toml"
-    if target.is_file() or not (Path(run_dir) / "checkpoints").is_dir():
-        return None
-    folder, _ = checkpoint_search(run_dir)
-    if folder is None:
-        return None
-    text = read_manifest(folder)["config_toml"]
-    if not write:  # rank 0 writes config.toml; the others must not wait for it (no MPI yet)
-        fd, path = tempfile.mkstemp(prefix="distsph_case_", suffix=".toml")
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        return path
-    tmp = target.with_name(f".config.toml.{os.getpid()}")
-    tmp.write_text(text)
-    os.replace(tmp, target)
-    return str(target)
+    run_dir = Path(run_dir)
+    if (run_dir / "config.toml").is_file():
+        return load_case(run_dir / "config.toml", overrides), None
+    if problem := not_a_run(run_dir):
+        raise ConfigError(problem)
+    folder = latest_checkpoint(run_dir, warn=False, deep=False)
+    cfg = load_case_text(read_manifest(folder)["config_toml"], overrides, where=f"{folder / 'manifest.h5'}")
+    return cfg, (f"--restart {run_dir}: config.toml was missing: continuing with the case {folder.name} "
+                 "holds, which the restart writes back to config.toml")
 
 
 def not_a_run(run_dir: Path) -> str | None:
-    """Why ``--restart RUN_DIR`` has nothing to continue (no config.toml), or None."""
-    if not (Path(run_dir) / "config.toml").is_file():
-        return f"--restart {run_dir}: not a run directory (no config.toml)"
-    return None
+    """Why ``--restart RUN_DIR`` has nothing to continue (no config.toml and no checkpoint), or None."""
+    from .io.checkpoint import latest_checkpoint
+
+    run_dir = Path(run_dir)
+    if (run_dir / "config.toml").is_file() or latest_checkpoint(run_dir, warn=False, deep=False) is not None:
+        return None
+    return f"--restart {run_dir}: not a run directory (no config.toml)"
+
+
+def newest_intact(run_dir: Path) -> tuple[str | None, str | None]:
+    """(the checkpoint a restart reads, None) or (None, why none): the search that opens every piece, made by
+    one rank after MPI starts (:func:`check_restart`, on every rank before, only looks for the files)."""
+    from .io.checkpoint import checkpoint_search
+
+    folder, damaged = checkpoint_search(run_dir)
+    if damaged:
+        return None, damaged_text(run_dir, folder, damaged)
+    if folder is None:
+        return None, f"--restart {run_dir}: no complete checkpoint in {Path(run_dir) / 'checkpoints'}"
+    return str(folder), None
 
 
 def check_restart(cfg: Config, run_dir: Path) -> str | None:
@@ -75,7 +84,7 @@ def check_restart(cfg: Config, run_dir: Path) -> str | None:
     it; a session run anyway rewrote run.h5's /meta for 0 steps)."""
     from .io.checkpoint import checkpoint_search, read_manifest
 
-    folder, damaged = checkpoint_search(run_dir)
+    folder, damaged = checkpoint_search(run_dir, deep=False)  # on every rank: the pieces' files, not opened
     if damaged:  # never stepped past silently: a rollback would delete the newer folder (the run prunes it)
         raise ConfigError(damaged_text(run_dir, folder, damaged))
     if folder is None and run_meta(run_dir).get("model") == "SGN":

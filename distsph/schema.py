@@ -285,6 +285,12 @@ def _check_cross(tree) -> None:
             raise ConfigError(f"'output.gauges' item {g!r} is out of range [0, {length}]")
     if tree["physics"]["gravity"] == 0 and tree["physics"]["sound_speed"] == 0:
         raise ConfigError("'physics.sound_speed' must be > 0 when physics.gravity = 0 (c_s = sqrt(gH)/M would be 0)")
+    if tree["physics"]["kernel_normalization"] == "paper" and (tree["domain"]["dimension"] != 3
+                                                                or tree["resolution"]["support"] != 3.0):
+        raise ConfigError("'physics.kernel_normalization' = 'paper': the paper's C1 = pi^1.5 h^3 (1 - 10 C0) is "
+                          "for the 3D kernel at delta/h = 3 (SCHEME.md); this case has domain.dimension = "
+                          f"{tree['domain']['dimension']}, resolution.support = {tree['resolution']['support']:g}: "
+                          "use 'exact'")
     periodic = tree["physics"]["periodic"]
     if tree["domain"]["dimension"] == 2:
         if periodic:

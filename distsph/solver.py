@@ -250,6 +250,7 @@ class Solver:
         self._integrate(self.k_predict)
         if host_dt and dts[1] == 0.0:
             return dts
+        self.n_fallback.zero_()  # the diagnostic counts the particles of one evaluation, the corrector's
         self.evaluate()
         self._integrate(self.k_correct)
         return dts if host_dt else None
@@ -399,5 +400,5 @@ class Solver:
         if self.mirrored:  # the ghost pairs carry the wall load inside the pressure sum: not a separate force
             forces[:] = np.nan
         out.update(bottom_force=forces[2], left_force=forces[0], right_force=forces[3])
-        out["fallback"] = self.dist.sum(self.n_fallback.numpy().astype(float))[0]
+        out["fallback"] = self.dist.sum(self.n_fallback.numpy().astype(float))[0]  # particles at L = I, last evaluation
         return out

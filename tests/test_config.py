@@ -510,3 +510,13 @@ def test_the_fit_hint_says_where_fit_length_cannot_set_the_length():
     assert "'fluid[1].x' = [1.87, 2.0]" in notes[0]
     with pytest.raises(ConfigError, match="does not hold the case"):
         load_case(ROOT / "cases" / "default.toml", sets + ["domain.fit_length=true"])
+
+
+@pytest.mark.parametrize("case, extra", [("solitary_e_2d.toml", []), ("default.toml", ["resolution.support=2.5"])])
+def test_the_papers_kernel_constant_is_3d_at_delta_over_h_3_only(case, extra):
+    """physics.kernel_normalization = "paper" is the paper's 3D constant at q = 3: in 2D it has the wrong
+    units (W 85 times too large, its integral 0.564) and at q = 2.5 it is 0.95 % off; both ran unrefused."""
+    with pytest.raises(ConfigError, match=r"'physics\.kernel_normalization' = 'paper': .* use 'exact'$"):
+        load_case(ROOT / "cases" / case, ['physics.kernel_normalization="paper"', *extra])
+    assert load_case(ROOT / "cases" / "default.toml",
+                     ['physics.kernel_normalization="paper"']).physics.kernel_normalization == "paper"

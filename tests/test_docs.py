@@ -55,6 +55,7 @@ def test_each_subpackage_docstring_names_its_modules(package):
 
     folder = ROOT / "distsph" / package
     doc = ast.get_docstring(ast.parse((folder / "__init__.py").read_text(encoding="utf-8"))) or ""
+    forms = ("``{0}``", "``{0}.py``", "`{0}.py`", ".{0}`")  # ``layout``, ``vtk.py``, :mod:`distsph.analysis.wave`
     missing = [p.stem for p in sorted(folder.glob("*.py"))
-               if p.name != "__init__.py" and not re.search(rf"\b{p.stem}\b", doc)]
+               if p.name != "__init__.py" and not any(form.format(p.stem) in doc for form in forms)]
     assert not missing, f"distsph/{package}/__init__.py's docstring does not name {', '.join(missing)}"

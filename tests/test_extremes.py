@@ -292,27 +292,29 @@ def test_wall_limit_checkpoints_and_stops_cleanly(tmp_path):
     assert 0 < manifest["step"] and manifest["step"] % 10 == 0 and manifest["time"] < 1.0
 
 
-def test_a_signal_as_the_run_ends_is_no_stop(tmp_path, monkeypatch):
-    """SIGTERM in the last steps, after the last stop check (every 10 steps): the run reached time.end, so
-    it exits 0 and says the signal came as it ended. It gave exit 4 ("continue with --restart") beside a
-    last line "done", and a batch script resubmitting on 4 was told there was nothing to run."""
+@pytest.mark.parametrize("when", ["_events", "write_checkpoint"])
+def test_a_signal_as_the_run_ends_is_no_stop(tmp_path, monkeypatch, when):
+    """SIGTERM in the last steps, after the last stop check (every 10 steps), or during the final output:
+    the run reached time.end, so it exits 0 and says the signal came as it ended. It gave exit 4 ("continue
+    with --restart") beside a last line "done", and a batch script resubmitting on 4 was told there was
+    nothing to run."""
     from distsph import cli, driver
 
-    real = driver.Run._events
+    real = getattr(driver.Run, when)
 
-    def events(self, force_snapshot=False):
-        real(self, force_snapshot)
+    def hooked(self, *args, **kwargs):
+        real(self, *args, **kwargs)
         if self._reached_end():
             self.signalled = "SIGTERM"  # what _on_signal sets, here after the last check
 
-    monkeypatch.setattr(driver.Run, "_events", events)
+    monkeypatch.setattr(driver.Run, when, hooked)
     out = tmp_path / "run"
     code = cli.main(["run", str(ROOT / "cases" / "default.toml"), "--out", str(out), "--device", "cpu",
                      "--set", "time.end=0.003", "--set", "output.interval=0"])
     text = (out / "log.txt").read_text()
     assert code == 0, text[-2000:]
-    assert "SIGTERM came as the run ended (time.end reached): no restart needed" in text
-    assert "done: t = " in text.strip().splitlines()[-1]
+    assert "SIGTERM came as the run ended (time.end reached): it is not what stopped the run" in text
+    assert [ln for ln in text.splitlines() if "done: t = " in ln]  # the last line of the run, said once
 
 
 def test_sigterm_while_a_run_starts_is_one_line_and_143(tmp_path, monkeypatch, capsys):
@@ -332,3 +334,23 @@ def test_sigterm_while_a_run_starts_is_one_line_and_143(tmp_path, monkeypatch, c
     err = capsys.readouterr().err
     assert code == 143 and "distsph run: interrupted (SIGTERM) while starting, before its first step" in err, err
     assert signal.getsignal(signal.SIGTERM) is before  # the command's handler is gone with it
+
+
+def test_after_the_loop_sigterm_is_the_callers_again(tmp_path, monkeypatch):
+    """The loop restores the handler it found: the caller's, not the start-up's that says "interrupted while
+    starting" (exit 143 and MPI_Abort after a finished run, in the moment before the command returns)."""
+    from distsph import cli, driver
+
+    seen = []
+    real = driver.Run.execute
+
+    def execute(self):
+        result = real(self)
+        seen.append(signal.getsignal(signal.SIGTERM))
+        return result
+
+    monkeypatch.setattr(driver.Run, "execute", execute)
+    before = signal.getsignal(signal.SIGTERM)
+    assert cli.main(["run", str(ROOT / "cases" / "default.toml"), "--out", str(tmp_path / "run"), "--device", "cpu",
+                     "--set", "time.end=0.001", "--set", "output.interval=0"]) == 0
+    assert seen == [before] and seen[0] is not cli._terminated

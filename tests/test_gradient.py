@@ -60,3 +60,15 @@ def test_linear_density_gradient_exact_in_2d(wp, precision, tol):
     err = np.linalg.norm(grad - slope, axis=1) / np.linalg.norm(slope)
     assert err.max() < 10 * tol, f"{err.max():.2e}"
     assert np.all(grad[:, 1] == 0.0)
+
+
+def test_the_fallback_count_is_one_evaluations(wp):
+    """An isolated particle falls back to L = I in both evaluations of a step; the diagnostic counts the
+    particles (one), not the evaluations (it read 2 for one particle)."""
+    cfg = tank(fluid=[{"x": [0.5, 0.51], "z": [0.5, 0.51]}],
+               domain={"length": 1.0, "height": 1.0}, physics={"walls": [], "gravity": 0.0, "sound_speed": 10.0})
+    s = Solver(cfg, Distributor(), "cpu")
+    s.populate()
+    assert s.n_global == 1
+    s.step()
+    assert s.diagnostics()["fallback"] == 1

@@ -425,6 +425,11 @@ def test_a_slab_one_particle_wide_is_one_layer_however_its_y_drifts():
     assert render._layout(flat)[3] == pytest.approx(dx * render._layout(flat)[2], rel=0.15)  # centre spans
     layers = np.concatenate([flat + [0.0, k * dx, 0.0] for k in range(4)])  # a slab four particles wide
     assert render._layout(layers)[3] == pytest.approx(dx * render._layout(layers)[2], rel=0.15)
+    thin = flat[flat[:, 2] < 2 * dx]  # two rows of water on the bottom and a jet up the right-hand wall
+    jet = np.column_stack([np.full(40, 2.0 - dx / 2), np.zeros(40), dx / 2 + dx * np.arange(40)])
+    two = np.concatenate([np.concatenate([thin, jet]) + [0.0, k * dx, 0.0] for k in range(2)])
+    assert render._y_layers(two[:, 1], np.sqrt(2.0 * 0.3 / len(two)))  # the x-z box's spacing overstates dx
+    assert render._layout(two)[3] < 0.6 * render._layout(np.concatenate([thin, jet]))[3]
 
 
 def test_a_shallow_channel_drawn_to_vertical_scale_is_drawn_solid(tmp_path):

@@ -434,19 +434,23 @@ def test_a_checkpoint_with_a_piece_missing_is_no_silent_rollback(runs64, tmp_pat
 
 
 def test_a_restart_without_config_toml_takes_the_checkpoints_case(runs64, tmp_path, capsys):
-    """config.toml deleted beside intact checkpoints (each holds the case it stepped): the restart writes it
-    back, says so, and goes on; it was "not a run directory", and a plain run offered only --overwrite."""
+    """config.toml deleted beside intact checkpoints (each holds the case it stepped): the restart takes that
+    case, says so, goes on and writes config.toml again; it was "not a run directory", and a plain run offered
+    only --overwrite. A refused restart writes nothing, config.toml included."""
     run = tmp_path / "run"
     shutil.copytree(runs64["half"], run)
     before = (run / "config.toml").read_text()
     (run / "config.toml").unlink()
     assert cli.main(["run", str(CASE), "--out", str(run), "--device", "cpu"]) == 2
     assert f"or distsph run --restart {run} to continue it" in capsys.readouterr().err
-    step = read_manifest(latest_checkpoint(run))["step"]
+    assert cli.main(["run", "--restart", str(run), "--set", "resolution.delta=0.03"]) == 2
+    assert "resolution.delta would differ" in capsys.readouterr().err and not (run / "config.toml").exists()
+    held = latest_checkpoint(run)
+    step = read_manifest(held)["step"]
     assert cli.main(["run", "--restart", str(run), "--set", f"time.end={2 * T}",
                      "--set", f"time.max_steps={step + 2}"]) == 0
     err = capsys.readouterr().err
-    assert "config.toml was missing: written back from the newest intact checkpoint" in err, err
+    assert f"config.toml was missing: continuing with the case {held.name} holds" in err, err
     now, was = load_case(run / "config.toml").as_dict(), load_case_text(before, tmp_path).as_dict()
     assert now.pop("time") == dict(was.pop("time"), end=2 * T, max_steps=step + 2) and now == was
     assert read_manifest(latest_checkpoint(run))["step"] == step + 2, (run / "log.txt").read_text()[-3000:]

@@ -1,4 +1,4 @@
-"""The figures of ``distsph analyze``: per run (Figs. 6, 7, the gauge at L - 4 m and all the case's gauges)
+"""The figures of ``distsph analyze``: per run (Figs. 6, 7, the gauge at L - 4 m or 0.4 L and all the case's gauges)
 and over runs (Figs. 4, 5, amplitude).
 
 Each function takes the measured run (:func:`report.measure_run`) and returns
@@ -29,8 +29,9 @@ DPI = 100
 
 def gauge_from_right(length: float) -> float:
     """Where the gauge plot sits [m from x = L]: 4 m (the paper's Fig. 8, the stretch's near end), or in a
-    tank shorter than the paper's stretch that end of its scaled stretch, 0.4 L (wave.default_stretch).
-    At L - 4 m a 2 m tank's plot was clamped to the cell at the far wall."""
+    tank shorter than the paper's stretch (9 m) that end of its scaled stretch, 0.4 L (wave.default_stretch),
+    so the plot stays where the speeds are measured. At L - 4 m a 2 m tank's plot was clamped to the cell at
+    the far wall; in a 7 m tank (cases/soliton_2d.toml) it moved from x = 3 m to 4.2 m, the stretch's end."""
     return wave.default_stretch(length)[1]
 
 

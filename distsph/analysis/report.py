@@ -5,7 +5,7 @@ analysis (SCHEME.md, "Wave analysis"; Toth 2017 sec. 7): Fig. 4 (c/c0
 against A/H with the c1 and c2 curves, and the exact Euler law they
 truncate), Fig. 5 (sigma_II against delta),
 Fig. 6 (space-time surface), Fig. 7 (shape against KdV at t = 6.6 s), a gauge
-record at x = L - 4 m, a JSON summary per run and ``report.md``. Units SI.
+record at x = L - 4 m (0.4 L from x = L in a tank shorter than the paper's stretch), a JSON summary per run and ``report.md``. Units SI.
 The case's own gauges (``output.gauges``) are drawn together and tabulated
 (highest and lowest elevation, and when: ``gauges`` of the summary).
 Beyond the paper, each summary also measures the speeds against the

@@ -33,7 +33,7 @@ import h5py
 import numpy as np
 
 from ._collective import run_each, run_on_all, run_on_root
-from .hdf5 import describe_fields
+from .hdf5 import describe_fields, open_unlocked
 
 logger = logging.getLogger(__name__)
 
@@ -165,7 +165,7 @@ def _prune(root: Path, step: int, keep: int) -> None:
                      key=_step_of, reverse=True)
     later = [p for p in folders if _step_of(p) > step]
     upto = [p for p in folders if _step_of(p) <= step]
-    broken = [p for p in upto[1:] if checkpoint_problem(p) is not None]  # upto[0]: the one just written
+    broken = [p for p in upto[1:] if checkpoint_problem(p, deep=False) is not None]  # upto[0]: just written
     older = [p for p in upto if p not in broken][max(keep, 1):] + broken
     debris = [p for p in root.glob(".tmp_*") if p.name != f".tmp_{step:08d}"]
     for folder in later + older + debris + list(root.glob(".old_*")):
@@ -198,22 +198,22 @@ def _scalar(dataset: h5py.Dataset):
 
 
 def latest_checkpoint(run_dir: str | os.PathLike, *, before: int | None = None,
-                      warn: bool = True) -> Path | None:
-    """Return the newest complete ``RUN_DIR/checkpoints/ckpt_*`` folder (of a step under
+                      warn: bool = True, deep: bool = True) -> Path | None:
+    """Return the newest intact ``RUN_DIR/checkpoints/ckpt_*`` folder (of a step under
     ``before`` where given), or None.
 
-    Ignores ``.tmp_*`` folders and folders whose manifest or pieces are missing or
-    unreadable (each skipped one warned of, unless ``warn`` is False: the restart's check
-    before the logging is set up, on every rank, which the run's own search says again).
-    Local (no communication): call it on one rank and broadcast, or on all.
+    Ignores ``.tmp_*`` folders and folders that are not intact (:func:`checkpoint_problem`;
+    each skipped one warned of, unless ``warn`` is False). Local (no communication): call
+    it on one rank and broadcast, or on all where ``deep`` is False.
     """
-    intact, skipped = checkpoint_search(run_dir, before=before)
+    intact, skipped = checkpoint_search(run_dir, before=before, deep=deep)
     for folder, problem in skipped if warn else ():
         logger.warning("skipping checkpoint %s: %s", folder, problem)
     return intact
 
 
-def checkpoint_search(run_dir: str | os.PathLike, *, before: int | None = None) -> tuple[Path | None, list]:
+def checkpoint_search(run_dir: str | os.PathLike, *, before: int | None = None,
+                      deep: bool = True) -> tuple[Path | None, list]:
     """(the newest intact ``ckpt_*`` folder of RUN_DIR, or None; [(folder, why)] for each newer one that is
     not intact, newest first). A restart refuses to go on while that list is not empty."""
     root = Path(run_dir) / "checkpoints"
@@ -222,16 +222,17 @@ def checkpoint_search(run_dir: str | os.PathLike, *, before: int | None = None) 
         if root.is_dir() else []
     skipped = []
     for folder in folders:
-        problem = checkpoint_problem(folder)
+        problem = checkpoint_problem(folder, deep=deep)
         if problem is None:
             return folder, skipped
         skipped.append((folder, problem))
     return None, skipped
 
 
-def checkpoint_problem(folder: Path) -> str | None:
-    """Why a checkpoint folder cannot be restarted from, or None: its manifest unreadable, a piece missing
-    or unreadable (truncated), or a piece that is not the manifest's (another step, other rows)."""
+def checkpoint_problem(folder: Path, deep: bool = True) -> str | None:
+    """Why a checkpoint folder cannot be restarted from, or None: its manifest unreadable, a piece missing;
+    ``deep`` (one process of a job: it opens every piece) also a piece unreadable (truncated) or not the
+    manifest's (another step, other rows)."""
     try:
         info = read_manifest(folder)
     except (OSError, KeyError, ValueError) as exc:
@@ -239,11 +240,11 @@ def checkpoint_problem(folder: Path) -> str | None:
     missing = [name for _, name, _ in info["pieces"] if not (folder / name).is_file()]
     if missing:
         return f"missing pieces {missing}"
-    for _, name, rows in info["pieces"]:
+    for _, name, rows in info["pieces"] if deep else ():
         try:
-            with h5py.File(folder / name, "r") as f:
+            with open_unlocked(folder / name, "r") as f:
                 step, got = int(f.attrs.get("step", info["step"])), int(f.attrs.get("rows", -1))
-        except (OSError, TypeError, ValueError) as exc:
+        except Exception as exc:  # noqa: BLE001 - h5py raises OSError, RuntimeError, KeyError...: all damage
             return f"piece {name} cannot be read ({exc})"
         if step != info["step"] or got != rows:
             return (f"piece {name} is not this checkpoint's: step {step}, {got} rows, where the manifest "

@@ -211,9 +211,20 @@ def _layout(position: np.ndarray) -> tuple[float, float, float, float]:
     span_x, span_y, span_z = (max(float(s), 1e-9) for s in spans)
     exaggeration = max(1.0, span_x / (MAX_ASPECT * span_z))
     spacing = np.sqrt(span_x * span_z / n)  # one y layer (2D, or a slab one particle wide)
-    if span_y > 0.5 * spacing:  # several y layers, whose particles overlap in the view
+    if _y_layers(position[:, 1] if len(position) else np.zeros(1), spacing):  # they overlap in the view
         spacing = (span_x * span_y * span_z / n) ** (1 / 3)
     return span_x, span_z, exaggeration, spacing * exaggeration
+
+
+def _y_layers(y: np.ndarray, spacing: float) -> bool:
+    """Whether the particles stand in several y layers: a y span over half the x-z spacing, or (two layers
+    of water filling little of its x-z box, whose spacing that box overstates) a gap in y over half the span.
+    Drift spreads one layer's y evenly, with no such gap."""
+    span = float(np.ptp(y))
+    if span > 0.5 * spacing:
+        return True
+    gaps = np.diff(np.sort(y))
+    return span > 0 and gaps.size > 0 and float(gaps.max()) > 0.5 * span
 
 
 def _title(snap: Snapshot, exaggeration: float) -> str:

@@ -153,7 +153,7 @@ def trim_series(run_dir: str | os.PathLike, comm, restart_time: float) -> None:
     """A restart that writes no VTK (``output.vtk = false``): the earlier sessions' ``run.pvd`` keeps its
     entries with time <= restart_time and the later files go, as with VTK on; left, ParaView and ``render``
     showed a trajectory the restart had dropped. Collective; nothing where the run has no series."""
-    if (Path(run_dir) / "vtk" / "run.pvd").exists():
+    if run_on_root(comm, (Path(run_dir) / "vtk" / "run.pvd").exists):  # one rank decides for all
         VTKSeriesWriter(run_dir, comm, restart_time=restart_time)
 
 
