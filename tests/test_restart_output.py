@@ -317,11 +317,7 @@ def test_interrupted_checkpoint_leaves_previous_one_in_use(runs64, tmp_path):
     tmp.mkdir()
     piece = (last / "rank_00000_piece_0000.h5").read_bytes()
     (tmp / "rank_00000_piece_0000.h5").write_bytes(piece[: len(piece) // 2])
-    shutil.rmtree(last)
-    # and a renamed folder that lost a piece is not a checkpoint either
-    broken = ckpts / "ckpt_00000040"
-    shutil.copytree(good, broken)
-    (broken / "rank_00001_piece_0000.h5").unlink()
+    shutil.rmtree(last)  # (a renamed ckpt_* folder that lost a piece is refused: the test of missing pieces)
 
     assert latest_checkpoint(run) == good
     n = n_expected(run)
