@@ -66,6 +66,7 @@ class RunStats:
     last_progress: float = field(default_factory=wallclock.perf_counter)
     steps_at_progress: int = 0
     psteps_at_progress: float = 0.0
+    psteps_at_setup: float = 0.0  # this session's particle-steps by the end of its first step
 
     def session(self) -> float:
         return wallclock.perf_counter() - self.wall_start
@@ -138,6 +139,7 @@ class Run:
         if not restored and self.cfg.decomp.rebalance_every:  # cuts from the case's fill, not today's water
             solver.rebalance()
         solver.particle_steps = float(scalars.get("particle_steps", 0.0))
+        self.stats.psteps_at_setup = solver.particle_steps  # a session that steps none rates none
         self.stats.wall_before = float(scalars.get("wall_time", 0.0))
         self.stats.io_time = float(scalars.get("io_time", 0.0))
         # the first progress line's rate and ETA count from here, not from step 0
@@ -234,6 +236,7 @@ class Run:
         """End the session's set-up: the wall time and the progress rate count from here."""
         st = self.stats
         st.setup_s, st.last_progress = st.session(), wallclock.perf_counter()
+        st.psteps_at_setup = self.solver.particle_steps
         st.io_time = self._io_before  # t = 0's output (its first writes and kernel builds) was set-up too
         st.steps_at_progress, st.psteps_at_progress = self.solver.step_count, self.solver.particle_steps
         log.info("set-up and first step: %.1f s (kernel builds included; not in the run's wall time)",
@@ -387,9 +390,12 @@ class Run:
         self._close()
         session = self.stats.session() - self.stats.setup_s
         since = f" since t = 0 ({session:.1f} s in this session)" if self.stats.wall_before > 0 else ""
-        log.info("%s: t = %.4f s, %d steps, %.3g particle-steps in %.1f s wall%s (%.3g per s), output %.1f %%",
-                 self._ended(), s.time, s.step_count, s.particle_steps, wall, since,
-                 s.particle_steps / max(wall, 1e-9), 100 * self.stats.io_time / max(wall, 1e-9))
+        stepped = s.particle_steps - self.stats.psteps_at_setup  # the first step is set-up, as in the wall time
+        rate = (f"{stepped / session:.3g} per s this session" if stepped > 0 and session > 0
+                else "no step timed: the first is set-up")
+        log.info("%s: t = %.4f s, %d steps, %.3g particle-steps in %.1f s wall%s (%s), output %.1f %%",
+                 self._ended(), s.time, s.step_count, s.particle_steps, wall, since, rate,
+                 100 * self.stats.io_time / max(wall, 1e-9))
         final.update(wall=wall, particle_steps=s.particle_steps, steps=s.step_count, io_time=self.stats.io_time)
         return final
 

@@ -354,3 +354,21 @@ def test_after_the_loop_sigterm_is_the_callers_again(tmp_path, monkeypatch):
     assert cli.main(["run", str(ROOT / "cases" / "default.toml"), "--out", str(tmp_path / "run"), "--device", "cpu",
                      "--set", "time.end=0.001", "--set", "output.interval=0"]) == 0
     assert seen == [before] and seen[0] is not cli._terminated
+
+
+def test_the_last_lines_rate_leaves_out_the_first_step_as_the_wall_time_does(tmp_path):
+    """The wall time leaves out the set-up, which ends with the first step; the rate counted that step's
+    particle-steps anyway: a two-step run of 406,000 particles read 2.46e6 particle-steps/s on two cores."""
+    out = tmp_path / "run"
+    proc = subprocess.run([sys.executable, "-m", "distsph.cli", "run", "cases/default.toml", "--out", str(out),
+                           "--device", "cpu", "--set", "output.interval=0", "--set", "time.max_steps=1"],
+                          cwd=ROOT, capture_output=True, text=True, env=child_env(), timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "(no step timed: the first is set-up)" in proc.stderr.strip().splitlines()[-1]
+    proc = subprocess.run([sys.executable, "-m", "distsph.cli", "run", "--restart", str(out),
+                           "--set", "time.max_steps=40"], cwd=ROOT, capture_output=True, text=True,
+                          env=child_env(), timeout=300)
+    last = proc.stderr.strip().splitlines()[-1]
+    said = re.search(r"\(([0-9.e+]+) per s this session\)", last)
+    session = float(re.search(r"\(([0-9.]+) s in this session\)", last)[1])
+    assert said and float(said[1]) <= 3634 * 39 / max(session - 0.05, 1e-3), last  # 39 steps timed, not 40
