@@ -160,21 +160,18 @@ def cmd_run(args) -> int:
 
 
 def _case_of(args):
-    """(the validated case, what to say and return 0 instead of running); before MPI starts or anything is
-    written. A restart: RUN_DIR's case (restart.restart_config) checked against its newest checkpoint."""
+    """(the validated case, what to say and return 0 instead of running, what the restart says once it has
+    read its checkpoint); before MPI starts or anything is written. A restart: RUN_DIR's case
+    (restart.restart_config) checked against its newest checkpoint."""
     if not args.restart:
-        return _load(args), None
+        return _load(args), None, None
     if args.case or args.out or args.overwrite:
         raise ConfigError(f"--restart {args.restart} continues that run with its own config.toml: give no "
                           "CASE, --out or --overwrite (what a restart may change goes in --set)")
-    from .decomp.distributor import launcher_rank
     from .restart import check_restart, restart_config
 
     cfg, note = restart_config(args.restart, _overrides(args))
-    done = check_restart(cfg, args.restart)  # the checkpoint's case, a later time.end, max_steps
-    if note and launcher_rank() == 0:
-        print(f"distsph: {note}", file=sys.stderr)
-    return cfg, done
+    return cfg, check_restart(cfg, args.restart), note  # the checkpoint's case, a later time.end, max_steps
 
 
 def _run(args, looping=lambda: None) -> int:
@@ -184,7 +181,7 @@ def _run(args, looping=lambda: None) -> int:
     from .io._collective import CollectiveIOError
     from .solver import ParticleLost
 
-    cfg, done = _case_of(args)
+    cfg, done, note = _case_of(args)
     if done:  # a finished run restarted as it was: nothing to run
         if launcher_rank() == 0:
             print(f"distsph: {done}", file=sys.stderr)
@@ -219,12 +216,12 @@ def _run(args, looping=lambda: None) -> int:
             setup_logging(dist.rank, out / "log.txt")  # rank 0's file
             if dist.device_warning:  # more ranks on this node than GPUs
                 log.warning("%s", dist.device_warning)
-            run = Run(cfg, dist, device, out, restart=args.restart is not None)
+            run = Run(cfg, dist, device, out, restart=args.restart is not None, restart_note=note)
             looping()
             run.execute()
-    except RunDirError as exc:  # raised on every rank together (a restart's checkpoint): said once
+    except RunDirError as exc:  # raised on every rank together (a restart's checkpoint): said once, as before MPI
         if dist.rank == 0:
-            log.error("%s", exc)
+            log.error("distsph: %s", exc)
         return 2
     except ParticleLost:
         return 3

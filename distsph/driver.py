@@ -78,7 +78,8 @@ class RunStats:
 class Run:
     """A run of one case on this rank."""
 
-    def __init__(self, cfg: Config, dist, device: str, out: Path, *, restart: bool = False):
+    def __init__(self, cfg: Config, dist, device: str, out: Path, *, restart: bool = False,
+                 restart_note: str | None = None):
         self.cfg, self.dist, self.out = cfg, dist, Path(out)
         self.devices = dist.allgather(device)
         self.cards = dist.allgather(card_name(device))
@@ -90,6 +91,8 @@ class Run:
         self.restarted = restart
         if restart:
             self._restore(device)
+            if restart_note and dist.rank == 0:  # said once the checkpoint it names has been read
+                log.warning("%s", restart_note)
         else:
             self.solver = Solver(cfg, dist, device)
             self.solver.populate()

@@ -49,8 +49,8 @@ def restart_config(run_dir: Path, overrides: list[str]) -> tuple[Config, str | N
         raise ConfigError(problem)
     folder = latest_checkpoint(run_dir, warn=False, deep=False)
     cfg = load_case_text(read_manifest(folder)["config_toml"], overrides, where=f"{folder / 'manifest.h5'}")
-    return cfg, (f"--restart {run_dir}: config.toml was missing: continuing with the case {folder.name} "
-                 "holds, which the restart writes back to config.toml")
+    return cfg, (f"config.toml was missing: continuing with the case {folder.name} holds, written back to "
+                 "config.toml")
 
 
 def not_a_run(run_dir: Path) -> str | None:
@@ -131,7 +131,8 @@ def damaged_text(run_dir: Path, intact: Path | None, damaged: list) -> str:
     info = read_manifest(intact)
     return (f"--restart {run_dir}: the newest checkpoint{'s' if len(damaged) > 1 else ''} cannot be used ({said}); "
             f"the older {intact.name} (step {info['step']}, t = {info['time']:.6g} s) is intact: move {names} "
-            f"out of {root} and restart again to go on from it (the restart then drops the later record)")
+            f"out of {root} (to a folder outside the run directory) and restart again to go on from it (the "
+            "restart then drops the snapshots and samples written after it)")
 
 
 def _changed(old: Config, new: Config) -> list[str]:

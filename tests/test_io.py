@@ -422,6 +422,9 @@ def test_a_slab_one_particle_wide_is_one_layer_however_its_y_drifts():
     flat = np.column_stack([x.ravel(), np.zeros(x.size), z.ravel()])
     drifted = flat + np.column_stack([np.zeros(x.size), rng.uniform(0, 8e-6, x.size), np.zeros(x.size)])
     assert render._layout(drifted)[3] == pytest.approx(render._layout(flat)[3], rel=1e-9)
+    strays = flat.copy()
+    strays[:3, 1] += 8e-6  # a few particles drifted off a layer otherwise at one y: one gap, the whole span
+    assert render._layout(strays)[3] == pytest.approx(render._layout(flat)[3], rel=1e-9)
     assert render._layout(flat)[3] == pytest.approx(dx * render._layout(flat)[2], rel=0.15)  # centre spans
     layers = np.concatenate([flat + [0.0, k * dx, 0.0] for k in range(4)])  # a slab four particles wide
     assert render._layout(layers)[3] == pytest.approx(dx * render._layout(layers)[2], rel=0.15)
@@ -629,3 +632,5 @@ def test_a_piece_of_another_step_makes_a_checkpoint_damaged(tmp_path):
     assert checkpoint_search(tmp_path) == (one, [(two, checkpoint_problem(two))])
     (two / name).write_bytes((one / name).read_bytes()[:200])  # truncated: found without reading the rows
     assert f"piece {name} cannot be read" in checkpoint_problem(two)
+    shutil.copytree(one, tmp_path / "checkpoints" / "ckpt_00000007")  # copied under a newer step's name
+    assert "its name says step 7, its manifest step 1" in checkpoint_problem(tmp_path / "checkpoints" / "ckpt_00000007")

@@ -445,8 +445,7 @@ def test_a_restart_without_config_toml_takes_the_checkpoints_case(runs64, tmp_pa
     step = read_manifest(held)["step"]
     assert cli.main(["run", "--restart", str(run), "--set", f"time.end={2 * T}",
                      "--set", f"time.max_steps={step + 2}"]) == 0
-    err = capsys.readouterr().err
-    assert f"config.toml was missing: continuing with the case {held.name} holds" in err, err
+    assert f"config.toml was missing: continuing with the case {held.name} holds" in (run / "log.txt").read_text()
     now, was = load_case(run / "config.toml").as_dict(), load_case_text(before, tmp_path).as_dict()
     assert now.pop("time") == dict(was.pop("time"), end=2 * T, max_steps=step + 2) and now == was
     assert read_manifest(latest_checkpoint(run))["step"] == step + 2, (run / "log.txt").read_text()[-3000:]

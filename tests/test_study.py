@@ -17,6 +17,7 @@ import time
 import tomllib
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from conftest import ROOT
@@ -560,3 +561,42 @@ def test_a_retried_point_continues_only_a_run_that_timed_out(tmp_path, monkeypat
     monkeypatch.setattr(study, "run_point", fake_run_point)
     study.run_study(spec, retry_failed=True)
     assert asked == [(0, True), (1, False)]
+
+
+def test_a_point_whose_newest_checkpoint_is_damaged_is_not_run_and_gets_no_record(tmp_path, monkeypatch):
+    """A stopped point with a piece of its newest checkpoint cut short: the study said "continuing", the
+    restart refused (exit 2), and the point was recorded failed with an earlier session's line, so the next
+    study did not run it and --retry-failed started it from t = 0. Now it is not run, the damage is its
+    message, and no record is written: moved aside, the next study continues from the older checkpoint."""
+    from distsph.io.checkpoint import write_checkpoint
+    from distsph.decomp.distributor import Distributor
+
+    spec = study.load_spec(_spec(tmp_path, '[axes]\n"time.cfl" = [0.2]\n'), out=tmp_path / "out")
+    (point,) = spec.points
+    run_dir = spec.out / point.name
+    run_dir.mkdir(parents=True)
+    cfg = load_case(spec.case, spec.overrides(point))
+    (run_dir / "config.toml").write_text(cfg.to_toml())
+    fields = {"x": np.zeros((4, 3)), "gid": np.arange(4)}
+    for step in (5, 9):
+        write_checkpoint(run_dir, Distributor().comm, step=step, time=0.01 * step, fields=fields, scalars={},
+                         config_toml=cfg.to_toml())
+    piece = next((run_dir / "checkpoints" / "ckpt_00000009").glob("rank_*.h5"))
+    piece.write_bytes(piece.read_bytes()[:300])
+    monkeypatch.setattr(study, "run_command", lambda *a, **k: pytest.fail("a damaged point was launched"))
+    row = study.run_point(spec, point)
+    assert row["status"] == "stopped" and "ckpt_00000009: piece" in row["message"]
+    assert "the older ckpt_00000005" in row["message"] and not (spec.out / f"{point.name}.json").exists()
+
+
+def test_a_failed_points_message_is_its_last_sessions_refusal(tmp_path):
+    """A point continued after a stop appends to its log: the refusal a run logs after MPI starts
+    ("[0] distsph: --restart ...") is its message, not the earlier session's "stopped before time.end"."""
+    from distsph.study.launch import Launch
+
+    log = tmp_path / "point_1.log"
+    log.write_text("[0] stopped before time.end by SIGTERM; distsph run --restart R continues: t = 0.047 s\n"
+                   "[0] distsph: --restart R: the newest checkpoint cannot be used (ckpt_9: piece p cannot be "
+                   "read (truncated)); the older ckpt_5 is intact\n")
+    said = study._failure_message(Launch(2, 1.7, 0, False), log)
+    assert said.startswith("exit 2, bad case or run directory: [0] distsph: --restart R: the newest"), said

@@ -237,6 +237,8 @@ def checkpoint_problem(folder: Path, deep: bool = True) -> str | None:
         info = read_manifest(folder)
     except (OSError, KeyError, ValueError) as exc:
         return f"unreadable manifest ({exc})"
+    if _step_of(folder) != info["step"]:  # a folder copied under another name: it would be taken as the newest
+        return f"its name says step {_step_of(folder)}, its manifest step {info['step']}"
     missing = [name for _, name, _ in info["pieces"] if not (folder / name).is_file()]
     if missing:
         return f"missing pieces {missing}"

@@ -218,13 +218,13 @@ def _layout(position: np.ndarray) -> tuple[float, float, float, float]:
 
 def _y_layers(y: np.ndarray, spacing: float) -> bool:
     """Whether the particles stand in several y layers: a y span over half the x-z spacing, or (two layers
-    of water filling little of its x-z box, whose spacing that box overstates) a gap in y over half the span.
-    Drift spreads one layer's y evenly, with no such gap."""
+    of water filling little of its x-z box, whose spacing that box overstates) a gap in y over half the span
+    and a tenth of that spacing. One layer's drift (micrometres: a few particles off the rest) is neither."""
     span = float(np.ptp(y))
     if span > 0.5 * spacing:
         return True
     gaps = np.diff(np.sort(y))
-    return span > 0 and gaps.size > 0 and float(gaps.max()) > 0.5 * span
+    return gaps.size > 0 and float(gaps.max()) > max(0.5 * span, 0.1 * spacing)
 
 
 def _title(snap: Snapshot, exaggeration: float) -> str:

@@ -85,8 +85,9 @@ Cost columns: ``particle_steps`` and ``run_wall_s`` (the solver's wall time
 [s] after each session's first step, so without the set-up and the kernels'
 compilation on a cold cache: ``driver.RunStats``) from ``run.h5`` /meta,
 ``psteps_per_s`` their ratio, ``wall_s`` the
-child's whole wall time [s] (start-up and kernel compilation included),
-``peak_rss_mib`` the child's peak resident set size [MiB] (VmHWM, see :func:`launch`)
+child's whole wall time [s] (start-up and kernel compilation included; of a point continued after a stop,
+its last session's: ``run_wall_s`` counts them all),
+``peak_rss_mib`` the child's peak resident set size [MiB] (VmHWM, see :func:`launch`; likewise the last session's)
 (the largest single process: with several ranks, one rank, not their sum)
 and ``peak_mem_mib`` the same on CPU runs, ``n/a`` when a run used a GPU
 (device memory is not measured).
@@ -179,9 +180,20 @@ def resumable(spec: StudySpec, point: Point, run_dir: Path) -> bool:  # run_dir:
     """
     from ..io.checkpoint import latest_checkpoint
 
-    if not (run_dir / "config.toml").is_file() or latest_checkpoint(run_dir) is None:
+    if not (run_dir / "config.toml").is_file() or latest_checkpoint(run_dir, warn=False) is None:
         return False
     return not _case_changes(spec, point)
+
+
+def checkpoint_damage(run_dir: Path) -> str | None:
+    """Why a stopped point's newest checkpoint cannot be continued (a piece cut short, missing or of another
+    step: what ``distsph run --restart`` refuses with), or None. Such a point is not run and gets no record:
+    once the damaged folder is moved aside, the next study continues it from the older intact one."""
+    from ..io.checkpoint import checkpoint_search
+    from ..restart import damaged_text
+
+    intact, damaged = checkpoint_search(run_dir)
+    return damaged_text(run_dir, intact, damaged) if damaged else None
 
 
 def _settings_of(cfg) -> dict:
@@ -197,6 +209,10 @@ def run_point(spec: StudySpec, point: Point, may_resume: bool = True) -> dict:
     ``may_resume`` (the point has no record): a stopped run of it is continued (:func:`resumable`).
     """
     run_dir = spec.out / point.name
+    if may_resume and (damage := checkpoint_damage(run_dir)):
+        log.error("%s: %s; not run, no record written: the next distsph study continues it", point.name, damage)
+        return {"status": "stopped", "exit_code": -1, "wall_s": math.nan, "peak_rss_mib": math.nan,
+                "message": f"not continued: {damage}"}
     resume = may_resume and resumable(spec, point, run_dir)
     log.info("%s: %s %s", point.name, "continuing" if resume else "running", _settings_text(point))
     cmd = run_command(spec, point, run_dir, resume=resume)
@@ -256,7 +272,7 @@ def _failure_message(done: Launch, log_path: Path, short: str | None = None) -> 
     if done.timed_out:
         return "timed out"
     lines = [ln.strip() for ln in log_path.read_text(errors="replace").splitlines() if ln.strip()]
-    tell = [ln for ln in lines if "stopping:" in ln or ln.startswith("distsph:") or "Error" in ln
+    tell = [ln for ln in lines if "stopping:" in ln or re.match(r"(\[\d+\] )?distsph:", ln) or "Error" in ln
             or "stopped before time.end" in ln]
     what = {3: "exit 3, a fault of the run", 2: "exit 2, bad case or run directory"}.get(
         done.exit_code, f"exit {done.exit_code}")  # exit 3: a particle lost or the step collapsed (README)
