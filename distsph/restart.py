@@ -45,9 +45,8 @@ def restart_config(run_dir: Path, overrides: list[str]) -> tuple[Config, str | N
     run_dir = Path(run_dir)
     if (run_dir / "config.toml").is_file():
         return load_case(run_dir / "config.toml", overrides), None
-    if problem := not_a_run(run_dir):
-        raise ConfigError(problem)
-    folder = latest_checkpoint(run_dir, warn=False, deep=False)
+    if (folder := latest_checkpoint(run_dir, warn=False, deep=False)) is None:
+        raise ConfigError(not_a_run(run_dir))
     cfg = load_case_text(read_manifest(folder)["config_toml"], overrides, where=f"{folder / 'manifest.h5'}")
     return cfg, (f"config.toml was missing: continuing with the case {folder.name} holds, written back to "
                  "config.toml")

@@ -180,7 +180,8 @@ def resumable(spec: StudySpec, point: Point, run_dir: Path) -> bool:  # run_dir:
     """
     from ..io.checkpoint import latest_checkpoint
 
-    if not (run_dir / "config.toml").is_file() or latest_checkpoint(run_dir, warn=False) is None:
+    # the files only: run_point's checkpoint_damage has opened the pieces once already
+    if not (run_dir / "config.toml").is_file() or latest_checkpoint(run_dir, warn=False, deep=False) is None:
         return False
     return not _case_changes(spec, point)
 
