@@ -274,12 +274,12 @@ class Run:
         if stop[1]:  # every rank stops at the same step; rank 0 says why, once
             self.signalled, self.signal_agreed = self._signals_named(), True
         if self.dist.rank == 0 and stop[0]:
-            log.warning("wall limit %.0f s reached at t = %.4f s (step %d): checkpointing; "
-                        "continue with distsph run --restart %s", cfg.wall_limit, s.time, s.step_count, self.out)
+            log.warning("wall limit %.0f s reached at t = %s s (step %d): checkpointing; "
+                        "continue with distsph run --restart %s", cfg.wall_limit, sim_time(s.time), s.step_count, self.out)
         if self.dist.rank == 0 and stop[1]:
-            log.warning("stopping on %s at t = %.4f s (step %d): checkpointing; continue with "
+            log.warning("stopping on %s at t = %s s (step %d): checkpointing; continue with "
                         "distsph run --restart %s",
-                        self.signalled, s.time, s.step_count, self.out)
+                        self.signalled, sim_time(s.time), s.step_count, self.out)
         return bool(stop.any())
 
     def _late_signal(self) -> None:
@@ -323,8 +323,8 @@ class Run:
         rate = (s.particle_steps - st.psteps_at_progress) / (now - st.last_progress)
         steps_rate = (s.step_count - st.steps_at_progress) / (now - st.last_progress)
         left = (self.cfg.time.end - s.time) / max(s.last_dt, 1e-30) / max(steps_rate, 1e-30)
-        log.info("t = %.4f s / %.4g  step %d  dt = %.3e s  %.3g particle-steps/s  ETA %s",
-                 s.time, self.cfg.time.end, s.step_count, s.last_dt, rate, _hms(left))
+        log.info("t = %s s / %.4g  step %d  dt = %.3e s  %.3g particle-steps/s  ETA %s",
+                 sim_time(s.time), self.cfg.time.end, s.step_count, s.last_dt, rate, _hms(left))
         st.last_progress, st.steps_at_progress, st.psteps_at_progress = now, s.step_count, s.particle_steps
 
     # Output -----------------------------------------------------------------
@@ -353,9 +353,9 @@ class Run:
                   else "n/a (no step yet)" if s.step_count == 0 else f"{d['bottom_force']:.5g} N{per}")
         parts = [f"{name} {t:.4f} s" for name, t, on in (("VTK", t_vtk - t0, self.vtk), ("HDF5", t_h5 - t_vtk, self.h5))
                  if on]
-        log.info("output t = %.4f s step %d: N = %d, mass = %.6g kg%s, momentum = (%.3g, %.3g, %.3g) kg m/s%s, "
+        log.info("output t = %s s step %d: N = %d, mass = %.6g kg%s, momentum = (%.3g, %.3g, %.3g) kg m/s%s, "
                  "KE = %.4g J%s, PE = %.6g J%s, max |v| = %.4g m/s, bottom force = %s; written in %.4f s%s",
-                 s.time, s.step_count, d["count"], d["mass"], per, d["px"], d["py"], d["pz"], per, d["kinetic"],
+                 sim_time(s.time), s.step_count, d["count"], d["mass"], per, d["px"], d["py"], d["pz"], per, d["kinetic"],
                  per, d["potential"], per, d["vmax"], bottom, t_h5 - t0, f" ({', '.join(parts)})" if parts else "")
 
     def sample(self) -> None:
@@ -396,8 +396,8 @@ class Run:
         stepped = s.particle_steps - self.stats.psteps_at_setup  # the first step is set-up, as in the wall time
         rate = (f"{stepped / session:.3g} per s this session" if stepped > 0 and session > 0
                 else "no step timed: the first is set-up")
-        log.info("%s: t = %.4f s, %d steps, %.3g particle-steps in %.1f s wall%s (%s), output %.1f %%",
-                 self._ended(), s.time, s.step_count, s.particle_steps, wall, since, rate,
+        log.info("%s: t = %s s, %d steps, %.3g particle-steps in %.1f s wall%s (%s), output %.1f %%",
+                 self._ended(), sim_time(s.time), s.step_count, s.particle_steps, wall, since, rate,
                  100 * self.stats.io_time / max(wall, 1e-9))
         final.update(wall=wall, particle_steps=s.particle_steps, steps=s.step_count, io_time=self.stats.io_time)
         return final
@@ -427,6 +427,12 @@ class Run:
         if self.h5:
             self.h5.close()
             self.h5 = None
+
+
+def sim_time(t: float) -> str:
+    """A simulated time [s] for the log: 4 decimals, or 4 digits below 1 ms (a first output at
+    t = 3e-5 s read 't = 0.0000 s')."""
+    return f"{t:.4f}" if t == 0 or abs(t) >= 1e-3 else f"{t:.3e}"
 
 
 def _hms(seconds: float) -> str:

@@ -297,3 +297,10 @@ def test_a_dangling_link_in_an_out_path_is_named():
         os.symlink(Path(tmp) / "nowhere", link)
         assert folder_problem(link / "a") == f"{link} is a link to nothing ({Path(tmp) / 'nowhere'})"
         assert folder_problem(Path(tmp) / "new" / "a") is None
+
+
+def test_the_log_keeps_a_tiny_simulated_time():
+    from distsph.driver import sim_time
+
+    assert [sim_time(t) for t in (0.0, 3.2e-5, 0.00099, 0.001, 8.09563)] == [
+        "0.0000", "3.200e-05", "9.900e-04", "0.0010", "8.0956"]

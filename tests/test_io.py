@@ -215,6 +215,19 @@ def test_vtk_uncompressed_pieces_read_back(tmp_path):
         np.testing.assert_array_equal(mesh.point_data[key], fields[key])
 
 
+def test_vtk_pvtu_carries_its_time(tmp_path):
+    """A step_*.pvtu opened without run.pvd (ParaView's file group) reads at the run's time."""
+    import vtk
+
+    writer = VTKSeriesWriter(tmp_path, world())
+    writer.write(7, 0.123456789, scenario.particles(0, 0))
+    reader = vtk.vtkXMLPUnstructuredGridReader()
+    reader.SetFileName(str(tmp_path / "vtk" / "step_00000007.pvtu"))
+    reader.UpdateInformation()
+    info, key = reader.GetOutputInformation(0), vtk.vtkStreamingDemandDrivenPipeline.TIME_STEPS()
+    assert info.Has(key) and [info.Get(key, i) for i in range(info.Length(key))] == [0.123456789]
+
+
 def test_vtk_rejects_bad_fields_without_writing_master(tmp_path):
     writer = VTKSeriesWriter(tmp_path, world())
     fields = dict(scenario.particles(0, 1), density=np.zeros(3))

@@ -93,18 +93,29 @@ def _atomic_write_text(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-def pvtu_text(pieces: list[str], points_type: str, arrays: dict[str, tuple[str, int]]) -> str:
+def pvtu_text(pieces: list[str], points_type: str, arrays: dict[str, tuple[str, int]],
+              time: float | None = None) -> str:
     """Return the XML of a ``.pvtu`` master.
 
     pieces: piece paths relative to the ``.pvtu``; points_type: VTK type of the points;
-    arrays: point-data name -> (VTK type, number of components).
+    arrays: point-data name -> (VTK type, number of components); time: simulated time [s],
+    written as the ``TimeValue`` field data VTK's XML readers take as the file's time, so
+    that ``step_*.pvtu`` opened as a group without ``run.pvd`` has the run's times (not
+    0, 1, 2...).
     """
     lines = [
         '<?xml version="1.0"?>',
         f'<VTKFile type="PUnstructuredGrid" version="0.1" byte_order="{_BYTE_ORDER}">',
         '  <PUnstructuredGrid GhostLevel="0">',
-        "    <PPointData>",
     ]
+    if time is not None:
+        lines += [
+            "    <FieldData>",
+            '      <DataArray type="Float64" Name="TimeValue" NumberOfTuples="1" format="ascii">'
+            f"{float(time)!r}</DataArray>",
+            "    </FieldData>",
+        ]
+    lines.append("    <PPointData>")
     for name, (kind, ncomp) in arrays.items():
         lines.append(f'      <PDataArray type="{kind}" Name="{name}" '
                      f'NumberOfComponents="{ncomp}"/>')
@@ -230,7 +241,7 @@ class VTKSeriesWriter:
         points_type, _ = arrays.pop("position")
         pieces = [f"{step_name(step)}/piece_{rank:05d}.vtu" for rank in range(len(descriptions))]
         name = f"{step_name(step)}.pvtu"
-        _atomic_write_text(self.vtk_dir / name, pvtu_text(pieces, points_type, arrays))
+        _atomic_write_text(self.vtk_dir / name, pvtu_text(pieces, points_type, arrays, time))
         self._entries[name] = time
         self._write_pvd()
         logger.debug("VTK output %s at t = %g s: %d particles", name, time,
