@@ -185,7 +185,7 @@ def load_case(path: str | Path, overrides: list[str] | None = None) -> Config:
     raw = _read_with_extends(Path(path), seen=())
     for item in overrides or []:
         _apply_override(raw, item)
-    return _fitted(validate(raw))
+    return _filled(_fitted(validate(raw)))
 
 
 def load_case_text(text: str, overrides: list[str] | None = None, where: str = "case") -> Config:
@@ -196,12 +196,20 @@ def load_case_text(text: str, overrides: list[str] | None = None, where: str = "
         raise ConfigError(f"{where}: not valid TOML: {exc}") from None
     for item in overrides or []:
         _apply_override(raw, item)
-    return _fitted(validate(raw))
+    return _filled(_fitted(validate(raw)))
 
 
 def config_from_dict(raw: dict) -> Config:
     """Validate an in-memory tree (tests, studies)."""
-    return _fitted(validate(deepcopy(raw)))
+    return _filled(_fitted(validate(deepcopy(raw))))
+
+
+def _filled(cfg: Config) -> Config:
+    """The Config, once every fluid block holds a lattice point (geometry.check_fills: an empty block divided
+    by zero in the start-up notes, or ran into a non-finite first step)."""
+    from .geometry import check_fills  # geometry reads the config: imported here, not at the top
+    check_fills(cfg)
+    return cfg
 
 
 def _fitted(tree: dict) -> Config:

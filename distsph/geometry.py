@@ -129,6 +129,17 @@ def block_lattices(cfg) -> list[BlockLattice]:
     return out
 
 
+def check_fills(cfg) -> None:
+    """ConfigError naming the first fluid block that holds no lattice point (centres (i + 1/2) dx)."""
+    for n, (block, lat) in enumerate(zip(cfg.fluid, block_lattices(cfg))):
+        tops = lat.top(np.arange(lat.i0, lat.i1))
+        if lat.i1 <= lat.i0 or int(tops.max(initial=lat.k0)) <= lat.k0:
+            raise ConfigError(
+                f"fluid[{n}] (x = {list(block.x)}, z = {list(block.z)} m) holds no particle at dx = "
+                f"{cfg.dx * 1e3:.4g} mm (centres at (i + 1/2) dx): make it at least dx wide and tall, or use a "
+                f"smaller resolution.delta (now {cfg.resolution.delta:g} m)")
+
+
 def count_particles(cfg) -> int:
     """Global particle count of a case, without building it."""
     ny = cfg.domain.n_y
@@ -137,6 +148,7 @@ def count_particles(cfg) -> int:
     for b, lat in enumerate(lats):
         i, k = lat.points()
         total += int(np.count_nonzero(not_in_earlier(i, k, lats[:b]))) * ny
+        _check_gid_room(total)
     return total
 
 
@@ -257,8 +269,12 @@ def end_gap(length: float, dx: float) -> float:
 
 
 def fitted_length(length: float, dx: float) -> float:
-    """The tank length [m] within dx/2 of ``length`` whose wall x = L sits dx/2 from the last lattice column."""
-    return length + (0.5 - end_gap(length, dx)) * dx
+    """The tank length [m] within dx/2 of ``length`` whose wall x = L sits dx/2 from the last lattice column.
+
+    A length that fits to 1e-9 dx is returned unchanged: fitted again (a run's config.toml read back) the
+    formula moved 20.129729959047772 m to ...77, and a study took its own run for another case."""
+    gap = end_gap(length, dx)
+    return length if abs(gap - 0.5) < 1e-9 else length + (0.5 - gap) * dx
 
 
 def fill_text(cfg) -> tuple[str, str, str]:
@@ -282,6 +298,7 @@ def build_particles(cfg, x_lo: float = -np.inf, x_hi: float = np.inf) -> dict[st
     parts, base = [], 0
     for b, lat in enumerate(lats):
         i2, k2 = lat.points()
+        _check_gid_room(base + int(np.count_nonzero(not_in_earlier(i2, k2, lats[:b]))) * ny)
         i, k, j = np.repeat(i2, ny), np.repeat(k2, ny), np.tile(np.arange(ny), i2.size)
         keep = not_in_earlier(i, k, lats[:b])
         local_id = np.cumsum(keep) - 1
@@ -299,6 +316,17 @@ def build_particles(cfg, x_lo: float = -np.inf, x_hi: float = np.inf) -> dict[st
         })
         base += int(np.count_nonzero(keep))
     return {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
+
+
+GID_MAX = 2**31 - 1
+"""The most particles a case may hold: global ids are int32 (state.py)."""
+
+
+def _check_gid_room(total: int) -> None:
+    """ConfigError before a case's ids would wrap (and collide in checkpoints and sorts by gid)."""
+    if total > GID_MAX:
+        raise ConfigError(f"the case fills at least {total:,} particles; global ids are int32, at most "
+                          f"{GID_MAX:,}: use a coarser resolution.delta or a shorter domain")
 
 
 def _soliton_velocity(lat: BlockLattice, x, z, g: float) -> np.ndarray:

@@ -38,20 +38,29 @@ from .params import params_struct
 WALL_AXES = {"x_min": (0, 0), "x_max": (0, 1), "y_min": (1, 0), "y_max": (1, 1), "z_min": (2, 0), "z_max": (2, 1)}
 
 
+def make_penalty(scalar):
+    """A Warp function penalty(d, vn, P): k e - c vn for overlap e = d_c - d > 0, else 0 [m/s^2], the
+    acceleration along a wall's inward normal of a particle at distance d [m] moving at vn = v . n [m/s]."""
+    S = scalar
+    P = params_struct(scalar)
+
+    @wp.func
+    def penalty(d: S, vn: S, p: P):
+        e = p.wall_dc - d
+        if e > S(0.0):
+            return p.wall_k * e - p.wall_c * vn
+        return S(0.0)
+
+    return penalty
+
+
 def make_wall_accel(scalar, walls: tuple[str, ...]):
     """A Warp function a_wall(x, v, P) for the given set of walls."""
     S = scalar
     V = wp.types.vector(3, S)
     P = params_struct(scalar)
     on = [name in walls for name in ("x_min", "x_max", "z_min", "z_max")]
-
-    @wp.func
-    def penalty(d: S, vn: S, p: P):
-        # magnitude along the inward normal; vn = v . n
-        e = p.wall_dc - d
-        if e > S(0.0):
-            return p.wall_k * e - p.wall_c * vn
-        return S(0.0)
+    penalty = make_penalty(scalar)
 
     @wp.func
     def wall_accel(x: wp.vec3d, v: V, p: P):
@@ -70,23 +79,31 @@ def make_wall_accel(scalar, walls: tuple[str, ...]):
 
 
 def make_wall_force_kernel(scalar, walls: tuple[str, ...]):
-    """Kernel summing m_i a_wall,i per axis (x, y, z) into a float64 vector [N] (diagnostics)."""
+    """Kernel summing each wall's force on the fluid along its inward normal, sum_i m_i penalty_i [N], into
+    ``lower[axis]`` (the wall at 0) and ``upper[axis]`` (the far wall), float64 (diagnostics): positive a
+    push, negative the damper's pull on a particle leaving the wall. Each wall's own term, not the sign of
+    the sum: booked by sign, a pull from x = L counted as a push from x = 0 (1278 N for one 1 kg particle
+    leaving at 1 m/s), and the bottom's pulls went to the top."""
     S = scalar
     V = wp.types.vector(3, S)
     P = params_struct(scalar)
-    wall_accel = make_wall_accel(scalar, walls)
+    on = [name in walls for name in ("x_min", "x_max", "z_min", "z_max")]
+    penalty = make_penalty(scalar)
 
     @wp.kernel(module="unique", enable_backward=False, grid_stride=False)
     def wall_force(p: P, x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=V), mass: wp.array(dtype=S),
                    lower: wp.array(dtype=wp.float64), upper: wp.array(dtype=wp.float64)):
         i = wp.tid()
-        a = wall_accel(x[i], v[i], p)
-        for ax in range(3):
-            f = wp.float64(mass[i] * a[ax])
-            # force from the wall at 0 pushes +, from the far wall pushes -
-            if f > wp.float64(0.0):
-                wp.atomic_add(lower, ax, f)
-            elif f < wp.float64(0.0):
-                wp.atomic_add(upper, ax, -f)
+        xi = x[i]
+        vi = v[i]
+        m = wp.float64(mass[i])
+        if wp.static(on[0]):
+            wp.atomic_add(lower, 0, m * wp.float64(penalty(S(xi[0]), vi[0], p)))
+        if wp.static(on[1]):
+            wp.atomic_add(upper, 0, m * wp.float64(penalty(S(p.box_hi[0] - xi[0]), -vi[0], p)))
+        if wp.static(on[2]):
+            wp.atomic_add(lower, 2, m * wp.float64(penalty(S(xi[2]), vi[2], p)))
+        if wp.static(on[3]):
+            wp.atomic_add(upper, 2, m * wp.float64(penalty(S(p.box_hi[2] - xi[2]), -vi[2], p)))
 
     return wall_force

@@ -383,7 +383,11 @@ def test_fit_length_moves_the_back_wall_to_half_a_dx_and_keeps_every_particle():
     assert fitted.domain.length == pytest.approx(20.12824, abs=5e-6) and fitted.fluid[1].x[1] == fitted.domain.length
     assert fitted.fluid[0].x == as_run.fluid[0].x and count_particles(fitted) == count_particles(as_run) == 574650
     again = config_from_dict(tomllib.loads(fitted.to_toml()))
-    assert again.domain.length == pytest.approx(fitted.domain.length, rel=1e-12)
+    assert again.as_dict() == fitted.as_dict()  # exactly: a study compares a run's config.toml with its case
+    for delta in ("0.0173205", "0.00866025"):  # refitted, these moved by an ulp (the study refused its own run)
+        first = load_case(ROOT / "cases" / "solitary_e_2d_wide_long.toml",
+                          [f"resolution.delta={delta}", "domain.fit_length=true"])
+        assert config_from_dict(tomllib.loads(first.to_toml())).as_dict() == first.as_dict(), delta
     assert not [n for n in fitted.advisories() if "outermost column" in n]
     assert "domain.fit_length = true sets it" in [n for n in as_run.advisories() if "outermost column" in n][0]
     soliton = load_case(ROOT / "cases" / "soliton_2d_cpu.toml", ["domain.fit_length=true"])
@@ -520,3 +524,33 @@ def test_the_papers_kernel_constant_is_3d_at_delta_over_h_3_only(case, extra):
         load_case(ROOT / "cases" / case, ['physics.kernel_normalization="paper"', *extra])
     assert load_case(ROOT / "cases" / "default.toml",
                      ['physics.kernel_normalization="paper"']).physics.kernel_normalization == "paper"
+
+
+def test_a_case_beyond_int32_ids_is_refused(monkeypatch):
+    from distsph import geometry
+
+    cfg = tank()
+    n = geometry.count_particles(cfg)
+    monkeypatch.setattr(geometry, "GID_MAX", n - 1)
+    for build in (geometry.count_particles, geometry.build_particles):
+        with pytest.raises(ConfigError, match="global ids are int32"):
+            build(cfg)
+
+
+def test_config_toml_keeps_any_string_the_loader_takes(tmp_path):
+    """A description over lines, with a tab, a control character, quotes and a backslash round-trips."""
+    case = tmp_path / "c.toml"
+    case.write_text(f'extends = "{(ROOT / "cases" / "still_water.toml").as_posix()}"\n'
+                    '[case]\ndescription = """two\nlines\twith "quotes", \\\\ and \\u0001 \\u007f é"""\n')
+    cfg = load_case(case)
+    assert "\n" in cfg.case.description and "\x01" in cfg.case.description
+    again = tomllib.loads(cfg.to_toml())
+    assert again["case"]["description"] == cfg.case.description
+
+
+@pytest.mark.parametrize("override", ["fluid.0.z=[0.0, 0.001]", "fluid.0.z=[0.2, 0.201]", "resolution.delta=1"])
+def test_a_block_that_holds_no_particle_is_refused(override):
+    """A block on the bottom too thin for a layer divided by zero in the start-up notes (exit 1); one off the
+    bottom ran into a non-finite first step (exit 3)."""
+    with pytest.raises(ConfigError, match=r"fluid\[0\] .* holds no particle at dx = .*resolution.delta"):
+        load_case(ROOT / "cases" / "still_water.toml", [override])

@@ -60,9 +60,15 @@ def test_halo_content_is_exactly_the_neighbours_particles(tmp_path):
 
 
 def test_more_ranks_than_slabs_with_fluid(tmp_path):
-    res = _run(tmp_path, 3, "still", 20, "float32", layout="uniform")
-    ref = _run(tmp_path, 1, "still", 20, "float32")
+    """Water in the first 0.06 m of 0.3 m cut in three: rank 1 (rank 0's halo neighbour) and rank 2 own
+    nothing, and the run is the serial one."""
+    res = _run(tmp_path, 3, "partial", 20, "float64", layout="uniform")
+    ref = _run(tmp_path, 1, "partial", 20, "float64")
+    assert (res["counts"][0] > 0).all() and (res["counts"][1:] == 0).all(), res["counts"][:, -1]
     np.testing.assert_array_equal(res["gid"], ref["gid"])
+    err = np.abs(res["x"] - ref["x"]).max() / float(ref["dx"])
+    assert err < 1e-9, f"3 ranks differ from 1 by {err:.3e} dx"
+    assert np.all(res["dts"] == res["dts"][0])
 
 
 def test_physics_modules_never_import_mpi():

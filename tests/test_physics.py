@@ -49,3 +49,23 @@ def test_dam_break_front_moves_left(wp):
     assert dx_col.mean() < -1e-3, "the column must spread towards -x"
     assert moved[:, 2].max() < 0.24 + cfg.dx, "the column must fall, not rise"
     assert st["x"].numpy()[: st.n_own, 0].min() >= 0.0
+
+
+def test_each_wall_books_its_own_force(wp):
+    """The damper's pull on a particle leaving a wall is that wall's (negative) force: booked by the sign of
+    the sum it was the opposite wall's push (x = L's pull in left_force, the bottom's in the top's)."""
+    cfg = tank(numerics={"precision": "float64"})
+    s = Solver(cfg, Distributor(), "cpu")
+    p = s.params
+    dx, length = cfg.dx, cfg.domain.length
+    x = np.array([[length - 0.4 * dx, 0.0, 0.05], [0.15, 0.0, 0.4 * dx]])  # 0.1 dx inside each contact
+    v = np.array([[-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # both leaving their wall at 1 m/s
+    lower, upper = (wp.zeros(3, dtype=wp.float64, device="cpu") for _ in range(2))
+    wp.launch(s.k_wall, dim=2, inputs=[p, wp.array(x, dtype=wp.vec3d, device="cpu"),
+                                       wp.array(v, dtype=wp.vec3d, device="cpu"),
+                                       wp.array([1.0, 1.0], dtype=wp.float64, device="cpu"), lower, upper],
+              device="cpu")
+    each = p.wall_k * (p.wall_dc - 0.4 * dx) - p.wall_c * 1.0  # per wall, N for 1 kg
+    assert each < 0  # the damper outpulls the spring
+    np.testing.assert_allclose(lower.numpy(), [0.0, 0.0, each], rtol=1e-12)
+    np.testing.assert_allclose(upper.numpy(), [each, 0.0, 0.0], rtol=1e-12)

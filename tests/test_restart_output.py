@@ -34,7 +34,6 @@ CASE = ROOT / "cases" / "default.toml"
 COMMON = ("--device", "cpu", "--set", "output.interval=0.001", "--set", "output.sample_interval=0.0005",
           "--set", f"output.checkpoint_interval={T}")
 FIELDS = ("position", "velocity", "density", "pressure", "rank", "gid")
-TOL = {"float64": 1e-12, "float32": 1e-6}  # max position difference [m], restart vs one go
 
 
 def cli_run(n_ranks: int, *args) -> subprocess.CompletedProcess:
@@ -103,13 +102,12 @@ def n_expected(run_dir: Path) -> int:
     return count_particles(load_case(run_dir / "config.toml"))
 
 
-def assert_same_state(a: dict, b: dict, tol: float) -> None:
-    assert np.array_equal(a["gid"], b["gid"])
-    dx = np.abs(a["x"] - b["x"]).max()
-    assert dx < tol, f"max position difference {dx:.3e} m >= {tol:g} m"
-    for key in ("v", "drho"):  # the same bound, relative to the field's size
-        scale = max(1.0, float(np.abs(a[key]).max()))
-        assert np.abs(a[key] - b[key]).max() <= tol * scale, key
+def assert_same_state(a: dict, b: dict) -> None:
+    """A restart on the same rank count continues bit for bit: every checkpointed field equal (a tolerance of
+    1e-6 m in float32 would have hidden a changed summation or slot order, ~1e-10 m)."""
+    assert sorted(a) == sorted(b)
+    for key in a:
+        assert a[key].dtype == b[key].dtype and np.array_equal(a[key], b[key]), key
 
 
 def assert_outputs_listed_once(run_dir: Path) -> None:
@@ -216,18 +214,18 @@ def test_restart_continues_bit_for_bit(request, precision):
     a, info_a = final_checkpoint(full)
     b, info_b = final_checkpoint(split)
     assert info_a["step"] == info_b["step"] == 31 and info_a["time"] == info_b["time"]
-    assert_same_state(a, b, TOL[precision])
+    assert_same_state(a, b)
     ta, sa = h5_snapshot(full)
     tb, sb = h5_snapshot(split)
     assert ta == tb == info_a["time"]
-    assert np.abs(sa["position"] - sb["position"]).max() < TOL[precision]
+    assert all(np.array_equal(sa[k], sb[k]) for k in FIELDS)
     # the restarted run lists each output time once, and the same ones as the run in one go
     assert_outputs_listed_once(split)
     assert pvd_times(split) == pvd_times(full)
     with h5py.File(full / "run.h5") as fa, h5py.File(split / "run.h5") as fb:
         assert np.array_equal(fa["surface/time"][:], fb["surface/time"][:])
-        assert np.allclose(fa["gauges/height"][:], fb["gauges/height"][:], rtol=0, atol=TOL[precision],
-                           equal_nan=True)
+        for name in ("gauges/height", "surface/height"):
+            assert np.array_equal(fa[name][:], fb[name][:], equal_nan=True), name
         io_total, wall_total = fb["meta"].attrs["io_time_s"], fb["meta"].attrs["wall_time_s"]
         if precision == "float64":  # runs64 ran its legs under DISTSPH_COMMIT leg1, then leg2
             assert fb["meta"].attrs["commit"] == "leg1, then leg2" and fb["meta"].attrs["cards"] == "CPU,CPU"
@@ -333,7 +331,7 @@ def test_interrupted_checkpoint_leaves_previous_one_in_use(runs64, tmp_path):
     a, _ = final_checkpoint(runs64["full"])
     b, info = final_checkpoint(run)
     assert info["step"] == 31
-    assert_same_state(a, b, TOL["float64"])
+    assert_same_state(a, b)
     assert pvd_times(run) == pvd_times(runs64["full"])
     assert_outputs_listed_once(run)
 

@@ -44,7 +44,7 @@ def track_peak(x, eta, *, refine: bool | str = True, follow: float | None = None
     - ``"cellmax"``: the same three cells read as cell *maxima* of a parabolic
       crest: a cell beside the crest holds the height at its edge nearest the
       peak, so the crest is displaced from the centre of the top cell by
-      s = (delta/2) (sqrt(d_r) - sqrt(d_l)) / (sqrt(d_r) + sqrt(d_l)), with
+      s = (delta/2) (sqrt(d_l) - sqrt(d_r)) / (sqrt(d_l) + sqrt(d_r)), with
       d_l, d_r the drops to the left and right cells. The plain parabola
       ignores that flat top and overshoots the offset up to twice near the
       cell centre.

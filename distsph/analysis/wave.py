@@ -119,9 +119,9 @@ class SpeedSeries(NamedTuple):
     x: np.ndarray
     """smoothed peak positions at t_k [m]"""
     resample: str
+    """'filter' (grid spacing window*t_s, the paper's) or 'fine' (every sample)"""
     reversed: int = 0
     """speeds in the stretch towards +x (a wave reflected from x = 0, a lost track), left out of the series"""
-    """'filter' (grid spacing window*t_s, the paper's) or 'fine' (every sample)"""
 
 
 def wave_speed(time, x_p, A, *, t_s: float, window: int = 20, resample: str = "filter",

@@ -306,7 +306,8 @@ def _read_pieces(folder: Path, names: list[str], select) -> dict[str, np.ndarray
 
 
 def _check_coverage(comm, fields: dict[str, np.ndarray], n_rows: int) -> None:
-    """Raise ValueError on every rank unless the ranks kept n_rows rows in total."""
+    """Raise ValueError on every rank unless the ranks kept n_rows rows in total. A count: a select that kept
+    one row twice and dropped another would pass (the driver's select is a partition of x, lo <= x < hi)."""
     kept = len(next(iter(fields.values()), ()))
     total = sum(comm.allgather(kept))
     if total != n_rows:

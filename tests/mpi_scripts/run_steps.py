@@ -2,7 +2,8 @@
 
     python run_steps.py CASE STEPS PRECISION OUT.npz [uniform|balanced] [rebalance_every]
 
-CASE is "still" or "dam" (tests/helpers.py), "dam_mirror" the dam break with mirrored walls,
+CASE is "still" or "dam" (tests/helpers.py), "partial" the still tank with water only in its
+first 0.06 m (cut uniformly on 3 ranks, the last two own nothing), "dam_mirror" the dam break with mirrored walls,
 "dam_wide" that with a wider kernel (N = 150 at the same dx) and the artificial viscosity.
 The npz holds gid, x, v, drho of every particle (gathered), the dt of every step as seen by each rank, and the
 owned counts per rank. The device is $DISTSPH_DEVICE (default cpu; benchmarks/gpu_check.py
@@ -35,6 +36,8 @@ def main():
     if case.endswith("_wide"):  # N = 150 at the N = 70 spacing, mirrored walls, the artificial viscosity
         case, over["physics"] = case[: -len("_wide")], {"wall_model": "mirror", "viscosity": "artificial", "alpha": 0.05}
         over["resolution"] = {"delta": 0.02 * (150 / 70) ** (1 / 3), "neighbours": 150}
+    if case == "partial":
+        case, over["fluid"] = "still", [{"x": [0.0, 0.06], "z": [0.0, 0.103]}]
     cfg = (tank if case == "still" else dam_break)(**over)
     dist = Distributor()
     layout = SlabLayout.uniform(dist.size, cfg.domain.length) if layout_kind == "uniform" else None
