@@ -13,8 +13,7 @@ import math
 
 import numpy as np
 
-from .geometry import (BlockLattice, block_lattices, fill_report, fitted_length, not_in_earlier, width_report,
-                       x_wall_gaps)
+from .geometry import BlockLattice, block_lattices, fitted_length, not_in_earlier, x_wall_gaps
 from .schema import ConfigError
 
 
@@ -43,16 +42,19 @@ FILL_TOLERANCE = 0.10
 
 
 def coarse_fill_notes(cfg) -> list[str]:
-    """A note for each fluid block whose lattice misses its asked top or width by more than ``FILL_TOLERANCE``.
+    """A note for each fluid block whose lattice misses its asked height or width by more than ``FILL_TOLERANCE``.
 
-    The run goes on (the log's "filled levels" line says the same in per cent), but a block filled at,
+    The run goes on (the log's "filled levels" line gives the tops in per cent), but a block filled at,
     say, +90 % of its height is not the case that was asked for: resolution.delta is too coarse for it.
+    Heights, not tops (a block one layer thick raised off the bottom filled 4.8 mm for 1 mm, its top
+    +7 %), against the case file's block (``Config.asked_fluid``: domain.fit_length's moved end hid a
+    column filled 10.8 % wider as +4.7 %).
     """
     notes = []
-    for b, ((top, top_got), (width, width_got)) in enumerate(zip(fill_report(cfg), width_report(cfg))):
+    for b, (lat, (x, z)) in enumerate(zip(block_lattices(cfg), cfg.asked_fluid)):
+        rows = (("height", z[1] - z[0], (lat.k1 - lat.k0) * lat.dx), ("width", x[1] - x[0], (lat.i1 - lat.i0) * lat.dx))
         off = [f"its {what} as {got:.4g} m against the asked {asked:.4g} m ({100 * (got / asked - 1.0):+.1f} %)"
-               for what, asked, got in (("top", top, top_got), ("width", width, width_got))
-               if abs(got / asked - 1.0) > FILL_TOLERANCE]
+               for what, asked, got in rows if abs(got / asked - 1.0) > FILL_TOLERANCE]
         if off:
             notes.append(f"fluid block {b}: the lattice (dx = {cfg.dx * 1e3:.4g} mm) fills {' and '.join(off)}, "
                          f"more than {100 * FILL_TOLERANCE:g} % off: resolution.delta = {cfg.resolution.delta:g} m "
@@ -115,9 +117,11 @@ def depth_notes(cfg, lats: list[BlockLattice]) -> list[str]:
     level of the blocks on the bottom (the ambient water; its default 0.103 m is the paper's)."""
     on_bottom = [lat.level for block, lat in zip(cfg.fluid, lats) if block.z[0] == 0.0]
     depth = cfg.physics.depth
-    if not on_bottom or abs(depth - min(on_bottom)) <= DEPTH_OFF * min(on_bottom):
+    if not on_bottom or min(on_bottom) <= 0 or abs(depth - min(on_bottom)) <= DEPTH_OFF * min(on_bottom):
         return []
-    return [f"physics.depth = {depth:g} m (H: it sets c_s = sqrt(g H) / M = {cfg.sound_speed:.3g} m/s) is "
+    role = (f"it sets c_s = sqrt(g H) / M = {cfg.sound_speed:.3g} m/s" if cfg.physics.sound_speed == 0 else
+            f"c_s = {cfg.sound_speed:.3g} m/s is physics.sound_speed's; H is the whole-layer deltas' depth")
+    return [f"physics.depth = {depth:g} m (H: {role}) is "
             f"{100 * abs(depth / min(on_bottom) - 1):.0f} % off the still level {min(on_bottom):.4g} m of the "
             "lowest block on the bottom: set physics.depth to the ambient depth (the default 0.103 m is the "
             "paper's)"]

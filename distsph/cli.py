@@ -17,6 +17,7 @@ line, as for Ctrl-C).
 import argparse
 import logging
 import math
+import os
 import signal
 import sys
 from pathlib import Path
@@ -39,6 +40,9 @@ def main(argv=None) -> int:
         if launcher_rank() == 0:
             print(f"distsph: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # distsph info CASE | head: the reader left, as a pipe's writer exits on SIGPIPE
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at the interpreter's exit
+        return 141
     except KeyboardInterrupt as exc:  # the run's loop turns SIGINT into a checkpoint (status 4); this is before it
         from .decomp.distributor import abort_if_parallel, launcher_rank
 

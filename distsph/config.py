@@ -128,9 +128,7 @@ class Config:
                          "it back at contact): it collapsed the step of the 2D dam break at the right-hand wall, "
                          'at delta = 20 mm with physics.density_diffusion = "off" (t = 0.29 s) and at 15 mm with '
                          "the renormalised diffusion (t = 0.92 s; docs/tradeoffs.md); keep the default 0.15")
-        if phys.viscosity == "off" and phys.alpha != SCHEMA["physics"]["alpha"].default:
-            notes.append(f"physics.alpha = {phys.alpha:g} has no effect: physics.viscosity is \"off\" "
-                         '(set physics.viscosity = "artificial" to use it)')
+        notes += self._unused_keys()
         # penalty walls ran at h/dx 0.84 and collapsed at 1.19; 1.03 was not measured
         if phys.walls and phys.wall_model == "penalty" and self.h / self.dx > 1.1:
             notes.append(f"h/dx = {self.h / self.dx:.2f} (resolution.neighbours = {self.resolution.neighbours}) with "
@@ -153,6 +151,36 @@ class Config:
                              f"writes {what}")
         from .case_notes import lattice_notes  # it reads the config: imported here, not at the top
         return notes + lattice_notes(self)
+
+    def _unused_keys(self) -> list[str]:
+        """A key set off its default that this case does not read, or a term set to zero (not run)."""
+        phys, notes = self.physics, []
+
+        def changed(section: str, key: str) -> bool:
+            return getattr(getattr(self, section), key) != SCHEMA[section][key].default
+
+        unused = [("physics", "alpha", phys.viscosity == "off", 'physics.viscosity is "off"'),
+                  ("physics", "xi", phys.density_diffusion == "off", 'physics.density_diffusion is "off"'),
+                  ("physics", "mach", phys.sound_speed > 0, "physics.sound_speed > 0 sets c_s"),
+                  ("walls", "contact", phys.wall_model == "mirror",
+                   'with physics.wall_model = "mirror" the backstop is walls.mirror_contact'),
+                  ("walls", "stiffness", not phys.walls or self.wall_contact == 0, "no penalty spring acts"),
+                  ("walls", "damping", not phys.walls or self.wall_contact == 0, "no penalty spring acts")]
+        notes += [f"{section}.{key} = {getattr(getattr(self, section), key):g} has no effect: {why}"
+                  for section, key, idle, why in unused if idle and changed(section, key)]
+        if phys.density_diffusion != "off" and phys.xi == 0:
+            notes.append(f'physics.xi = 0: the density diffusion term is zero, so it is not run (as with '
+                         f'physics.density_diffusion = "off"; the case says "{phys.density_diffusion}")')
+        if self.output.gauges and self.output.sample_interval == 0:
+            notes.append("output.gauges are read on the sample clock, which output.sample_interval = 0 turns off: "
+                         "this run records no gauge")
+        return notes
+
+    @property
+    def asked_fluid(self) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+        """Each fluid block's (x, z) ranges [m] as the case asks, before domain.fit_length moved an end to the
+        fitted L (a config read back from a fitted run's config.toml knows only the fitted ones)."""
+        return [(tuple(b["x"]), tuple(b["z"])) for b in self._case_tree["fluid"]]
 
     @property
     def width(self) -> float:
@@ -286,8 +314,10 @@ def _apply_override(raw: dict, item: str) -> None:
     parts = key.strip().split(".")
     try:
         value = tomllib.loads(f"v = {text}")["v"]
-    except tomllib.TOMLDecodeError:
-        value = text
+    except tomllib.TOMLDecodeError as exc:
+        if text.strip()[:1] in ('"', "'", "[", "{"):  # meant as TOML: as a string, runs/"abc was a folder
+            raise ConfigError(f"--set {key.strip()}: {text.strip()!r} is not a TOML value ({exc})") from None
+        value = text  # a bare word: the string it spells (case.name=abc)
     node = raw
     for depth, part in enumerate(parts[:-1]):
         if isinstance(node, list):

@@ -203,13 +203,14 @@ def _coerce(name: str, spec: Key, value):
     if kind is float and isinstance(value, int) and not isinstance(value, bool):
         value = float(value)
     if kind is bool and not isinstance(value, bool):
-        raise ConfigError(f"'{name}' = {value!r}: expected true or false")
+        raise ConfigError(f"'{name}' = {value!r}: expected true or false (TOML's, lower case)")
     if kind is int and (isinstance(value, bool) or not isinstance(value, int)):
         raise ConfigError(f"'{name}' = {value!r}: expected an integer")
     if kind is float and not isinstance(value, float):
         raise ConfigError(f"'{name}' = {value!r}: expected a number")
     if kind is str and not isinstance(value, str):
-        raise ConfigError(f"'{name}' = {value!r}: expected a string")
+        raise ConfigError(f"'{name}' = {value!r}: expected a string (quoted where it reads as a number or "
+                          f"boolean, \"{value}\")")
     if kind is list and not isinstance(value, list):
         raise ConfigError(f"'{name}' = {value!r}: expected a list")
     if kind is float and not math.isfinite(value):
@@ -244,10 +245,12 @@ def _check_fluid(blocks, tree) -> list[dict]:
             clean[axis] = [lo, hi]
         level = block.get("level")
         if level is not None:
+            height = tree["domain"]["height"]  # water standing above the tank's top is not in the tank
             if isinstance(level, bool) or not isinstance(level, (int, float)) or not math.isfinite(level) \
-                    or level <= clean["z"][0]:
-                raise ConfigError(f"'{name}.level' = {level!r}: must be a finite height in metres above the "
-                                  f"block's bottom z = {clean['z'][0]:g} m (its still-water level)")
+                    or not clean["z"][0] < level <= height:
+                raise ConfigError(f"'{name}.level' = {level!r}: must be a height in metres above the block's "
+                                  f"bottom z = {clean['z'][0]:g} m and at most domain.height = {height:g} m "
+                                  "(its still-water level)")
             clean["level"] = float(level)
         if "soliton" in block:
             clean["soliton"] = _check_soliton(name, block["soliton"], clean)
@@ -283,6 +286,9 @@ def _check_cross(tree) -> None:
             raise ConfigError(f"'output.gauges' item {g!r} is not a number (x positions [m] in [0, {length}])")
         if not 0.0 <= g <= length:
             raise ConfigError(f"'output.gauges' item {g!r} is out of range [0, {length}]")
+    if len(set(map(float, gauges))) < len(gauges):  # one gauge's series and plot twice, under one name
+        twice = sorted({float(g) for g in gauges if list(map(float, gauges)).count(float(g)) > 1})
+        raise ConfigError(f"'output.gauges' lists x = {', '.join(f'{g:g}' for g in twice)} m more than once")
     if tree["physics"]["gravity"] == 0 and tree["physics"]["sound_speed"] == 0:
         raise ConfigError("'physics.sound_speed' must be > 0 when physics.gravity = 0 (c_s = sqrt(gH)/M would be 0)")
     if tree["physics"]["kernel_normalization"] == "paper" and (tree["domain"]["dimension"] != 3

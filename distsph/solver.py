@@ -87,7 +87,7 @@ class Solver:
     def _build_kernels(self) -> None:
         S, cfg = self.prec.scalar, self.cfg
         walls = tuple(cfg.physics.walls)
-        mode = cfg.physics.density_diffusion
+        mode = cfg.physics.density_diffusion if cfg.physics.xi > 0 else "off"  # xi = 0: the term is zero, not run
         reach = cfg.numerics.cell_reach
         periodic_y = "y" in cfg.physics.periodic
         mirror = cfg.physics.wall_model == "mirror" and bool(walls)

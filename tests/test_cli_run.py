@@ -304,3 +304,12 @@ def test_the_log_keeps_a_tiny_simulated_time():
 
     assert [sim_time(t) for t in (0.0, 3.2e-5, 0.00099, 0.001, 8.09563)] == [
         "0.0000", "3.200e-05", "9.900e-04", "0.0010", "8.0956"]
+
+
+def test_info_into_a_closed_pipe_is_quiet():
+    """distsph info CASE | head: the reader leaving was a BrokenPipeError traceback (exit 1)."""
+    proc = subprocess.Popen([sys.executable, "-m", "distsph.cli", "info", str(ROOT / "cases" / "default.toml")],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=120) == 141 and "Traceback" not in err, err

@@ -294,6 +294,27 @@ def test_an_alpha_without_the_viscosity_is_named(viscosity, alpha, warned):
     assert all(f"physics.alpha = {alpha:g} has no effect" in n for n in notes)
 
 
+@pytest.mark.parametrize("over,said", [
+    ({"physics": {"density_diffusion": "off", "xi": 0.5}}, "physics.xi = 0.5 has no effect"),
+    ({"physics": {"sound_speed": 20.0, "mach": 0.05}}, "physics.mach = 0.05 has no effect"),
+    ({"physics": {"wall_model": "mirror"}, "walls": {"contact": 0.3}}, "walls.contact = 0.3 has no effect"),
+    ({"physics": {"xi": 0.0}}, "physics.xi = 0: the density diffusion term is zero, so it is not run"),
+    ({"output": {"gauges": [0.1], "sample_interval": 0.0}}, "this run records no gauge"),
+])
+def test_a_key_the_case_does_not_read_is_named(over, said):
+    assert [n for n in tank(**over).advisories() if said in n]
+    assert not [n for n in tank().advisories() if said.split(" = ")[0] in n]
+
+
+def test_a_zero_xi_runs_no_diffusion(wp):
+    """xi = 0 gave the undiffused scheme at the renormalised one's cost (its gradient pass and pair term)."""
+    from distsph.decomp.distributor import Distributor
+    from distsph.solver import Solver
+
+    assert Solver(tank(), Distributor(), "cpu").k_grad is not None
+    assert Solver(tank(physics={"xi": 0.0}), Distributor(), "cpu").k_grad is None
+
+
 @pytest.mark.parametrize("hdf5,interval,gauges,warned", [(False, 0.033, [], True), (False, 0.0, [0.1], True),
                                                           (False, 0.0, [], False), (True, 0.033, [0.1], False)])
 def test_samples_without_run_h5_are_named(hdf5, interval, gauges, warned):
@@ -430,7 +451,7 @@ def test_a_lattice_too_coarse_for_its_blocks_is_advised_against():
 
     notes = [n for n in dam_break(resolution={"delta": 0.5}).advisories() if "too coarse" in n]
     assert len(notes) == 2, notes
-    assert notes[0].startswith("fluid block 0: the lattice (dx = 195.6 mm) fills its top as 0.1956 m against "
+    assert notes[0].startswith("fluid block 0: the lattice (dx = 195.6 mm) fills its height as 0.1956 m against "
                                "the asked 0.103 m (+89.9 %) and its width as 0.5867 m against the asked 0.67 m")
     assert notes[1].startswith("fluid block 1:") and "resolution.delta = 0.5 m is too coarse" in notes[1]
     assert not [n for n in dam_break().advisories() if "too coarse" in n]
@@ -440,12 +461,26 @@ def test_a_lattice_too_coarse_for_its_blocks_is_advised_against():
     assert [ln.split(None, 1)[1] for ln in said if "too coarse" in ln] == notes
 
 
-@pytest.mark.parametrize("level", ["nan", "inf", "0.05", "-0.1"])
+def test_a_block_is_judged_by_its_height_and_the_case_files_width():
+    """A block 1 mm thick raised 50 mm fills a 7.8 mm layer (its top only +7 %); a column 0.13 m wide in a
+    3 m tank at dx 14.4 mm fills 0.144 m (+10.8 %), which fit_length's moved end showed as +4.7 %."""
+    thin = load_case(ROOT / "cases" / "still_water.toml", ["fluid.0.z=[0.05, 0.051]"])
+    assert [n for n in thin.advisories() if "fills its height as 0.007823 m against the asked 0.001 m" in n]
+    case = ["domain.length=3.0", "fluid.0.x=[0.0, 2.87]", "fluid.1.x=[2.87, 3.0]", "resolution.delta=0.0409",
+            "output.gauges=[1.0]"]
+    for fit in ("false", "true"):
+        cfg = load_case(ROOT / "cases" / "solitary_e.toml", case + [f"domain.fit_length={fit}"])
+        assert [n for n in cfg.advisories() if "fluid block 1" in n and "its width as 0.144 m against the asked "
+                "0.13 m (+10.8 %)" in n], fit
+
+
+@pytest.mark.parametrize("level", ["nan", "inf", "0.05", "-0.1", "1e9", "0.4001"])
 def test_a_block_level_must_be_finite_and_above_its_bottom(level):
     """nan and inf ran and lost every particle at the first step (exit 3); a level at or below the bottom
-    (here z = [0.05, 0.15]) starts the block under tension."""
-    with pytest.raises(ConfigError, match=r"'fluid\[1\]\.level' = .*: must be a finite height in metres above "
-                                          r"the block's bottom z = 0.05 m"):
+    (here z = [0.05, 0.15]) starts the block under tension; one above the tank's top (0.4 m; 1e9 m ran,
+    with two advisories) starts it under the pressure of water that is not there."""
+    with pytest.raises(ConfigError, match=r"'fluid\[1\]\.level' = .*: must be a height in metres above "
+                                          r"the block's bottom z = 0.05 m and at most domain.height = 0.4 m"):
         load_case(ROOT / "cases" / "default.toml", ["fluid.1.z=[0.05, 0.15]", f"fluid.1.level={level}"])
 
 
@@ -455,8 +490,8 @@ def test_blocks_that_do_not_start_as_asked_are_advised():
     def notes(*sets):
         return load_case(ROOT / "cases" / "default.toml", list(sets)).advisories()
 
-    assert any(n.startswith("fluid block 1: level = 0.5 m stands 0.257 m above its filled top 0.2425 m")
-               for n in notes("fluid.1.level=0.5"))
+    assert any(n.startswith("fluid block 1: level = 0.35 m stands 0.107 m above its filled top 0.2425 m")
+               for n in notes("fluid.1.level=0.35"))
     assert any(n.startswith("fluid block 1: level = 0.2 m stands 0.0425 m below") for n in notes("fluid.1.level=0.2"))
     assert not any("level =" in n for n in notes("fluid.1.level=0.24"))  # within dx of its top: as asked
     part = [n for n in notes("fluid.0.x=[0.0, 2.0]") if "overlaps" in n]
@@ -466,6 +501,9 @@ def test_blocks_that_do_not_start_as_asked_are_advised():
     assert inside and inside[0].startswith("fluid block 1 overlaps block 0: all its lattice points are theirs")
     deep = [n for n in notes("physics.depth=0.3") if n.startswith("physics.depth")]
     assert deep and "is 195 % off the still level 0.1017 m of the lowest block on the bottom" in deep[0]
+    assert "it sets c_s = sqrt(g H) / M" in deep[0]
+    set_cs = [n for n in notes("physics.depth=0.3", "physics.sound_speed=20") if n.startswith("physics.depth")]
+    assert set_cs and "c_s = 20 m/s is physics.sound_speed's" in set_cs[0] and "sqrt(g H)" not in set_cs[0]
 
 
 def test_no_shipped_case_has_a_block_or_depth_note():
@@ -554,3 +592,17 @@ def test_a_block_that_holds_no_particle_is_refused(override):
     bottom ran into a non-finite first step (exit 3)."""
     with pytest.raises(ConfigError, match=r"fluid\[0\] .* holds no particle at dx = .*resolution.delta"):
         load_case(ROOT / "cases" / "still_water.toml", [override])
+
+
+@pytest.mark.parametrize("item,said", [
+    ('case.name="abc', "'\"abc' is not a TOML value"),  # was the string '"abc', a run folder runs/"abc
+    ("output.gauges=[0.1, 0.2", "is not a TOML value"),
+    ("case.name=123", "expected a string (quoted where it reads as a number or boolean, \"123\")"),
+    ("output.vtk=True", "expected true or false (TOML's, lower case)"),
+    ("output.gauges=[0.1, 0.2, 0.1]", "'output.gauges' lists x = 0.1 m more than once"),
+])
+def test_a_set_value_that_is_not_what_it_looks_like_is_refused(item, said):
+    with pytest.raises(ConfigError) as err:
+        load_case(ROOT / "cases" / "still_water.toml", [item])
+    assert said in str(err.value)
+    assert load_case(ROOT / "cases" / "still_water.toml", ["case.name=abc"]).case.name == "abc"  # a bare word
