@@ -275,7 +275,8 @@ class Run:
             self.signalled, self.signal_agreed = self._signals_named(), True
         if self.dist.rank == 0 and stop[0]:
             log.warning("wall limit %.0f s reached at t = %s s (step %d): checkpointing; "
-                        "continue with distsph run --restart %s", cfg.wall_limit, sim_time(s.time), s.step_count, self.out)
+                        "continue with distsph run --restart %s",
+                        cfg.wall_limit, sim_time(s.time), s.step_count, self.out)
         if self.dist.rank == 0 and stop[1]:
             log.warning("stopping on %s at t = %s s (step %d): checkpointing; continue with "
                         "distsph run --restart %s",
@@ -355,8 +356,9 @@ class Run:
                  if on]
         log.info("output t = %s s step %d: N = %d, mass = %.6g kg%s, momentum = (%.3g, %.3g, %.3g) kg m/s%s, "
                  "KE = %.4g J%s, PE = %.6g J%s, max |v| = %.4g m/s, bottom force = %s; written in %.4f s%s",
-                 sim_time(s.time), s.step_count, d["count"], d["mass"], per, d["px"], d["py"], d["pz"], per, d["kinetic"],
-                 per, d["potential"], per, d["vmax"], bottom, t_h5 - t0, f" ({', '.join(parts)})" if parts else "")
+                 sim_time(s.time), s.step_count, d["count"], d["mass"], per, d["px"], d["py"], d["pz"], per,
+                 d["kinetic"], per, d["potential"], per, d["vmax"], bottom, t_h5 - t0,
+                 f" ({', '.join(parts)})" if parts else "")
 
     def sample(self) -> None:
         height, gauges = self.sampler.sample(self.solver.state, self.dist)
