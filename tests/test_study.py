@@ -600,3 +600,32 @@ def test_a_failed_points_message_is_its_last_sessions_refusal(tmp_path):
                    "read (truncated)); the older ckpt_5 is intact\n")
     said = study._failure_message(Launch(2, 1.7, 0, False), log)
     assert said.startswith("exit 2, bad case or run directory: [0] distsph: --restart R: the newest"), said
+
+
+def _refusal(path) -> str:
+    """The one line a spec refused at load_spec says (nothing runs: a spec accepted would run here)."""
+    with pytest.raises(ConfigError) as caught:
+        study.load_spec(path)
+    said = str(caught.value)
+    assert len(said.splitlines()) == 1, said
+    return said
+
+
+@pytest.mark.parametrize("case, body, said", [
+    ("default.toml", '[axes]\n"time.cfl" = [0.2]\n[set]\n"time.end" = 0.2\n"output.interval" = 0.05\n',
+     r"point_0: the still-water metric needs one still-water level, the fluid blocks of .*default.toml fill "
+     r"0.101696, 0.242506 m"),
+    ("still_water.toml", '[axes]\n"resolution.delta" = [0.02, 0.05]\n',
+     r"point_1: no particle starts more than resolution.delta = 0.05 m from the walls x = 0, x = L = 0.4 m, "
+     r"z = 0 and the level"),
+    ("still_water.toml", '[axes]\n"time.cfl" = [0.2]\n[set]\n"physics.gravity" = 0.0\n"physics.sound_speed" = 10.0\n',
+     r"point_0: 'physics.gravity' = 0.0: the still-water metric needs gravity > 0"),
+])
+def test_a_case_the_still_water_metric_cannot_measure_is_refused_at_load(tmp_path, case, body, said):
+    """Two still-water levels (the dam break), no particle in the metric's interior, or no gravity: each point ran
+    to the end and then every row said 'metric: ...' (a ZeroDivisionError traceback without gravity)."""
+    path = tmp_path / "s.toml"
+    path.write_text(f'case = "{ROOT / "cases" / case}"\nmetric = "still_water"\nout = "{tmp_path / "never"}"\n'
+                    + body)
+    assert re.search(said, _refusal(path)), _refusal(path)
+    assert not (tmp_path / "never").exists()

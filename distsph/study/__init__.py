@@ -25,7 +25,9 @@ Keys may be quoted (``"time.end" = 0.3``) or nested tables (``[set.time]``).
 The spec is checked like a case file before anything runs or is written: an
 unknown key or a bad value is a :class:`ConfigError` naming it (exit status
 2), and every point's case is loaded with its overrides, so an axis key that
-is not a case key, or a value out of its range, stops the study at once.
+is not a case key, or a value out of its range, stops the study at once;
+so does a point the metric cannot measure that its case already shows (still
+water: two still-water levels, no gravity, or no particle in the interior).
 
 Each point K runs ``distsph run CASE --set ... --out OUT/point_K`` in a child
 process. ``OUT/point_K.json`` records the child (settings, exit status,

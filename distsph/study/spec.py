@@ -9,6 +9,8 @@ import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+import numpy as np
+
 from ..analysis.wave import PAPER_STRETCH, scaled_stretch
 from ..config import ConfigError, load_case
 from ..decomp.balance import rank_count_problem
@@ -268,6 +270,8 @@ def _check_outputs(spec: StudySpec, point: Point, cfg) -> None:
     if spec.metric == "still_water" and not 0 < cfg.output.interval <= cfg.time.end / 4:
         raise ConfigError(f"{where}: 'output.interval' = {cfg.output.interval!r} must be in "
                           f"(0, time.end/4 = {cfg.time.end / 4:g}] for the still-water metric")
+    if spec.metric == "still_water":
+        _check_still_water(where, spec.case, cfg)
     if spec.metric == "solitary" and cfg.output.sample_interval <= 0:
         raise ConfigError(f"{where}: 'output.sample_interval' must be > 0 for the solitary metric")
     length = cfg.domain.length
@@ -275,3 +279,34 @@ def _check_outputs(spec: StudySpec, point: Point, cfg) -> None:
         raise ConfigError(f"{where}: 'stretch' = [{spec.stretch[0]:g}, {spec.stretch[1]:g}] reaches past the "
                           f"tank's left wall (L = {length:g} m): FAR must be <= L (the paper's 9 and 4 m of its "
                           "10 m channel scale to stretch = [{:.3g}, {:.3g}])".format(*scaled_stretch(length)))
+
+
+def _check_still_water(where: str, case: Path, cfg) -> None:
+    """What metrics.still_water_metrics raises on that the case already tells: one still-water level for
+    p_ref = rho0 g (level - z), g > 0 (p_ref and c0 = sqrt(g H) would be 0), and a lattice point inside the
+    interior filter (more than delta from x = 0, x = L, z = 0 and the level); else every point ran to no metric."""
+    from ..geometry import block_lattices
+
+    lats = block_lattices(cfg)
+    levels = [lat.level for lat in lats]
+    if max(levels) - min(levels) > 1e-12:
+        filled = ", ".join(f"{h:.6g}" for h in levels)
+        raise ConfigError(f"{where}: the still-water metric needs one still-water level, the fluid blocks of "
+                          f"{case} fill {filled} m (it measures a tank at rest: one block, or blocks that fill one "
+                          "level)")
+    if not cfg.physics.gravity > 0:
+        raise ConfigError(f"{where}: 'physics.gravity' = {cfg.physics.gravity!r}: the still-water metric needs "
+                          "gravity > 0 (its reference pressure is rho0 g (level - z))")
+    delta, level, length = cfg.resolution.delta, levels[0], cfg.domain.length
+    if not any(_inside(lat.i0, lat.i1, lat.dx, delta, length - delta)
+               and _inside(lat.k0, lat.k1, lat.dx, delta, level - delta) for lat in lats):
+        raise ConfigError(f"{where}: no particle starts more than resolution.delta = {delta:g} m from the walls "
+                          f"x = 0, x = L = {length:g} m, z = 0 and the level {level:.6g} m: the still-water "
+                          "metric measures the pressure there (make the block deeper and wider than 2 delta plus "
+                          "a layer, or use a smaller resolution.delta)")
+
+
+def _inside(i0: int, i1: int, dx: float, lo: float, hi: float) -> bool:
+    """Whether a lattice centre (i + 1/2) dx, i0 <= i < i1, lies strictly between lo and hi [m]."""
+    centres = (np.arange(i0, i1) + 0.5) * dx
+    return bool(np.any((centres > lo) & (centres < hi)))
