@@ -629,3 +629,14 @@ def test_a_case_the_still_water_metric_cannot_measure_is_refused_at_load(tmp_pat
                     + body)
     assert re.search(said, _refusal(path)), _refusal(path)
     assert not (tmp_path / "never").exists()
+
+
+@pytest.mark.parametrize("name", ["../../escape", "a/b", "a\\\\b", "..", "."])
+def test_a_study_name_that_is_not_one_folder_is_refused(tmp_path, name):
+    """The default out is studies/NAME: "../../escape" resolved outside studies/ (case.name is checked alike)."""
+    path = _spec(tmp_path, f'name = "{name}"\n[axes]\n"time.cfl" = [0.2]\n')
+    path.write_text(path.read_text().replace(f'out = "{tmp_path / "never"}"\n', ""))
+    assert f"'name' = {name.replace(chr(92) * 2, chr(92))!r}: must be a folder name" in _refusal(path)
+    stem = tmp_path / "..toml"  # no name: the file's stem, here '.'
+    stem.write_text(path.read_text().replace(f'name = "{name}"\n', ""))
+    assert "'name' (the spec file's stem, '.'): must be a folder name" in _refusal(stem)

@@ -22,6 +22,8 @@ A study spec is TOML data (nothing in it is executed)::
     "time.end" = 0.3
 
 Keys may be quoted (``"time.end" = 0.3``) or nested tables (``[set.time]``).
+``name`` (default: the spec file's stem) is one folder name, as ``case.name``
+is: the default ``out`` is ``studies/NAME``.
 The spec is checked like a case file before anything runs or is written: an
 unknown key or a bad value is a :class:`ConfigError` naming it (exit status
 2), and every point's case is loaded with its overrides, so an axis key that

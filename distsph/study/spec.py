@@ -28,7 +28,8 @@ METRICS = {
 """The metric columns of each metric kind; the first is the default Pareto error."""
 
 SPEC_KEYS = {
-    "name": Key("", str, "study name (default: the spec file's stem)"),
+    "name": Key("", str, "study name: a folder name, without '/' or '\\', not '.' or '..' (default: the spec "
+                "file's stem)"),
     "description": Key("", str, "free text"),
     "case": Key("", str, "case TOML, relative to the spec file (required)"),
     "ranks": Key(1, int, "MPI ranks per run", 1, 4096),
@@ -104,7 +105,7 @@ def load_spec(path, out=None) -> StudySpec:
     v = {k: _spec_value(where, k, spec, raw.get(k, spec.default)) for k, spec in SPEC_KEYS.items()}
     axes, common = _axes(where, raw.get("axes")), _common(where, raw.get("set", {}))
     _check_tables(where, axes, common)
-    name = v["name"] or path.stem
+    name = _check_name(where, v["name"] or path.stem, bool(v["name"]))
     spec = StudySpec(path=path, name=name, case=(path.parent / v["case"]).resolve(), ranks=v["ranks"],
                      device=v["device"], out=Path(out or v["out"] or Path("studies") / name),
                      metric=v["metric"], mode=v["mode"], cost=v["cost"],
@@ -114,6 +115,16 @@ def load_spec(path, out=None) -> StudySpec:
     spec = _with_points(spec)
     _check_launcher(where, spec.ranks)
     return spec
+
+
+def _check_name(where: str, name: str, given: bool) -> str:
+    """The study's name as one folder name: the default out is studies/NAME, which '/', '\\', '.' or '..' would
+    put elsewhere ("../../x" left studies/), as case.name is checked for runs/NAME."""
+    if name in (".", "..") or "/" in name or "\\" in name:
+        said = f"'name' = {name!r}" if given else f"'name' (the spec file's stem, {name!r})"
+        raise ConfigError(f"{where}: {said}: must be a folder name, without '/' or '\\' and not '.' or '..' "
+                          "(the study goes to studies/NAME unless 'out' says otherwise)")
+    return name
 
 
 def _stretch(where: str, value: list) -> tuple[float, float] | None:
