@@ -640,3 +640,51 @@ def test_a_study_name_that_is_not_one_folder_is_refused(tmp_path, name):
     stem = tmp_path / "..toml"  # no name: the file's stem, here '.'
     stem.write_text(path.read_text().replace(f'name = "{name}"\n', ""))
     assert "'name' (the spec file's stem, '.'): must be a folder name" in _refusal(stem)
+
+
+def test_a_key_the_metric_does_not_use_or_would_invert_is_refused(tmp_path):
+    """stretch in a still-water spec was ignored without a word; error = n_speeds or mean_A_over_H (higher is not
+    worse) made the minimising Pareto front the worst points."""
+    assert "'stretch' = [9.0, 4.0] is for metric = 'solitary' only" in _refusal(
+        _spec(tmp_path, 'stretch = [9.0, 4.0]\n[axes]\n"time.cfl" = [0.2]\n'))
+    for column in ("n_speeds", "mean_A_over_H"):
+        path = tmp_path / f"{column}.toml"
+        path.write_text(f'case = "{ROOT / "cases" / "solitary_e.toml"}"\nmetric = "solitary"\nerror = "{column}"\n'
+                        '[axes]\n"time.cfl" = [0.2]\n')
+        assert (f"'error' = '{column}' is not allowed for metric 'solitary': a column where a higher value is not "
+                "worse" in _refusal(path))
+    path.write_text(path.read_text().replace(f'error = "{column}"', 'error = "n_speeds_fast"'))
+    assert study.load_spec(path).error == "n_speeds_fast"
+
+
+def _finished_rows(spec, costs, errors):
+    """Rows of finished points with these particle-steps and Pareto errors (no run: the report's inputs)."""
+    rows = []
+    for point, cost, err in zip(spec.points, costs, errors):
+        row = study.point_row(spec, point, {"status": "failed", "exit_code": 0, "message": "", "wall_s": 1.0,
+                                            "peak_rss_mib": 100.0})
+        row.update({m: 1e-3 for m in METRIC_COLUMNS})
+        row.update(status="ok", n_particles=451, particle_steps=cost, run_wall_s=1.0, psteps_per_s=cost)
+        row[spec.error] = err
+        rows.append(row)
+    return rows
+
+
+def test_an_error_of_exactly_zero_is_on_the_pareto_front_and_plot(tmp_path):
+    """mass_drift is 0 in a still-water study: a point with error 0 was left off the front it leads (a log axis
+    cannot show 0) and an all-zero column marked no point; the plot draws 0 at the axis' floor; labels name keys."""
+    from distsph.study import report
+
+    spec = study.load_spec(_spec(tmp_path, 'error = "mass_drift"\n[axes]\n"time.cfl" = [0.2, 0.3, 0.4]\n'),
+                           out=tmp_path / "report")
+    spec.out.mkdir()
+    rows = _finished_rows(spec, [1e6, 3e6, 2e6], [1e-3, 0.0, 2e-3])  # 2 is dominated by 0; 1 is the best error
+    assert study.write_outputs(spec, rows)["front"] == [0, 1]
+    assert [r["pareto"] for r in rows] == [True, True, False]
+    xy, floor = report._drawn(report._pareto_inputs(spec, rows))
+    assert floor == pytest.approx(1e-4) and xy[1] == (3e6, floor) and xy[0] == (1e6, 1e-3)
+    assert report._label(spec, rows[0]) == "0: cfl=0.2"
+    rows = _finished_rows(spec, [3e6, 1e6, 2e6], [0.0, 0.0, 0.0])  # all 0: the cheapest, on a linear error axis
+    assert study.write_outputs(spec, rows)["front"] == [1]
+    assert report._drawn(report._pareto_inputs(spec, rows))[1] is None
+    assert (spec.out / "pareto.png").stat().st_size > 5000

@@ -23,7 +23,10 @@ A study spec is TOML data (nothing in it is executed)::
 
 Keys may be quoted (``"time.end" = 0.3``) or nested tables (``[set.time]``).
 ``name`` (default: the spec file's stem) is one folder name, as ``case.name``
-is: the default ``out`` is ``studies/NAME``.
+is: the default ``out`` is ``studies/NAME``. ``error`` is a column where a
+smaller magnitude is better (``spec.ERRORS``: not ``n_speeds`` or
+``mean_A_over_H``), since the Pareto front minimises ``|error|``;
+``stretch`` belongs to the solitary metric alone.
 The spec is checked like a case file before anything runs or is written: an
 unknown key or a bad value is a :class:`ConfigError` naming it (exit status
 2), and every point's case is loaded with its overrides, so an axis key that
@@ -47,7 +50,9 @@ with a checkpoint gets no record, as a signalled one: the next study continues i
 
 Outputs: ``OUT/study.csv``, ``OUT/study.md`` (the Markdown table),
 ``OUT/pareto.png`` (error against cost, log axes, Pareto front marked and
-labelled) and a copy of the spec, ``OUT/spec.toml`` (its ``case`` made absolute). Metrics are measured
+labelled with each varied axis' key and value; an error of exactly 0 drawn at
+the error axis' floor, marked and named in the legend; every error 0: a linear
+error axis) and a copy of the spec, ``OUT/spec.toml`` (its ``case`` made absolute). Metrics are measured
 again from each run directory every time the study is (re)run.
 
 Still-water metrics (``metric = "still_water"``), from the ``run.h5``

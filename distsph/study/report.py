@@ -21,11 +21,12 @@ def pareto_front(costs, errors) -> list[int]:
 
 
 def _pareto_inputs(spec: StudySpec, rows: list[dict]) -> list[tuple[int, float, float]]:
-    """(row index, cost, |error|) of the rows that can be placed on log axes."""
+    """(row index, cost, |error|) of the finished rows with a finite |error| (0 included: a mass_drift of
+    exactly 0 is the best there is, not a point to drop) and a finite cost > 0 (the cost axis is logarithmic)."""
     out = []
     for i, row in enumerate(rows):
         cost, err = row[COST_COLUMNS[spec.cost]], abs(row[spec.error])
-        if row["status"] == "ok" and np.isfinite(cost) and np.isfinite(err) and cost > 0 and err > 0:
+        if row["status"] == "ok" and np.isfinite(cost) and np.isfinite(err) and cost > 0:
             out.append((i, float(cost), float(err)))
     return out
 
@@ -97,30 +98,44 @@ def study_markdown(spec: StudySpec, rows: list[dict], table: str) -> str:
 
 
 def _label(spec: StudySpec, row: dict) -> str:
+    """"3: cfl=0.2, precision=float32": the point and its value of each axis that varies (short names)."""
     varied = [k for k, v in spec.axes.items() if len(v) > 1]
-    return f"{row['point']}: " + ", ".join(str(row[k]) for k in varied)
+    names = _short_names(varied)
+    values = ", ".join(f"{names[k]}={row[k]}" for k in varied)
+    return f"{row['point']}: {values}" if values else str(row["point"])
+
+
+def _drawn(placed) -> tuple[dict, float | None]:
+    """({row index: (cost, y)}, floor) of the placed points on the plot: an |error| of exactly 0, which a log axis
+    cannot show, is drawn at the floor, a tenth of the smallest |error| above 0 (floor None: no error is 0, or
+    every one is, and the error axis is then linear)."""
+    positive = [e for _, _, e in placed if e > 0]
+    if not positive or len(positive) == len(placed):
+        return {i: (c, e) for i, c, e in placed}, None
+    floor = min(positive) / 10
+    return {i: (c, e if e > 0 else floor) for i, c, e in placed}, floor
 
 
 def plot_pareto(spec: StudySpec, rows: list[dict], placed, front: list[int], path: Path) -> None:
-    """Error against cost on log axes; the front joined, marked and labelled with its settings
-    (the other points with their number)."""
+    """Error against cost on log axes (an error of 0 at the axis' floor, marked; all 0: a linear error axis);
+    the front joined, marked and labelled with its settings (the other points with their number)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(6.5, 4.5))
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
-    xy = {i: (c, e) for i, c, e in placed}
+    xy, floor = _drawn(placed)
     if xy:
         ax.plot([c for c, _ in xy.values()], [e for _, e in xy.values()], "o", color="0.6", label="points")
         line = sorted((xy[i] for i in front))
         ax.plot(*zip(*line), "s-", color="C3", label="Pareto front")
-        for i in xy:
-            on = i in front
-            ax.annotate(_label(spec, rows[i]) if on else str(rows[i]["point"]), xy[i], textcoords="offset points",
-                        xytext=(5, 4), fontsize=7, color="k" if on else "0.5")
+        if floor is not None:
+            zero = [xy[i] for i, _, e in placed if e == 0]
+            ax.plot(*zip(*zero), "v", color="C0", label=f"|{spec.error}| = 0, drawn at {floor:.2g}")
+        _annotate(ax, spec, rows, xy, front)
         ax.set_xscale("log")
-        ax.set_yscale("log")
+        ax.set_yscale("log" if any(e > 0 for _, e in xy.values()) else "linear")
         ax.legend(fontsize=8)
     else:
         ax.text(0.5, 0.5, "no finished point with a finite error", ha="center", transform=ax.transAxes)
@@ -128,3 +143,15 @@ def plot_pareto(spec: StudySpec, rows: list[dict], placed, front: list[int], pat
     ax.set(xlabel=f"{COST_COLUMNS[spec.cost]}{unit}", ylabel=f"|{spec.error}|", title=f"study {spec.name}")
     fig.tight_layout()
     fig.savefig(path, dpi=100)
+
+
+def _annotate(ax, spec: StudySpec, rows: list[dict], xy: dict, front: list[int]) -> None:
+    """Label each point, to the left of it in the right third of the cost range (a label to the right of the
+    costliest point ran off the figure)."""
+    logs = {i: np.log10(c) for i, (c, _) in xy.items()}
+    lo, hi = min(logs.values()), max(logs.values())
+    for i in xy:
+        on, left = i in front, hi > lo and logs[i] > lo + (hi - lo) * 2 / 3
+        ax.annotate(_label(spec, rows[i]) if on else str(rows[i]["point"]), xy[i], textcoords="offset points",
+                    xytext=(-5 if left else 5, 4), ha="right" if left else "left", fontsize=7,
+                    color="k" if on else "0.5")

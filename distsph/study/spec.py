@@ -27,6 +27,13 @@ METRICS = {
 }
 """The metric columns of each metric kind; the first is the default Pareto error."""
 
+ERRORS = {
+    "still_water": METRICS["still_water"],
+    "solitary": ("sigma_II", "rms_c1", "n_speeds_fast"),
+}
+"""The columns that may be the Pareto error: those where a smaller magnitude is better (pareto_front minimises
+|error|). Not n_speeds (more measured speeds are better) nor mean_A_over_H (a wave height, not an error)."""
+
 SPEC_KEYS = {
     "name": Key("", str, "study name: a folder name, without '/' or '\\', not '.' or '..' (default: the spec "
                 "file's stem)"),
@@ -39,9 +46,10 @@ SPEC_KEYS = {
     "mode": Key("grid", str, "grid: all combinations; axis: one axis at a time about the first values",
                 choices=("grid", "axis")),
     "cost": Key("particle_steps", str, "Pareto abscissa", choices=("particle_steps", "wall_time")),
-    "error": Key("", str, "Pareto ordinate: a metric column (default: the metric's first)"),
+    "error": Key("", str, "Pareto ordinate: a metric column where smaller |value| is better (ERRORS; default: "
+                 "the metric's first)"),
     "timeout_s": Key(0.0, float, "kill a run after this wall time [s]; 0: no limit", 0.0, 1e7),
-    "stretch": Key([], list, "solitary metric: where the speeds are measured, [FAR, NEAR] metres from the "
+    "stretch": Key([], list, "solitary metric only: where the speeds are measured, [FAR, NEAR] metres from the "
                    "right-hand end x = L (distsph analyze --stretch; [] or absent: the paper's 9 to 4 m, or its "
                    "proportions of a tank shorter than 9 m)"),
 }
@@ -111,7 +119,7 @@ def load_spec(path, out=None) -> StudySpec:
                      metric=v["metric"], mode=v["mode"], cost=v["cost"],
                      error=_error_column(where, v["metric"], v["error"]), timeout_s=v["timeout_s"],
                      axes=axes, common=tuple(f"{k}={toml_value(x)}" for k, x in common.items()),
-                     stretch=_stretch(where, v["stretch"]))
+                     stretch=_stretch(where, v["metric"], v["stretch"]))
     spec = _with_points(spec)
     _check_launcher(where, spec.ranks)
     return spec
@@ -127,9 +135,10 @@ def _check_name(where: str, name: str, given: bool) -> str:
     return name
 
 
-def _stretch(where: str, value: list) -> tuple[float, float] | None:
+def _stretch(where: str, metric: str, value: list) -> tuple[float, float] | None:
     """[FAR, NEAR] as two finite numbers with 0 <= NEAR < FAR [m], each point's tank checked later; [] is None
-    (analyze's default: wave.default_stretch of each point's tank)."""
+    (analyze's default: wave.default_stretch of each point's tank). Only the solitary metric measures in it:
+    given to another, it would be ignored without a word."""
     if value == []:
         return None
     ok = (len(value) == 2 and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
@@ -137,6 +146,9 @@ def _stretch(where: str, value: list) -> tuple[float, float] | None:
     if not ok:
         raise ConfigError(f"{where}: 'stretch' = {value!r}: need [FAR, NEAR], two numbers with 0 <= NEAR < FAR "
                           f"(metres from the right-hand end; the paper's {list(PAPER_STRETCH)})")
+    if metric != "solitary":
+        raise ConfigError(f"{where}: 'stretch' = {value!r} is for metric = 'solitary' only (the {metric!r} "
+                          "metric does not use it): remove it")
     return float(value[0]), float(value[1])
 
 
@@ -204,9 +216,13 @@ def _check_tables(where: str, axes: dict, common: dict) -> None:
 
 
 def _error_column(where: str, metric: str, error: str) -> str:
-    columns = METRICS[metric]
+    """The Pareto error column: one of ERRORS[metric], where a smaller |value| is better (the front minimises
+    it, so a column where higher is better would mark the worst points)."""
+    columns = ERRORS[metric]
     if error and error not in columns:
-        raise ConfigError(f"{where}: 'error' = {error!r} is not allowed for metric {metric!r} "
+        why = (": a column where a higher value is not worse, and the Pareto front minimises |error|"
+               if error in METRICS[metric] else "")
+        raise ConfigError(f"{where}: 'error' = {error!r} is not allowed for metric {metric!r}{why} "
                           f"(choose from {', '.join(map(repr, columns))})")
     return error or columns[0]
 
