@@ -688,3 +688,11 @@ def test_an_error_of_exactly_zero_is_on_the_pareto_front_and_plot(tmp_path):
     assert study.write_outputs(spec, rows)["front"] == [1]
     assert report._drawn(report._pareto_inputs(spec, rows))[1] is None
     assert (spec.out / "pareto.png").stat().st_size > 5000
+
+
+def test_the_spec_says_its_timeout_is_soft_by_the_runs_set_up():
+    """The SIGTERM of timeout_s is acted on at the end of the step in progress, the first compiling the kernels:
+    6 s on one CPU rank with a cold kernel cache ended at 22.9 s. The spec's docs say so."""
+    doc = study.__doc__
+    assert "``timeout_s`` is soft" in doc and "soft: a run in its loop" in study.spec.SPEC_KEYS["timeout_s"].doc
+    assert "`timeout_s` is soft" in (ROOT / "docs" / "tradeoffs.md").read_text()

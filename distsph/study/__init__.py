@@ -10,7 +10,7 @@ A study spec is TOML data (nothing in it is executed)::
     mode = "grid"                        # grid: every combination; axis: one axis at a time
     cost = "wall_time"                   # Pareto abscissa: particle_steps | wall_time
     error = "p_err_max"                  # Pareto ordinate: a column of the metric
-    timeout_s = 0                        # kill a run after this wall time [s]; 0: no limit
+    timeout_s = 0                        # SIGTERM a run after this wall time [s] (soft, below); 0: none
     stretch = [9.0, 4.0]                 # solitary metric: speeds from FAR to NEAR m before x = L
                                          # (absent: the paper's 9 4, or 0.9 L 0.4 L where L < 9 m)
 
@@ -47,6 +47,15 @@ Failed points (non-zero exit; 3 = a fault of the run: a particle non-finite or t
 the step collapsed; or exit 0 before ``time.end``, by ``time.max_steps``) are recorded, not run
 again unless ``retry_failed``, and never abort the study. A run stopped by its ``time.wall_limit``
 with a checkpoint gets no record, as a signalled one: the next study continues it.
+
+``timeout_s`` is soft: the study sends SIGTERM to the point's process group,
+which a run still setting up obeys at once (exit 143, no checkpoint), but a
+run whose loop has begun obeys only at the end of its step in progress (every
+rank agreeing within 10 steps), and then checkpoints; the first step compiles
+the kernels on a cold cache, so a point outlives its limit by that (6 s on one
+CPU rank ended at 22.9 s: docs/tradeoffs.md). It is recorded "timed out";
+``--retry-failed`` continues it from that checkpoint. The study does not SIGKILL
+it, which could cut the checkpoint short.
 
 Outputs: ``OUT/study.csv``, ``OUT/study.md`` (the Markdown table),
 ``OUT/pareto.png`` (error against cost, log axes, Pareto front marked and

@@ -37,7 +37,8 @@ def launch(cmd: list[str], log_path: Path, timeout_s: float = 0.0, env: dict | N
     ``ru_maxrss``: on Linux a child's ru_maxrss starts at the parent's
     resident set at fork (measured: a child running ``pass`` from a 500 MB
     parent reported 529 MB), so it would charge this process's memory to every
-    point. ``timeout_s`` > 0 ends the child's process group after that many seconds.
+    point. ``timeout_s`` > 0 sends SIGTERM to the child's process group after that many seconds: soft, as a
+    run in its loop ends after its step in progress (the first compiles the kernels) and its checkpoint.
 
     The child runs in its own session, so that a timeout can end it and its
     descendants together (under mpiexec, MPICH's hydra starts each rank in a

@@ -48,7 +48,8 @@ SPEC_KEYS = {
     "cost": Key("particle_steps", str, "Pareto abscissa", choices=("particle_steps", "wall_time")),
     "error": Key("", str, "Pareto ordinate: a metric column where smaller |value| is better (ERRORS; default: "
                  "the metric's first)"),
-    "timeout_s": Key(0.0, float, "kill a run after this wall time [s]; 0: no limit", 0.0, 1e7),
+    "timeout_s": Key(0.0, float, "SIGTERM a run after this wall time [s]; soft: a run in its loop ends after its "
+                     "step in progress (the first compiles the kernels) and checkpoints; 0: no limit", 0.0, 1e7),
     "stretch": Key([], list, "solitary metric only: where the speeds are measured, [FAR, NEAR] metres from the "
                    "right-hand end x = L (distsph analyze --stretch; [] or absent: the paper's 9 to 4 m, or its "
                    "proportions of a tank shorter than 9 m)"),
