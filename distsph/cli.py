@@ -110,7 +110,7 @@ def _parser() -> argparse.ArgumentParser:
                           "default: 0.25 m, or 7.5 m/s times the sample interval where that is more)")
     ana.add_argument("--stretch", type=float, nargs=2, metavar=("FAR", "NEAR"),
                      help="measure speeds from FAR to NEAR metres from the right-hand end (default: the paper's 9 4, "
-                     "or its proportions 0.9 L and 0.4 L of a tank shorter than 9 m)")
+                     "or its proportions 0.9 L and 0.4 L in a tank shorter than the paper's 10 m channel)")
     ana.add_argument("--t-fit", type=float, default=6.6, metavar="S",
                      help="time of the KdV shape fit (Fig. 7) [s] (default: the paper's 6.6)")
     ana.set_defaults(func=cmd_analyze)

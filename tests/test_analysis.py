@@ -678,7 +678,7 @@ def test_the_analysis_stretch_is_chosen_and_checked(tmp_path):
             report.measure_run(run, stretch=bad)
     short = synthetic.soliton_record(amplitude=0.045, length=5.0, x_start=4.5, duration=3.0)
     _write_run(tmp_path / "short", short, meta=False)  # a 5 m tank: the paper's 9 m stretch does not fit
-    with pytest.raises(ConfigError, match=r"L = 5 m.*scale to --stretch 4.5 2\)"):
+    with pytest.raises(ConfigError, match=r"L = 5 m.*shorter tank: --stretch 4.5 2\)"):
         report.analyze_runs([tmp_path / "run", tmp_path / "short"], tmp_path / "both", stretch=wave.PAPER_STRETCH)
     assert not (tmp_path / "both").exists()  # the first run's figures are not written before the refusal
 
@@ -696,9 +696,27 @@ def test_a_tank_shorter_than_the_papers_stretch_is_measured_in_its_proportions(t
     assert long["x_range_m"] == pytest.approx([L - 9.0, L - 4.0])
     assert short["x_range_m"] == pytest.approx([0.5, 3.0]) and short["n_speeds"] >= 2
     assert short["sigma_II"] < 5e-3  # a c2 record: measured as the long one is
-    assert caplog.text.count("the paper's stretch (9 to 4 m from x = L) is longer than the 5 m tank: measuring "
-                             "its proportions, 4.5 to 2 m") == 1
+    assert caplog.text.count("the 5 m tank is shorter than the paper's 10 m channel: measuring its stretch (9 "
+                             "to 4 m from x = L) in proportion, 4.5 to 2 m") == 1
     assert cli.main(["analyze", str(tmp_path / "short"), "--out", str(tmp_path / "cli")]) == 0
+
+
+def test_the_default_stretch_is_the_papers_from_a_10_m_tank_and_its_proportions_below():
+    """The paper's 9 to 4 m were kept in any tank at least 9 m long, so in a 9.13 m tank the stretch ended
+    0.13 m from the wall x = 0 and its last speed was the crest's run-up (sigma_II 0.0178 against the 10.13 m
+    tank's 0.0017); now 0.9 L to 0.4 L below 10 m, which meets the paper's there. The gauge plot and the
+    --stretch refusal's suggestion follow it (a 20 m tank's refusal suggested 18 8, its default is 9 4)."""
+    from distsph.analysis import figures
+
+    assert wave.default_stretch(9.13) == pytest.approx((8.217, 3.652))
+    assert wave.default_stretch(9.0) == pytest.approx((8.1, 3.6))
+    assert wave.default_stretch(10.0 - 1e-9) == pytest.approx((9.0, 4.0)) == wave.default_stretch(10.0)
+    assert wave.default_stretch(10.13) == wave.default_stretch(20.13) == (9.0, 4.0)
+    assert wave.default_stretch(2.0) == pytest.approx((1.8, 0.8))
+    assert figures.gauge_from_right(9.13) == pytest.approx(3.652)
+    assert report._x_range(9.13, None) == pytest.approx((0.913, 5.478))
+    with pytest.raises(ConfigError, match=r"L = 20.13 m.*: --stretch 9 4\)"):
+        report._x_range(20.13, (21.0, 4.0))
 
 
 def test_a_run_records_the_column_its_lattice_fills():

@@ -302,7 +302,7 @@ def test_the_solitary_metric_measures_in_the_specs_stretch(tmp_path, monkeypatch
     tank.write_text(f'case = "{ROOT / "cases" / "still_water.toml"}"\nmetric = "solitary"\nout = "{tmp_path / "never"}"\n'
                     'stretch = [9.0, 4.0]\n[axes]\n"time.cfl" = [0.2]\n[set]\n"output.sample_interval" = 0.01\n')
     with pytest.raises(ConfigError, match=r"point_0: 'stretch' = \[9, 4\] reaches past the tank's left wall "
-                       r"\(L = 0.4 m\).*scale to stretch = \[0.36, 0.16\]"):
+                       r"\(L = 0.4 m\).*shorter tank: stretch = \[0.36, 0.16\]"):
         study.load_spec(tank)
     assert not (tmp_path / "never").exists()
     tank.write_text(tank.read_text().replace("stretch = [9.0, 4.0]\n", ""))  # none asked: the tank's proportions

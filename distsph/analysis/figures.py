@@ -29,7 +29,7 @@ DPI = 100
 
 def gauge_from_right(length: float) -> float:
     """Where the gauge plot sits [m from x = L]: 4 m (the paper's Fig. 8, the stretch's near end), or in a
-    tank shorter than the paper's stretch (9 m) that end of its scaled stretch, 0.4 L (wave.default_stretch),
+    tank shorter than the paper's 10 m channel that end of its scaled stretch, 0.4 L (wave.default_stretch),
     so the plot stays where the speeds are measured. At L - 4 m a 2 m tank's plot was clamped to the cell at
     the far wall; in a 7 m tank (cases/soliton_2d.toml) it moved from x = 3 m to 4.2 m, the stretch's end."""
     return wave.default_stretch(length)[1]

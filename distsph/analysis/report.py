@@ -5,7 +5,7 @@ analysis (SCHEME.md, "Wave analysis"; Toth 2017 sec. 7): Fig. 4 (c/c0
 against A/H with the c1 and c2 curves, and the exact Euler law they
 truncate), Fig. 5 (sigma_II against delta),
 Fig. 6 (space-time surface), Fig. 7 (shape against KdV at t = 6.6 s), a gauge
-record at x = L - 4 m (0.4 L from x = L in a tank shorter than the paper's stretch), a JSON summary per run and ``report.md``. Units SI.
+record at x = L - 4 m (0.4 L from x = L in a tank shorter than the paper's 10 m channel), a JSON summary per run and ``report.md``. Units SI.
 The case's own gauges (``output.gauges``) are drawn together and tabulated
 (highest and lowest elevation, and when: ``gauges`` of the summary).
 Beyond the paper, each summary also measures the speeds against the
@@ -142,7 +142,7 @@ def measure_run(run: dict, *, window: int = 20, resample: str = "filter", t_fit:
     cut sigma_II by 2 to 4 times on the H100 runs of docs/results/ against the
     paper's highest-cell track (``refine="none", follow=None``). ``stretch``
     (far, near) [m from the right-hand end]: where speeds are measured (None: the paper's 9 to 4 m, or
-    its proportions of a tank shorter than 9 m).
+    its proportions of a tank shorter than its 10 m channel, wave.default_stretch).
     """
     p = run_parameters(run)
     _check_column_side(run["name"], p["column_x"], p["length"])
@@ -221,19 +221,22 @@ def _check_summary_side(s: dict, t, x_p) -> None:
 
 def _x_range(length: float, stretch) -> tuple[float, float]:
     """The stretch (far, near) [m from x = L] as an x interval [m], checked against the tank; None: the
-    paper's where the tank holds it, else its proportions (wave.default_stretch), said in the log."""
+    paper's in a tank at least its 10 m channel's length, else its proportions (wave.default_stretch), said
+    in the log."""
     if stretch is None:
         stretch = wave.default_stretch(length)
         if stretch != wave.PAPER_STRETCH:
-            log.info("the paper's stretch (%g to %g m from x = L) is longer than the %g m tank: measuring its "
-                     "proportions, %.4g to %.4g m (--stretch sets another)", *wave.PAPER_STRETCH, length, *stretch)
+            log.info("the %g m tank is shorter than the paper's %g m channel: measuring its stretch (%g to %g m "
+                     "from x = L) in proportion, %.4g to %.4g m (--stretch sets another)", length,
+                     wave.PAPER_CHANNEL, *wave.PAPER_STRETCH, *stretch)
     far, near = (float(v) for v in stretch)
     if not 0.0 <= near < far <= length:
         from ..schema import ConfigError
 
         raise ConfigError(f"--stretch {far:g} {near:g} (FAR NEAR, metres from the right-hand end): need "
-                          f"0 <= NEAR < FAR <= L = {length:g} m, this run's tank length (the paper's 9 and 4 m "
-                          "of its 10 m channel scale to --stretch {:.3g} {:.3g})".format(*wave.scaled_stretch(length)))
+                          f"0 <= NEAR < FAR <= L = {length:g} m, this run's tank length (this tank's default, "
+                          "the paper's 9 and 4 m of its 10 m channel or their proportions in a shorter tank: "
+                          "--stretch {:.4g} {:.4g})".format(*wave.default_stretch(length)))
     return (length - far, length - near)
 
 

@@ -26,15 +26,23 @@ PAPER_STRETCH = (9.0, 4.0)
 """The paper's analysis stretch (FAR, NEAR): 9 m to 4 m measured from the right-hand end x = L [m]."""
 
 
+PAPER_CHANNEL = 10.0
+"""The length of the paper's channel [m] that its stretch is measured in (the ambient water of its 10.13 m tank)."""
+
+
 def scaled_stretch(length: float) -> tuple[float, float]:
     """The paper's stretch in proportion to a tank of length ``length`` [m] (its channel is 10 m long)."""
-    return PAPER_STRETCH[0] / 10.0 * length, PAPER_STRETCH[1] / 10.0 * length
+    return (PAPER_STRETCH[0] / PAPER_CHANNEL * length, PAPER_STRETCH[1] / PAPER_CHANNEL * length)
 
 
 def default_stretch(length: float) -> tuple[float, float]:
-    """Where speeds are measured when none is asked [m from x = L]: the paper's 9 to 4 m where the tank
-    holds them, else their proportions of this tank (the default case's 2 m tank: 1.8 to 0.8 m)."""
-    return PAPER_STRETCH if PAPER_STRETCH[0] <= length else scaled_stretch(length)
+    """Where speeds are measured when none is asked [m from x = L]: the paper's 9 to 4 m in a tank at least
+    as long as its 10 m channel, else their proportions 0.9 L to 0.4 L (the default case's 2 m tank: 1.8 to
+    0.8 m). The two meet at L = 10 m, so the default is continuous; the paper's 9 m in a tank under 10 m put
+    the stretch's far end within a wave's length of the wall x = 0 (at 9.13 m, 0.13 m from it: the last
+    speed was the crest's run-up on the wall, +4.2 % from c2, and sigma_II 11 times the 10.13 m tank's)."""
+    return PAPER_STRETCH if length >= PAPER_CHANNEL else scaled_stretch(length)
+
 
 GRAVITY = 9.81
 """Default gravitational acceleration g [m/s^2] (SCHEME.md, dam-break channel)."""

@@ -12,7 +12,7 @@ A study spec is TOML data (nothing in it is executed)::
     error = "p_err_max"                  # Pareto ordinate: a column of the metric
     timeout_s = 0                        # SIGTERM a run after this wall time [s] (soft, below); 0: none
     stretch = [9.0, 4.0]                 # solitary metric: speeds from FAR to NEAR m before x = L
-                                         # (absent: the paper's 9 4, or 0.9 L 0.4 L where L < 9 m)
+                                         # (absent: the paper's 9 4, or 0.9 L 0.4 L where L < 10 m)
 
     [axes]                               # case key -> list of values (TOML values)
     "physics.density_diffusion" = ["renormalized", "molteni", "off"]
@@ -94,7 +94,7 @@ track that jumped, kept in sigma_II and named in the row's message with the anal
 ``mean_A_over_H`` from ``analysis.report``'s ``load_run``, ``measure_run`` and ``summarize``
 (the functions behind ``analyze_runs``, without its figures), the speeds
 measured in ``stretch`` = [FAR, NEAR] metres from the right-hand end (by
-default the paper's [9, 4], or its proportions of a tank shorter than 9 m,
+default the paper's [9, 4], or its proportions of a tank shorter than 10 m,
 as ``distsph analyze`` measures; a 20 m channel's waves form before
 [14, 9]): a stretch given that reaches past a point's tank stops the study
 before anything runs.

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..analysis.wave import PAPER_STRETCH, scaled_stretch
+from ..analysis.wave import PAPER_STRETCH, default_stretch
 from ..config import ConfigError, load_case
 from ..decomp.balance import rank_count_problem
 from ..schema import Key, check_value, toml_value
@@ -52,7 +52,7 @@ SPEC_KEYS = {
                      "step in progress (the first compiles the kernels) and checkpoints; 0: no limit", 0.0, 1e7),
     "stretch": Key([], list, "solitary metric only: where the speeds are measured, [FAR, NEAR] metres from the "
                    "right-hand end x = L (distsph analyze --stretch; [] or absent: the paper's 9 to 4 m, or its "
-                   "proportions of a tank shorter than 9 m)"),
+                   "proportions 0.9 L to 0.4 L in a tank shorter than its 10 m channel)"),
 }
 TABLE_KEYS = ("axes", "set")
 COST_COLUMNS = {"particle_steps": "particle_steps", "wall_time": "run_wall_s"}
@@ -305,8 +305,9 @@ def _check_outputs(spec: StudySpec, point: Point, cfg) -> None:
     length = cfg.domain.length
     if spec.metric == "solitary" and spec.stretch is not None and spec.stretch[0] > length:
         raise ConfigError(f"{where}: 'stretch' = [{spec.stretch[0]:g}, {spec.stretch[1]:g}] reaches past the "
-                          f"tank's left wall (L = {length:g} m): FAR must be <= L (the paper's 9 and 4 m of its "
-                          "10 m channel scale to stretch = [{:.3g}, {:.3g}])".format(*scaled_stretch(length)))
+                          f"tank's left wall (L = {length:g} m): FAR must be <= L (this tank's default, the paper's 9 and "
+                          "4 m of its 10 m channel or their proportions in a shorter tank: stretch = [{:.4g}, "
+                          "{:.4g}])".format(*default_stretch(length)))
 
 
 def _check_still_water(where: str, case: Path, cfg) -> None:
