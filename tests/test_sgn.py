@@ -70,6 +70,32 @@ def test_the_reference_run_is_read_by_the_analysis(tmp_path, capsys):
            "reference CASE" in said and "distsph run" not in said
 
 
+def test_a_reference_records_the_level_it_starts_from_and_analyze_flags_one_that_does_not(tmp_path, caplog):
+    """A case over 0.15 m of water that left physics.depth at 0.103 m: the reference recorded 0.103 m as its
+    depth_filled, and analyze measured c0 and A/H on it without a word (its still level check needs a dx,
+    which an SGN record has not). Now it records the lowest block's top, and a record whose still level is
+    not its depth (a reference written before) is said in the log and the summary's message."""
+    import h5py
+
+    cfg = tank(domain={"length": 3.13, "height": 0.4, "n_y": 1}, physics={"depth": H},
+               fluid=[{"x": [0.0, 3.0], "z": [0.0, 0.15]}, {"x": [3.0, 3.13], "z": [0.0, 0.25]}],
+               time={"end": 0.2}, output={"interval": 0.0, "sample_interval": 0.033, "gauges": []})
+    write_reference(cfg, tmp_path / "sgn", cell=0.01, progress=lambda s: None)
+    run = report.load_run(tmp_path / "sgn")
+    assert run["surface_attrs"]["depth_filled"] == 0.15 and run["surface_attrs"]["depth_nominal"] == H
+    s = report.summarize(run, report.measure_run(run, stretch=(2.5, 1.0)))
+    assert s["depth_used_m"] == 0.15 and s["still_level_m"] == pytest.approx(0.15, abs=1e-9)
+    assert "still level" not in s["message"]
+    with h5py.File(tmp_path / "sgn" / "run.h5", "r+") as f:  # as the reference wrote it before
+        f["surface"].attrs["depth_filled"] = H
+    (s,) = report.analyze_runs([tmp_path / "sgn"], tmp_path / "out", stretch=(2.5, 1.0))
+    said = "the still level 0.15000 m is +47.0 mm from the depth 0.10300 m (depth_filled), more than 0.21 mm"
+    assert said in s["message"] and said in caplog.text and "make it again with distsph reference" in s["message"]
+    again, _ = report.remeasure_summary(report.load_summary(tmp_path / "out" / "summary_sgn.json"), window=20,
+                                        resample="filter", stretch=(2.5, 1.0))
+    assert said in again["message"]  # re-measured from its summary, it says it again
+
+
 def test_dry_cells_are_refused():
     with pytest.raises(ValueError, match=r"x in \[1, 2\] m; .*whole bottom"):
         sgn.dam_break([(0.0, 1.0, H)], 2.0, 0.01, 0.1, 0.05)

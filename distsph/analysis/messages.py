@@ -72,6 +72,27 @@ def short_record(t_last, end, t_s: float, x_p, window: int, lo: float) -> str:
     return f"the record ends at t = {t_last:.3f} s, before time.end = {end:g} s; {tail}"
 
 
+LEVEL_TOLERANCE = 2e-3
+"""How far [fraction of the depth] the still level of a record without particles (an SGN reference) may lie
+from its depth: its first sample is its initial still water, exact to 1e-9 m, so more is another depth; 0.2 %
+of H moves c0 by 0.1 %, under the 0.17 % sigma_II of the paper's case's SGN reference."""
+
+
+def level_words(level: float, depth: float, dx, source: str) -> str:
+    """'' unless the still level [m] measured on the first sample is not where the ``depth`` [m] that c0 and
+    A/H use puts it: an SPH run's (``dx`` [m], its particle spacing: the sampled surface is the top particle
+    plus dx) at depth + dx/2 within dx/2, a record without particles (``dx`` None: an SGN reference) at the
+    depth within LEVEL_TOLERANCE of it. ``source``: where the depth came from (the summary's depth_source)."""
+    expected, tol = (depth + 0.5 * dx, 0.5 * dx) if dx else (depth, LEVEL_TOLERANCE * depth)
+    if abs(level - expected) <= tol:
+        return ""
+    where, hint = ((f"depth + dx/2 = {expected:.5f} m (the depth {depth:.5f} m, {source})", "") if dx else
+                   (f"the depth {depth:.5f} m ({source})", "; an SGN reference written before 2026-12-26 "
+                    "recorded physics.depth as its depth: make it again with distsph reference"))
+    return (f"the still level {level:.5f} m is {1e3 * (level - expected):+.1f} mm from {where}, more than "
+            f"{1e3 * tol:.2g} mm: c0, A/H and the theory's speeds rest on a depth that is not this water's{hint}")
+
+
 def time_end(run: dict):
     """The run's ``time.end`` [s] as its config says it, None where the record has none."""
     end = config_value(run["config"], "time", "end")

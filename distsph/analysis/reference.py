@@ -7,7 +7,8 @@ time and sample interval, and writes ``RUN_DIR/run.h5`` with the groups that
 ``distsph analyze`` reads (docs/run_layout.md): ``/surface`` (the depth on the
 SGN cells every ``output.sample_interval``; the attribute ``delta`` is the
 cell width, ``dx`` is absent, since there are no particles and so no dx
-shift, and ``depth_filled`` is the ambient depth ``physics.depth``),
+shift, and ``depth_filled`` is the ambient depth, the lowest block's top:
+:func:`ambient_level`),
 ``/gauges`` (the depth at the case's gauges) and ``/meta`` (the case's TOML,
 the wall time, ``devices = "numpy (SGN)"``, ``model = "SGN"``, which the
 summaries carry and Fig. 5 leaves out). The still level is then the
@@ -33,6 +34,17 @@ from . import sgn
 def fluid_blocks(cfg) -> list[tuple[float, float, float]]:
     """[(x0, x1, top)] [m] of the case's [[fluid]] blocks (top: ``level`` when given)."""
     return [(b.x[0], b.x[1], b.as_dict().get("level") or b.z[1]) for b in cfg.fluid]
+
+
+def ambient_level(cfg) -> float:
+    """The still level [m] the SGN starts from away from the column: the lowest block's top (the SPH run
+    records the lowest filled level alike, driver.py); ``physics.depth`` where the case has no block.
+
+    ``physics.depth`` only sets an SPH run's sound speed: recorded as the depth, a case that left it at the
+    base's 0.103 m over 0.15 m of water was measured with c0 = sqrt(g 0.103) and A/H 0.26 for 0.17.
+    """
+    tops = [top for _, _, top in fluid_blocks(cfg)]
+    return float(min(tops)) if tops else float(cfg.physics.depth)
 
 
 def solitons(cfg) -> list[tuple[float, float, float]]:
@@ -110,7 +122,7 @@ def write_reference(cfg, out: Path, *, cell: float = 0.005, smooth: float | None
     with h5py.File(path, "w") as f:
         s = f.create_group("surface")
         s["x"], s["time"], s["height"] = x, times, height
-        attrs = {"delta": float(x[1] - x[0]), "depth_filled": cfg.physics.depth,
+        attrs = {"delta": float(x[1] - x[0]), "depth_filled": ambient_level(cfg),
                  "depth_nominal": cfg.physics.depth, "length": cfg.domain.length,
                  "sample_interval": cfg.output.sample_interval}
         s.attrs.update(attrs)

@@ -36,8 +36,8 @@ from . import wave
 from .record import load_run, run_parameters
 from .figures import run_figures, study_figures
 from .markdown import report_markdown
-from .messages import (end_in, fast_count, fast_words, no_speed, reversed_words, short_record, speed_message,
-                       time_end)
+from .messages import (end_in, fast_count, fast_words, level_words, no_speed, reversed_words, short_record,
+                       speed_message, time_end)
 from .settling import pair_with_sgn
 
 log = logging.getLogger(__name__)
@@ -155,9 +155,7 @@ def measure_run(run: dict, *, window: int = 20, resample: str = "filter", t_fit:
                           f"tank L = {p['length']:g} m, column {p['column_width']:g} m wide)") from None
     if p["depth"] is None:
         p["depth"], p["depth_source"] = level - 0.5 * (p["dx"] or 0.0), "still level - dx/2"
-    elif p["dx"] and abs(level - p["depth"] - 0.5 * p["dx"]) > 0.5 * p["dx"]:
-        log.warning("%s: still level %.5f m is not about dx/2 above the depth %.5f m",
-                    run["name"], level, p["depth"])
+    notes = [level_words(level, p["depth"], p["dx"], p["depth_source"])]  # said in the message too
     eta = run["height"] - level
     g = run["gauges"]
     gauge_eta = g["height"] - level if g is not None and g["x"].size else None  # (nt, ng) [m]
@@ -167,8 +165,9 @@ def measure_run(run: dict, *, window: int = 20, resample: str = "filter", t_fit:
     speeds = wave.wave_speed(run["time"], x_p, A, t_s=p["t_s"], window=window, resample=resample,
                              x_range=x_range)
     c0 = wave.c0(p["g"], p["depth"])
-    if fast := fast_words(speeds, c0):
-        log.warning("%s: %s", run.get("name", "run"), fast)
+    for note in [fast_words(speeds, c0)] + notes:
+        if note:
+            log.warning("%s: %s", run.get("name", "run"), note)
     shape = wave.shape_fit(run["time"], run["x"], eta, p["depth"], t_fit=t_fit, refine=refine)
     if abs(shape.t - t_fit) > p["t_s"]:  # outside the record: the nearest sample is its first or last
         log.warning("%s: --t-fit %g s lies outside the record (t = %g to %g s): the shape is fitted at "
@@ -177,7 +176,7 @@ def measure_run(run: dict, *, window: int = 20, resample: str = "filter", t_fit:
     trough = wave.trailing_depression(run["x"], eta[j], shape.x_p, shape.A)
     return {"params": p, "level": level, "eta": eta, "gauge_eta": gauge_eta, "x_p": x_p, "A": A, "t": run["time"],
             "speeds": speeds, "x_range": x_range, "window": window, "shape": shape, "depression": trough,
-            "c0": c0, "peak": {"refine": str(refine), "follow_m": follow}}
+            "c0": c0, "peak": {"refine": str(refine), "follow_m": follow}, "notes": [n for n in notes if n]}
 
 
 def _check_column_side(name: str, span, length: float) -> None:
@@ -252,7 +251,7 @@ def summarize(run: dict, m: dict) -> dict:
            "trailing_depression": None if m["depression"] is None else m["depression"]._asdict(),
            "t_end_s": float(run["time"][-1]) if run["time"].size else None, "time_end_s": time_end(run),
            "track": {"t_s": m["t"].tolist(), "x_p_m": m["x_p"].tolist(), "A_m": m["A"].tolist()},
-           "peak_tracking": m["peak"], "message": speed_message(run, m),
+           "peak_tracking": m["peak"], "message": "; ".join(v for v in [speed_message(run, m), *m.get("notes", [])] if v),
            "model": model, "scheme": scheme_of(run["config"]), "gauges": _gauge_rows(run, m)}
     out.update({k: p[k] for k in ("delta", "dx", "length", "t_s", "depth_nominal", "depth_filled",
                                   "column_height", "column_filled", "column_width_filled")})
@@ -348,7 +347,8 @@ def remeasure_summary(s: dict, *, window: int, resample: str, stretch) -> tuple[
                          window, x_range[0])
     none = "" if sp.t.size else no_speed({"time": t}, {"x_p": x_p, "A": A, "x_range": x_range, "window": window,
                                                        "params": {"t_s": s["t_s"]}, "speeds": sp})
-    message = "; ".join(v for v in (none, reversed_words(sp), fast_words(sp, s["c0_m_s"]), short) if v)
+    level = level_words(s["still_level_m"], s["depth_used_m"], s.get("dx"), s["depth_source"])
+    message = "; ".join(v for v in (none, reversed_words(sp), fast_words(sp, s["c0_m_s"]), short, level) if v)
     out = dict(s, **_clean(_speed_fields(sp, s["depth_used_m"], s["c0_m_s"], s.get("model"))), window_samples=window,
                x_range_m=list(x_range), message=message)
     return out, _summary_view(s, sp, t, A, window)
