@@ -111,8 +111,9 @@ def _parser() -> argparse.ArgumentParser:
     ana.add_argument("--stretch", type=float, nargs=2, metavar=("FAR", "NEAR"),
                      help="measure speeds from FAR to NEAR metres from the right-hand end (default: the paper's 9 4, "
                      "or its proportions 0.9 L and 0.4 L in a tank shorter than the paper's 10 m channel)")
-    ana.add_argument("--t-fit", type=float, default=6.6, metavar="S",
-                     help="time of the KdV shape fit (Fig. 7) [s] (default: the paper's 6.6)")
+    ana.add_argument("--t-fit", type=float, default=None, metavar="S",
+                     help="time of the KdV shape fit (Fig. 7) [s] (default: the paper's 6.6, or 6.6 L/10 in a tank "
+                     "shorter than its 10 m channel, as the stretch is scaled)")
     ana.set_defaults(func=cmd_analyze)
     ref = sub.add_parser("reference", help="the Serre-Green-Naghdi dam break of a case, as a run directory")
     ref.add_argument("case")
@@ -288,7 +289,8 @@ def info_lines(cfg) -> list[str]:
 def cmd_analyze(args) -> int:
     from .analysis.report import analyze_runs, figure_text
 
-    for option, value in (("--t-fit", args.t_fit), ("--follow", 0.0 if args.follow is None else args.follow)):
+    for option, value in (("--t-fit", 0.0 if args.t_fit is None else args.t_fit),
+                          ("--follow", 0.0 if args.follow is None else args.follow)):
         if not (math.isfinite(value) and value >= 0):
             raise ConfigError(f"analyze {option} {value!r}: must be a finite value >= 0 "
                               f"({'a time [s]' if option == '--t-fit' else 'metres; 0 is the global maximum'})")

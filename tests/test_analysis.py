@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from distsph.analysis import acceptance, figures, messages, report, settling, synthetic, wave
+from distsph.analysis import acceptance, figures, markdown, messages, report, settling, synthetic, wave
 from distsph.schema import ConfigError
 
 H, L, DELTA, DX, T_S, G = 0.103, 10.13, 0.005, 0.0019555, 0.033, 9.81
@@ -719,6 +719,35 @@ def test_the_default_stretch_is_the_papers_from_a_10_m_tank_and_its_proportions_
         report._x_range(20.13, (21.0, 4.0))
 
 
+def test_a_shape_fit_at_a_wall_or_on_too_few_cells_is_not_fitted_and_a_moved_fit_is_said(tmp_path):
+    """The 3 m tank's fit at 6.6 s fell on its last sample, the crest in the first cell at the wall x = 0:
+    one front cell, its front region outside the tank, reported as 'shape RMS 0.1 % of A' and the moved time
+    only in the log. Now such a fit is not fitted with its reason (summary and report), a moved fit time is
+    in the message, and the default fit time is scaled as the stretch is (6.6 s L / 10 below 10 m)."""
+    assert wave.default_t_fit(10.13) == wave.default_t_fit(20.0) == 6.6
+    assert wave.default_t_fit(3.0) == pytest.approx(1.98)
+    rec = synthetic.soliton_record(amplitude=0.045, length=5.0, x_start=4.5, duration=4.0)
+    eta = rec["height"] - rec["level"]
+    t_wall = float(rec["time"][np.argmin(np.abs(rec["true"]["x_p"] - 0.05))])  # the crest 5 cm from x = 0
+    wall = wave.shape_fit(rec["time"], rec["x"], eta, H, t_fit=t_wall, length=5.0)
+    assert "reaches past the tank [0, 5] m" in wall.reason and np.isnan(wall.rms_over_A)
+    coarse = synthetic.soliton_record(amplitude=0.045, delta=0.1, duration=3.0)  # 0.16 m front: 1 or 2 cells
+    few = wave.shape_fit(coarse["time"], coarse["x"], coarse["height"] - coarse["level"], H, t_fit=2.0)
+    assert few.n_cells < wave.MIN_FRONT_CELLS and "fewer than 3" in few.reason and np.isnan(few.rms)
+    fine = wave.shape_fit(rec["time"], rec["x"], eta, H, t_fit=2.0, length=5.0)
+    assert fine.reason == "" and fine.n_cells > 20 and fine.rms_over_A < 0.01
+    _write_run(tmp_path / "short", rec, meta=False)
+    run = report.load_run(tmp_path / "short")
+    s = report.summarize(run, report.measure_run(run))
+    assert s["shape_fit"]["t"] == pytest.approx(3.3, abs=T_S) and "shape" not in s["message"]
+    s = report.summarize(run, report.measure_run(run, t_fit=t_wall))
+    assert s["shape_fit"]["rms_over_A"] is None and "no KdV shape fit at t = " in s["message"]
+    assert "not fitted (the front region" in "\n".join(markdown._shape_lines([s]))
+    s = report.summarize(run, report.measure_run(run, t_fit=20.0))
+    assert ("the shape is fitted at t = 3.993 s, the record's last sample: the fit time 20 s lies outside the "
+            "record (t = 0.000 to 3.993 s") in s["message"]
+
+
 def test_a_run_records_the_column_its_lattice_fills():
     """The analysis takes H' and the column's width as the run's lattice fills them (what pairs it
     with its SGN reference, settling.py): at dx 7.93 mm the long channel's 0.17 m by 0.13 m column
@@ -813,8 +842,9 @@ def test_analyze_prints_why_a_run_has_no_speed_and_where_the_report_is(tmp_path,
     out = capsys.readouterr().out
     assert "ref: sigma_II = n/a, rms vs c1 = n/a, speeds = 0\n  no wave speed: 16 samples, fewer than" in out
     assert f"report: {tmp_path / 'a' / 'report.md'}" in caplog.text and (tmp_path / "a" / "report.md").is_file()
-    assert "--t-fit 6.6 s lies outside the record (t = 0 to 0.495 s): the shape is fitted at t = 0.495 s" \
-        in caplog.text  # the default t-fit, beyond a 0.5 s record
+    moved = ("the shape is fitted at t = 0.495 s, the record's last sample: the fit time 1.322 s lies outside the "
+             "record (t = 0.000 to 0.495 s")  # the default fit time, 6.6 s L / 10, beyond a 0.5 s record
+    assert moved in caplog.text and moved in out
     for option, value in (("--t-fit", "-1"), ("--follow", "-2"), ("--t-fit", "nan")):
         assert cli.main(["analyze", str(tmp_path / "ref"), "--stretch", "1.5", "0.3", option, value]) == 2
         assert f"analyze {option} " in capsys.readouterr().err

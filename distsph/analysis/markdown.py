@@ -68,9 +68,10 @@ def _shape_lines(summaries: list) -> list:
              "first stretch of eta < 0 behind the crest deeper than 5 % of A, wave.trailing_depression):", ""]
     for s in summaries:
         fit, trough = s["shape_fit"], s.get("trailing_depression", "unknown")
+        rms = (f"not fitted ({fit['reason']})" if fit.get("reason") else
+               f"shape RMS {_fmt(_times(fit['rms_over_A'], 100), '.1f')} % of A over {fit.get('n_cells', '?')} cells")
         words = (f"at t = {_fmt(fit['t'], '.2f')} s: crest at x = {_fmt(fit['x_p'], '.3f')} m, A = "
-                 f"{_fmt(_times(fit['A'], 1e3), '.1f')} mm, shape RMS {_fmt(_times(fit['rms_over_A'], 100), '.1f')}"
-                 " % of A; ")
+                 f"{_fmt(_times(fit['A'], 1e3), '.1f')} mm, {rms}; ")
         if trough == "unknown":
             words += "trailing depression not in this summary (analysed before it was measured)"
         elif trough is None:

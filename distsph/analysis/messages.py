@@ -93,6 +93,20 @@ def level_words(level: float, depth: float, dx, source: str) -> str:
             f"{1e3 * tol:.2g} mm: c0, A/H and the theory's speeds rest on a depth that is not this water's{hint}")
 
 
+def shape_words(fit: dict, t_s: float, time) -> str:
+    """What the summary says of its shape fit (``fit``: wave.ShapeFit as a dict; a summary's ``shape_fit``):
+    why it was not made, and that its sample is not at the time asked (``t_asked`` [s] outside the record
+    ``time`` [s] sampled every ``t_s`` [s]); '' for a fit made where it was asked (or an older summary's)."""
+    t, asked, out = fit.get("t"), fit.get("t_asked"), []
+    if asked is not None and t is not None and abs(t - asked) > t_s:
+        out.append(f"the shape is fitted at t = {t:.3f} s, the record's {'last' if t < asked else 'first'} "
+                   f"sample: the fit time {asked:.4g} s lies outside the record (t = {time[0]:.3f} to "
+                   f"{time[-1]:.3f} s; --t-fit sets another)")
+    if fit.get("reason"):
+        out.append(f"no KdV shape fit at t = {t:.3f} s: {fit['reason']}")
+    return "; ".join(out)
+
+
 def time_end(run: dict):
     """The run's ``time.end`` [s] as its config says it, None where the record has none."""
     end = config_value(run["config"], "time", "end")

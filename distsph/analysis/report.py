@@ -4,8 +4,9 @@ Reads ``RUN_DIR/run.h5`` (docs/run_layout.md) and reproduces the paper's
 analysis (SCHEME.md, "Wave analysis"; Toth 2017 sec. 7): Fig. 4 (c/c0
 against A/H with the c1 and c2 curves, and the exact Euler law they
 truncate), Fig. 5 (sigma_II against delta),
-Fig. 6 (space-time surface), Fig. 7 (shape against KdV at t = 6.6 s), a gauge
-record at x = L - 4 m (0.4 L from x = L in a tank shorter than the paper's 10 m channel), a JSON summary per run and ``report.md``. Units SI.
+Fig. 6 (space-time surface), Fig. 7 (shape against KdV at t = 6.6 s, 6.6 s L / 10 in a tank under
+10 m), a gauge record at x = L - 4 m (0.4 L from x = L in a tank shorter than the paper's 10 m channel),
+a JSON summary per run and ``report.md``. Units SI.
 The case's own gauges (``output.gauges``) are drawn together and tabulated
 (highest and lowest elevation, and when: ``gauges`` of the summary).
 Beyond the paper, each summary also measures the speeds against the
@@ -36,8 +37,8 @@ from . import wave
 from .record import load_run, run_parameters
 from .figures import run_figures, study_figures
 from .markdown import report_markdown
-from .messages import (end_in, fast_count, fast_words, level_words, no_speed, reversed_words, short_record,
-                       speed_message, time_end)
+from .messages import (end_in, fast_count, fast_words, level_words, no_speed, reversed_words, shape_words,
+                       short_record, speed_message, time_end)
 from .settling import pair_with_sgn
 
 log = logging.getLogger(__name__)
@@ -132,7 +133,7 @@ def follow_distance(follow, t_s: float) -> float | None:
     return max(FOLLOW_M, FOLLOW_SPEED * t_s) if follow == "auto" else follow
 
 
-def measure_run(run: dict, *, window: int = 20, resample: str = "filter", t_fit: float = 6.6,
+def measure_run(run: dict, *, window: int = 20, resample: str = "filter", t_fit: float | None = None,
                 refine: bool | str = PEAK_DEFAULT, follow: float | str | None = FOLLOW_DEFAULT,
                 stretch: tuple[float, float] | None = None) -> dict:
     """Still level, elevation, peak track, speeds and shape fit of one run (SCHEME.md).
@@ -142,20 +143,14 @@ def measure_run(run: dict, *, window: int = 20, resample: str = "filter", t_fit:
     cut sigma_II by 2 to 4 times on the H100 runs of docs/results/ against the
     paper's highest-cell track (``refine="none", follow=None``). ``stretch``
     (far, near) [m from the right-hand end]: where speeds are measured (None: the paper's 9 to 4 m, or
-    its proportions of a tank shorter than its 10 m channel, wave.default_stretch).
+    its proportions of a tank shorter than its 10 m channel, wave.default_stretch). ``t_fit`` [s]: the
+    shape fit's time (None: the paper's 6.6 s, scaled alike, wave.default_t_fit). What the summary's
+    message adds to the speeds' (a still level off the depth, a shape fit moved or not made) is ``notes``.
     """
     p = run_parameters(run)
     _check_column_side(run["name"], p["column_x"], p["length"])
-    try:
-        level = wave.still_level(run["x"], run["height"][0], length=p["length"], column_width=p["column_width"])
-    except ValueError as exc:  # a first sample with no surface away from the walls and the column
-        from ..schema import ConfigError
-
-        raise ConfigError(f"analyze {run['name']}: no still level to measure the wave from ({exc}; "
-                          f"tank L = {p['length']:g} m, column {p['column_width']:g} m wide)") from None
-    if p["depth"] is None:
-        p["depth"], p["depth_source"] = level - 0.5 * (p["dx"] or 0.0), "still level - dx/2"
-    notes = [level_words(level, p["depth"], p["dx"], p["depth_source"])]  # said in the message too
+    level = _still_level(run, p)
+    notes = [level_words(level, p["depth"], p["dx"], p["depth_source"])]
     eta = run["height"] - level
     g = run["gauges"]
     gauge_eta = g["height"] - level if g is not None and g["x"].size else None  # (nt, ng) [m]
@@ -165,18 +160,32 @@ def measure_run(run: dict, *, window: int = 20, resample: str = "filter", t_fit:
     speeds = wave.wave_speed(run["time"], x_p, A, t_s=p["t_s"], window=window, resample=resample,
                              x_range=x_range)
     c0 = wave.c0(p["g"], p["depth"])
+    t_fit = wave.default_t_fit(p["length"]) if t_fit is None else t_fit
+    shape = wave.shape_fit(run["time"], run["x"], eta, p["depth"], t_fit=t_fit, refine=refine, length=p["length"])
+    notes.append(shape_words(shape._asdict(), p["t_s"], run["time"]))
     for note in [fast_words(speeds, c0)] + notes:
         if note:
             log.warning("%s: %s", run.get("name", "run"), note)
-    shape = wave.shape_fit(run["time"], run["x"], eta, p["depth"], t_fit=t_fit, refine=refine)
-    if abs(shape.t - t_fit) > p["t_s"]:  # outside the record: the nearest sample is its first or last
-        log.warning("%s: --t-fit %g s lies outside the record (t = %g to %g s): the shape is fitted at "
-                    "t = %g s", run.get("name", "run"), t_fit, run["time"][0], run["time"][-1], shape.t)
     j = int(np.argmin(np.abs(run["time"] - shape.t)))  # the shape fit's sample
     trough = wave.trailing_depression(run["x"], eta[j], shape.x_p, shape.A)
     return {"params": p, "level": level, "eta": eta, "gauge_eta": gauge_eta, "x_p": x_p, "A": A, "t": run["time"],
             "speeds": speeds, "x_range": x_range, "window": window, "shape": shape, "depression": trough,
             "c0": c0, "peak": {"refine": str(refine), "follow_m": follow}, "notes": [n for n in notes if n]}
+
+
+def _still_level(run: dict, p: dict) -> float:
+    """wave.still_level of the run's first sample [m] (a ConfigError where it has no surface to measure it
+    on); a run without a depth (``p["depth"]`` None) takes it as that level less dx/2."""
+    try:
+        level = wave.still_level(run["x"], run["height"][0], length=p["length"], column_width=p["column_width"])
+    except ValueError as exc:  # a first sample with no surface away from the walls and the column
+        from ..schema import ConfigError
+
+        raise ConfigError(f"analyze {run['name']}: no still level to measure the wave from ({exc}; "
+                          f"tank L = {p['length']:g} m, column {p['column_width']:g} m wide)") from None
+    if p["depth"] is None:
+        p["depth"], p["depth_source"] = level - 0.5 * (p["dx"] or 0.0), "still level - dx/2"
+    return level
 
 
 def _check_column_side(name: str, span, length: float) -> None:
@@ -251,7 +260,8 @@ def summarize(run: dict, m: dict) -> dict:
            "trailing_depression": None if m["depression"] is None else m["depression"]._asdict(),
            "t_end_s": float(run["time"][-1]) if run["time"].size else None, "time_end_s": time_end(run),
            "track": {"t_s": m["t"].tolist(), "x_p_m": m["x_p"].tolist(), "A_m": m["A"].tolist()},
-           "peak_tracking": m["peak"], "message": "; ".join(v for v in [speed_message(run, m), *m.get("notes", [])] if v),
+           "peak_tracking": m["peak"],
+           "message": "; ".join(v for v in [speed_message(run, m), *m.get("notes", [])] if v),
            "model": model, "scheme": scheme_of(run["config"]), "gauges": _gauge_rows(run, m)}
     out.update({k: p[k] for k in ("delta", "dx", "length", "t_s", "depth_nominal", "depth_filled",
                                   "column_height", "column_filled", "column_width_filled")})
@@ -348,7 +358,9 @@ def remeasure_summary(s: dict, *, window: int, resample: str, stretch) -> tuple[
     none = "" if sp.t.size else no_speed({"time": t}, {"x_p": x_p, "A": A, "x_range": x_range, "window": window,
                                                        "params": {"t_s": s["t_s"]}, "speeds": sp})
     level = level_words(s["still_level_m"], s["depth_used_m"], s.get("dx"), s["depth_source"])
-    message = "; ".join(v for v in (none, reversed_words(sp), fast_words(sp, s["c0_m_s"]), short, level) if v)
+    shape = shape_words(s["shape_fit"], s["t_s"], t)  # the fit is kept: what it said, said again
+    message = "; ".join(v for v in (none, reversed_words(sp), fast_words(sp, s["c0_m_s"]), short, level, shape)
+                        if v)
     out = dict(s, **_clean(_speed_fields(sp, s["depth_used_m"], s["c0_m_s"], s.get("model"))), window_samples=window,
                x_range_m=list(x_range), message=message)
     return out, _summary_view(s, sp, t, A, window)
@@ -379,7 +391,7 @@ def _clean(value):
 
 
 def analyze_runs(run_dirs, out_dir=None, *, window: int = 20, resample: str = "filter",
-                 t_fit: float = 6.6, refine: bool | str = PEAK_DEFAULT,
+                 t_fit: float | None = None, refine: bool | str = PEAK_DEFAULT,
                  follow: float | str | None = FOLLOW_DEFAULT,
                  stretch: tuple[float, float] | None = None) -> list[dict]:
     """Analyse runs and write figures, ``summary_<name>.json`` and ``report.md``.
@@ -388,8 +400,8 @@ def analyze_runs(run_dirs, out_dir=None, *, window: int = 20, resample: str = "f
     is an earlier analysis' summary (:func:`load_summary`). ``out_dir`` defaults to
     ``RUN_DIR/analysis/`` for one run, else ``analysis/`` beside the first run.
     Returns the per-run summaries (the JSON contents). ``window``,
-    ``resample``, ``t_fit`` [s], ``refine`` and ``follow`` [m] as in :func:`wave.wave_speed`,
-    :func:`wave.shape_fit` and :func:`wave.track_peak`; ``stretch`` as in :func:`measure_run`.
+    ``resample``, ``refine`` and ``follow`` [m] as in :func:`wave.wave_speed` and :func:`wave.track_peak`;
+    ``t_fit`` [s] and ``stretch`` as in :func:`measure_run`.
     """
     dirs = [Path(run_dirs)] if isinstance(run_dirs, (str, Path)) else [Path(d) for d in run_dirs]
     alone = len(dirs) == 1 and dirs[0].suffix != ".json"

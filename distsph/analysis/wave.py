@@ -5,8 +5,8 @@ the wave speeds c0, c1, c2 (paper eqs. 1, 5, 6) and the laws they truncate
 (the exact Euler solitary wave, euler_soliton.py; SGN's), the KdV soliton shape
 (eqs. 3, 4), the smoothed wave
 speed, the RMS error sigma_II (eq. 22), the still-water level and the shape
-fit at t = 6.6 s (Fig. 7), the gauges' extremes; the peak tracking on the delta-sized surface grid
-is peak.py's. Units are SI (m, s) throughout. The wave travels
+fit at t = 6.6 s (Fig. 7; 6.6 s L / 10 in a tank under 10 m), the gauges' extremes; the peak
+tracking on the delta-sized surface grid is peak.py's. Units are SI (m, s) throughout. The wave travels
 towards -x; speeds are reported as positive numbers.
 """
 
@@ -42,6 +42,18 @@ def default_stretch(length: float) -> tuple[float, float]:
     the stretch's far end within a wave's length of the wall x = 0 (at 9.13 m, 0.13 m from it: the last
     speed was the crest's run-up on the wall, +4.2 % from c2, and sigma_II 11 times the 10.13 m tank's)."""
     return PAPER_STRETCH if length >= PAPER_CHANNEL else scaled_stretch(length)
+
+
+PAPER_T_FIT = 6.6
+"""The paper's time of the KdV shape fit (Fig. 7) in its 10.13 m tank [s]."""
+
+
+def default_t_fit(length: float) -> float:
+    """The shape fit's time when none is asked [s]: the paper's 6.6 s in a tank at least 10 m long, else
+    6.6 s L / 10, scaled as :func:`default_stretch` is. A wave of the same depth then stands at the same
+    proportion of the tank (in the paper's tank 7.6 m from x = L, inside its stretch); 6.6 s in a 3 m tank
+    fitted the last sample, the crest in the first cell at the wall x = 0."""
+    return PAPER_T_FIT if length >= PAPER_CHANNEL else PAPER_T_FIT * length / PAPER_CHANNEL
 
 
 GRAVITY = 9.81
@@ -269,6 +281,14 @@ def still_level(x, height_first_sample, *, length: float | None = None, column_w
 # --------------------------------------------------------------------------- shape
 
 
+MIN_FRONT_CELLS = 3
+"""The fewest surface cells in the front region for a shape fit. A and x_p are the crest's (its highest cell,
+a parabola's vertex), where the KdV profile matches by construction: one cell (a 3 m tank's crest at the wall,
+s08) gave 'shape RMS 0.1 % of A' for a surface nothing like the soliton; three, the crest and two down its
+front, are the fewest that see the front's curve. The coarsest committed runs (delta 34.6 and 57.9 mm) fit
+3 to 5 cells, with RMS 3 to 14 % of A."""
+
+
 class ShapeFit(NamedTuple):
     """KdV shape fit of one sample (:func:`shape_fit`); lengths in m, time in s."""
 
@@ -277,15 +297,19 @@ class ShapeFit(NamedTuple):
     A: float
     k: float
     rms: float
-    """RMS of eta - KdV over the front region [m]"""
+    """RMS of eta - KdV over the front region [m]; NaN where the fit is not made (``reason``)"""
     rms_over_A: float
     n_cells: int
     front: tuple
     """(x_lo, x_hi) of the front region [m]"""
+    reason: str = ""
+    """why no fit is made ('' where it is): too few front cells, or a front reaching past a wall"""
+    t_asked: float | None = None
+    """the time asked [s]; ``t`` is the sample nearest it"""
 
 
-def shape_fit(time, x, eta, H: float, *, t_fit: float = 6.6, refine: bool | str = True,
-              front_level: float = 0.5) -> ShapeFit:
+def shape_fit(time, x, eta, H: float, *, t_fit: float = PAPER_T_FIT, refine: bool | str = True,
+              front_level: float = 0.5, length: float | None = None) -> ShapeFit:
     """Fit the KdV soliton to the sample nearest ``t_fit`` [s] (paper sec. 7.2, Fig. 7).
 
     Amplitude and peak position come from :func:`track_peak` on that sample;
@@ -294,19 +318,34 @@ def shape_fit(time, x, eta, H: float, *, t_fit: float = 6.6, refine: bool | str 
     region: the cells ahead of the crest (the wave travels towards -x, so
     x <= x_p) where the KdV profile is at least ``front_level`` * A, i.e.
     x_p - arccosh(front_level^-1/2) / k <= x <= x_p. ``eta`` (nt, nc) [m].
+    No fit (RMS NaN, ``reason`` why) where the region holds fewer than MIN_FRONT_CELLS cells or lies
+    outside the tank [0, ``length``] [m] (default: the last cell's far edge): a crest reaching the wall.
     """
     time, x = np.asarray(time, dtype=float), np.asarray(x, dtype=float)
     j = int(np.argmin(np.abs(time - t_fit)))
     row = np.asarray(eta, dtype=float)[j]
     x_p, A = (float(v[0]) for v in track_peak(x, row, refine=refine))
     if not (np.isfinite(A) and A > 0):
-        return ShapeFit(float(time[j]), x_p, A, float("nan"), float("nan"), float("nan"), 0, (x_p, x_p))
+        return ShapeFit(float(time[j]), x_p, A, float("nan"), float("nan"), float("nan"), 0, (x_p, x_p),
+                        "no crest above the still level in the sample", t_fit)
     k = float(kdv_wavenumber(A, H))
     lo = x_p - np.arccosh(1.0 / np.sqrt(front_level)) / k
     cells = (x >= lo) & (x <= x_p) & np.isfinite(row)
+    length = x[-1] + 0.5 * (x[-1] - x[-2] if x.size > 1 else 0.0) if length is None else length
+    reason = _no_fit_reason(int(cells.sum()), float(lo), x_p, length)
     misfit = row[cells] - kdv_profile(x[cells], A, x_p, H)
-    rms = float(np.sqrt(np.mean(misfit**2))) if misfit.size else float("nan")
-    return ShapeFit(float(time[j]), x_p, A, k, rms, rms / A, int(cells.sum()), (float(lo), x_p))
+    rms = float(np.sqrt(np.mean(misfit**2))) if misfit.size and not reason else float("nan")
+    return ShapeFit(float(time[j]), x_p, A, k, rms, rms / A, int(cells.sum()), (float(lo), x_p), reason, t_fit)
+
+
+def _no_fit_reason(n_cells: int, lo: float, x_p: float, length: float) -> str:
+    """Why the front region [lo, x_p] [m] of ``n_cells`` cells makes no fit in the tank [0, length], or ''."""
+    if lo < 0.0 or x_p > length:
+        return (f"the front region x = [{lo:.3f}, {x_p:.3f}] m reaches past the tank [0, {length:.4g}] m (the crest "
+                "within a half-width of a wall: not a free solitary wave)")
+    if n_cells < MIN_FRONT_CELLS:
+        return f"{n_cells} surface cell{'' if n_cells == 1 else 's'} in the front region, fewer than {MIN_FRONT_CELLS}"
+    return ""
 
 
 class Depression(NamedTuple):
