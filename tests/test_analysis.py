@@ -663,6 +663,21 @@ def test_a_record_stopped_before_time_end_says_whether_its_stretch_is_complete(t
     assert "before time.end = 10 s; its stretch is complete" in near["message"]
 
 
+def test_a_record_that_ends_at_its_time_end_inside_the_stretch_says_how_many_speeds_it_lacks(tmp_path):
+    """A record cut by a short time.end (not a max_steps stop) measured part of the stretch without a word
+    (the paper's case to 5.5 s: 2 of its 7 speeds, sigma_II 0.0028 for 0.0017); now it says its stretch is
+    cut short and about how many speeds are missing; a record run on until its crest has passed says nothing."""
+    rec = synthetic.soliton_record(amplitude=0.045, amplitude_end=0.031, delta=0.01, dx=0.0039)
+    _write_run(tmp_path / "full", rec, meta=True, time_end=10.0)
+    _write_run(tmp_path / "ended", rec, meta=True, t_max=6.0, time_end=6.0)
+    full, ended = (report.summarize(run, report.measure_run(run))
+                   for run in (report.load_run(tmp_path / n) for n in ("full", "ended")))
+    assert full["message"] == "" and 0 < ended["n_speeds"] < full["n_speeds"]
+    assert ("the record ends at t = 5.973 s (its time.end) with the smoothed crest at x = " in ended["message"]
+            and "its stretch is cut short: the smoothed crest had not passed x = 1.130 m, so later speeds are "
+            f"missing, about {full['n_speeds'] - ended['n_speeds']} of them" in ended["message"])
+
+
 def test_the_analysis_stretch_is_chosen_and_checked(tmp_path):
     rec = synthetic.soliton_record(amplitude=0.045, amplitude_end=0.031, delta=0.01, dx=0.0039)
     _write_run(tmp_path / "run", rec, meta=False)

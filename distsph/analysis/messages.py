@@ -51,25 +51,57 @@ def fast_words(speeds, c0: float) -> str:
 
 def short_record_of(run: dict, m: dict) -> str:
     """:func:`short_record` of a loaded run and its measurement."""
-    t = run["time"]
-    return short_record(float(t[-1]) if t.size else None, time_end(run), m["params"]["t_s"], m["x_p"],
-                        m["window"], m["x_range"][0])
+    return short_record(run["time"], time_end(run), m["params"]["t_s"], m["x_p"], m["window"], m["x_range"],
+                        m["speeds"].resample)
 
 
-def short_record(t_last, end, t_s: float, x_p, window: int, lo: float) -> str:
-    """'' unless the record ends at ``t_last`` [s] before the config's ``time.end`` ``end`` [s] (a run
-    stopped early; None: not known); else whether the stretch's speeds are all in it: the smoothed crest
-    (the speeds' moving average of ``window`` samples of ``x_p``) has passed the stretch's far end
-    x = ``lo`` [m] before the record ends, or it has not and later speeds are missing."""
-    if not isinstance(end, (int, float)) or t_last is None or t_last >= end - 1.5 * t_s:
+def short_record(time, end, t_s: float, x_p, window: int, x_range, resample: str = "filter") -> str:
+    """Whether the record (``time`` [s], crest track ``x_p`` [m]) holds all the stretch's speeds, where it may
+    not: '' if it does and ran to the config's ``time.end`` ``end`` [s] (None: not known).
+
+    The stretch is ``x_range`` = (lo, hi) [m]; its speeds are all in the record once the smoothed crest (the
+    speeds' moving average of ``window`` samples of x_p) has passed its far end x = lo. A record stopped
+    before time.end says either way; one that ran to its end (a short time.end: the paper's case to 5.5 s
+    kept 2 of its 7 speeds without a word) says so where the crest had not passed lo, with about how many
+    speeds are missing (:func:`missing_speeds`; ``resample`` and ``t_s`` [s] set their spacing).
+    """
+    time = np.asarray(time, dtype=float)
+    if not time.size:
         return ""
-    x_m = wave.moving_average(np.asarray(x_p, dtype=float), window)  # empty for a record shorter than it
-    x_m = x_m[np.isfinite(x_m)]
-    done = x_m.size and x_m[-1] < lo
-    tail = (f"its stretch is complete: the smoothed crest had passed it (x = {x_m[-1]:.3f} m < {lo:.3f} m)"
-            if done else "its stretch is cut short: the smoothed crest had not passed x = "
-            f"{lo:.3f} m, so later speeds are missing")
-    return f"the record ends at t = {t_last:.3f} s, before time.end = {end:g} s; {tail}"
+    t_last, lo = float(time[-1]), x_range[0]
+    stopped = isinstance(end, (int, float)) and t_last < end - 1.5 * t_s
+    t_m, x_m = wave.moving_average(time, window), wave.moving_average(np.asarray(x_p, dtype=float), window)
+    t_m, x_m = t_m[np.isfinite(x_m)], x_m[np.isfinite(x_m)]  # empty for a record shorter than the window
+    head = f"the record ends at t = {t_last:.3f} s, before time.end = {end:g} s" if stopped else ""
+    if x_m.size and np.min(x_m) < lo:  # passed once: a crest reflected back into the stretch later counts not
+        done = f"its stretch is complete: the smoothed crest had passed it (x = {np.min(x_m):.3f} m < {lo:.3f} m)"
+        return f"{head}; {done}" if stopped else ""
+    if not (stopped or x_m.size):
+        return ""  # no smoothed sample at all: no_speed says why
+    if not stopped:
+        head = (f"the record ends at t = {t_last:.3f} s{' (its time.end)' if end is not None else ''} with the "
+                f"smoothed crest at x = {x_m[-1]:.3f} m")
+    step = window * t_s if resample == "filter" else t_s
+    return (f"{head}; its stretch is cut short: the smoothed crest had not passed x = {lo:.3f} m, so later "
+            f"speeds are missing{missing_speeds(t_m, x_m, x_range, step)}")
+
+
+def missing_speeds(t_m, x_m, x_range, step: float) -> str:
+    """How many speeds of the stretch ``x_range`` = (lo, hi) [m] a record whose smoothed crest (``t_m`` [s],
+    ``x_m`` [m]) ends before lo lacks, as words (', about N of them ...'; '' where its speed is unknown):
+    the grid times (every ``step`` [s]) after its last central difference (t_m[-2]) until the crest, at its
+    speed over the last 20 smoothed samples, passes lo, and not before it reaches hi."""
+    n = min(x_m.size - 1, 20)
+    if n < 2:
+        return ""
+    c = (x_m[-1 - n] - x_m[-1]) / (t_m[-1] - t_m[-1 - n])
+    if not c > 0:  # stalled or running towards +x: no estimate
+        return ""
+    t_lo = t_m[-1] + (x_m[-1] - x_range[0]) / c
+    t_in = max(t_m[-2], t_m[-1] + (x_m[-1] - x_range[1]) / c)
+    count = int(np.floor(t_lo / step + 1e-9) - np.floor(t_in / step + 1e-9))
+    return (f", about {count} of them (at its last {c:.3f} m/s the crest would pass x = {x_range[0]:.3f} m at "
+            f"t = {t_lo:.2f} s; a later time.end measures them)") if count > 0 else ""
 
 
 LEVEL_TOLERANCE = 2e-3

@@ -353,8 +353,8 @@ def remeasure_summary(s: dict, *, window: int, resample: str, stretch) -> tuple[
     _check_summary_side(s, t, x_p)
     x_range = _x_range(s["length"], stretch)
     sp = wave.wave_speed(t, x_p, A, t_s=s["t_s"], window=window, resample=resample, x_range=x_range)
-    short = short_record(s.get("t_end_s"), s.get("time_end_s", end_in(s.get("message"))), s["t_s"], x_p,
-                         window, x_range[0])
+    short = short_record(t, s.get("time_end_s", end_in(s.get("message"))), s["t_s"], x_p, window, x_range,
+                         resample)
     none = "" if sp.t.size else no_speed({"time": t}, {"x_p": x_p, "A": A, "x_range": x_range, "window": window,
                                                        "params": {"t_s": s["t_s"]}, "speeds": sp})
     level = level_words(s["still_level_m"], s["depth_used_m"], s.get("dx"), s["depth_source"])
