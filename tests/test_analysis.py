@@ -257,7 +257,7 @@ def test_a_run_with_no_still_level_is_a_clear_error(tmp_path):
     rec["height"][0, :] = np.nan
     _write_run(tmp_path / "dry", rec, meta=True)
     with pytest.raises(ConfigError, match=r"analyze dry: no still level to measure the wave from \(still_level: "
-                       r"no finite surface cell in .*; tank L = 10.13 m, column 0.13 m wide\)"):
+                       r"no finite surface cell in .*; tank L = 10.13 m, the column from x = 10 m: "):
         report.analyze_runs(tmp_path / "dry", tmp_path / "out")
     assert cli.main(["analyze", str(tmp_path / "dry"), "--out", str(tmp_path / "out")]) == 2
 
@@ -761,6 +761,23 @@ def test_a_shape_fit_at_a_wall_or_on_too_few_cells_is_not_fitted_and_a_moved_fit
     s = report.summarize(run, report.measure_run(run, t_fit=20.0))
     assert ("the shape is fitted at t = 3.993 s, the record's last sample: the fit time 20 s lies outside the "
             "record (t = 0.000 to 3.993 s") in s["message"]
+
+
+def test_the_still_level_of_a_reservoir_wider_than_half_the_tank_is_the_ambient_waters(tmp_path):
+    """A 4 m tank with 0.103 m of water to x = 1.8 m and a 0.13 m reservoir beyond: the reservoir, wider than
+    half the tank, was taken as a 0.13 m column, so the still level was the median over mostly the reservoir
+    (0.1308 m against 0.103 m; a speed of 1.94 c0, sigma_II 0.98). It is taken left of the column's edge."""
+    rec = synthetic.soliton_record(amplitude=0.045, length=4.0, x_start=3.5, duration=1.0)
+    rec["height"][0, rec["x"] > 1.8] += 0.027  # the first sample: the reservoir stands 27 mm higher
+    reservoir = '[[fluid]]\nx = [0.0, 1.8]\nz = [0.0, 0.103]\n[[fluid]]\nx = [1.8, 4.0]\nz = [0.0, 0.13]\n'
+    _write_run(tmp_path / "res", rec, meta=True, fluid=reservoir)
+    run = report.load_run(tmp_path / "res")
+    assert report.run_parameters(run)["column_width"] == pytest.approx(2.2)
+    assert report.measure_run(run)["level"] == pytest.approx(rec["level"], abs=1e-4)
+    narrow = '[[fluid]]\nx = [0.0, 0.4]\nz = [0.0, 0.103]\n[[fluid]]\nx = [0.4, 4.0]\nz = [0.0, 0.13]\n'
+    _write_run(tmp_path / "narrow", rec, meta=True, fluid=narrow)  # no ambient water left of the margins
+    with pytest.raises(ConfigError, match="no still level .*the column from x = 0.4 m"):
+        report.measure_run(report.load_run(tmp_path / "narrow"))
 
 
 def test_a_run_records_the_column_its_lattice_fills():

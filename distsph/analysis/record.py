@@ -136,7 +136,10 @@ def _filled_column(config: dict):
 
 
 def run_parameters(run: dict) -> dict:
-    """Geometry and sampling of a run [SI]: /surface attributes first, then config, then the data."""
+    """Geometry and sampling of a run [SI]: /surface attributes first, then config, then the data.
+
+    ``column_width`` [m] is what the still level leaves out beside x = L (wave.still_level): from the
+    column's left edge to x = L, or the paper's 0.13 m for a record without a column in its config."""
     a, cfg, x, t = run["surface_attrs"], run["config"], run["x"], run["time"]
     cell = float(x[1] - x[0]) if x.size > 1 else float("nan")
     t_step = float(np.median(np.diff(t))) if t.size > 1 else float("nan")
@@ -150,8 +153,10 @@ def run_parameters(run: dict) -> dict:
     height, width = _column(cfg)
     below = height is not None and p["depth_nominal"] is not None and height <= p["depth_nominal"]
     p["column_height"] = None if below else height
-    p["column_width"] = width if width and width < 0.5 * p["length"] else 0.13
     p["column_x"] = column_x(cfg) if p["column_height"] else None
+    # the still level is measured left of the column's left edge, whatever its width: a column wider than
+    # half the tank (a long reservoir) was taken as 0.13 m wide, and the level over the reservoir's water
+    p["column_width"] = p["length"] - p["column_x"][0] if p["column_x"] else 0.13
     if not p["column_height"]:
         p["column_filled"], p["column_width_filled"] = None, None
     elif run["meta"].get("model", "SPH") == "SGN":  # its blocks are the filled ones (reference --lattice)

@@ -182,7 +182,8 @@ def _still_level(run: dict, p: dict) -> float:
         from ..schema import ConfigError
 
         raise ConfigError(f"analyze {run['name']}: no still level to measure the wave from ({exc}; "
-                          f"tank L = {p['length']:g} m, column {p['column_width']:g} m wide)") from None
+                          f"tank L = {p['length']:g} m, the column from x = {p['length'] - p['column_width']:g} m: "
+                          "the still water left of it is the ambient level)") from None
     if p["depth"] is None:
         p["depth"], p["depth_source"] = level - 0.5 * (p["dx"] or 0.0), "still level - dx/2"
     return level
