@@ -780,6 +780,14 @@ def test_the_still_level_of_a_reservoir_wider_than_half_the_tank_is_the_ambient_
         report.measure_run(report.load_run(tmp_path / "narrow"))
 
 
+def test_a_run_given_twice_is_measured_once_with_a_warning(tmp_path, caplog):
+    """analyze RUN RUN renamed the second RUN_2 and put it in the series as another run."""
+    _write_run(tmp_path / "run", synthetic.soliton_record(amplitude=0.045, duration=3.0), meta=False)
+    summaries = report.analyze_runs([tmp_path / "run", tmp_path / ".." / tmp_path.name / "run"], tmp_path / "out")
+    assert [s["name"] for s in summaries] == ["run"]
+    assert f"analyze: {tmp_path / '..' / tmp_path.name / 'run'} given twice (as {tmp_path / 'run'})" in caplog.text
+
+
 def test_a_run_records_the_column_its_lattice_fills():
     """The analysis takes H' and the column's width as the run's lattice fills them (what pairs it
     with its SGN reference, settling.py): at dx 7.93 mm the long channel's 0.17 m by 0.13 m column

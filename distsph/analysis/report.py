@@ -404,7 +404,7 @@ def analyze_runs(run_dirs, out_dir=None, *, window: int = 20, resample: str = "f
     ``resample``, ``refine`` and ``follow`` [m] as in :func:`wave.wave_speed` and :func:`wave.track_peak`;
     ``t_fit`` [s] and ``stretch`` as in :func:`measure_run`.
     """
-    dirs = [Path(run_dirs)] if isinstance(run_dirs, (str, Path)) else [Path(d) for d in run_dirs]
+    dirs = _once([Path(run_dirs)] if isinstance(run_dirs, (str, Path)) else [Path(d) for d in run_dirs])
     alone = len(dirs) == 1 and dirs[0].suffix != ".json"
     out = Path(out_dir) if out_dir else (dirs[0] / "analysis" if alone else dirs[0].parent / "analysis")
     if out_dir and (problem := folder_problem(out)):  # a given --out: before the measuring, not after it
@@ -439,6 +439,20 @@ def analyze_runs(run_dirs, out_dir=None, *, window: int = 20, resample: str = "f
     (out / "report.md").write_text(report_markdown(summaries, study))
     log.info("report: %s (figures and summaries beside it)", out / "report.md")
     return summaries
+
+
+def _once(dirs: list) -> list:
+    """``dirs`` with each run directory or summary kept once, a warning naming any given again: the same run
+    twice was renamed NAME_2 and joined the series as a second run (its delta twice: check 2 'n/a')."""
+    kept, seen = [], {}
+    for d in dirs:
+        key = d.resolve()
+        if key in seen:
+            log.warning("analyze: %s given twice (as %s): measured once", d, seen[key])
+            continue
+        seen[key] = d
+        kept.append(d)
+    return kept
 
 
 def _is_source(summary: dict, target: Path) -> bool:
