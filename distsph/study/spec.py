@@ -305,9 +305,9 @@ def _check_outputs(spec: StudySpec, point: Point, cfg) -> None:
     length = cfg.domain.length
     if spec.metric == "solitary" and spec.stretch is not None and spec.stretch[0] > length:
         raise ConfigError(f"{where}: 'stretch' = [{spec.stretch[0]:g}, {spec.stretch[1]:g}] reaches past the "
-                          f"tank's left wall (L = {length:g} m): FAR must be <= L (this tank's default, the paper's 9 and "
-                          "4 m of its 10 m channel or their proportions in a shorter tank: stretch = [{:.4g}, "
-                          "{:.4g}])".format(*default_stretch(length)))
+                          f"tank's left wall (L = {length:g} m): FAR must be <= L (this tank's default, the paper's "
+                          "9 and 4 m of its 10 m channel or their proportions in a shorter tank: stretch = "
+                          "[{:.4g}, {:.4g}])".format(*default_stretch(length)))
 
 
 def _check_still_water(where: str, case: Path, cfg) -> None:
