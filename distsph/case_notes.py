@@ -117,7 +117,7 @@ def depth_notes(cfg, lats: list[BlockLattice]) -> list[str]:
     level of the blocks on the bottom (the ambient water; its default 0.103 m is the paper's)."""
     on_bottom = [lat.level for block, lat in zip(cfg.fluid, lats) if block.z[0] == 0.0]
     depth = cfg.physics.depth
-    if not on_bottom or min(on_bottom) <= 0 or abs(depth - min(on_bottom)) <= DEPTH_OFF * min(on_bottom):
+    if not on_bottom or abs(depth - min(on_bottom)) <= DEPTH_OFF * min(on_bottom):  # levels > 0: check_fills
         return []
     role = (f"it sets c_s = sqrt(g H) / M = {cfg.sound_speed:.3g} m/s" if cfg.physics.sound_speed == 0 else
             f"c_s = {cfg.sound_speed:.3g} m/s is physics.sound_speed's; H is the whole-layer deltas' depth")

@@ -41,6 +41,8 @@ def main(argv=None) -> int:
             print(f"distsph: {exc}", file=sys.stderr)
         return 2
     except BrokenPipeError:  # distsph info CASE | head: the reader left, as a pipe's writer exits on SIGPIPE
+        if args.command != "info":  # only info just prints (a run's or a study's pipe is an error of its own)
+            raise
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at the interpreter's exit
         return 141
     except KeyboardInterrupt as exc:  # the run's loop turns SIGINT into a checkpoint (status 4); this is before it

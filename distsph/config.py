@@ -316,7 +316,10 @@ def _apply_override(raw: dict, item: str) -> None:
         value = tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError as exc:
         if text.strip()[:1] in ('"', "'", "[", "{"):  # meant as TOML: as a string, runs/"abc was a folder
-            raise ConfigError(f"--set {key.strip()}: {text.strip()!r} is not a TOML value ({exc})") from None
+            why = str(exc).split(" (at ")[0]  # its line and column count the 'v = ' put before the value
+            raise ConfigError(f"--set {key.strip()}: {text.strip()!r} is not a TOML value ({why}); a string that "
+                              f"starts so is quoted whole, in the shell's quotes too: --set '{key.strip()}=\"...\"'"
+                              ) from None
         value = text  # a bare word: the string it spells (case.name=abc)
     node = raw
     for depth, part in enumerate(parts[:-1]):

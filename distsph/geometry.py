@@ -228,7 +228,10 @@ def same_fill_deltas(cfg, finest: float = 0.3) -> list[tuple[float, int, int]]:
         except ConfigError:  # a case that delta cannot run (a fitted length that does not hold it)
             continue
         if all(abs(b - a) <= FILL_TOL * abs(a) for a, b in zip(here, filled_extents(there))):
-            out.append((delta_n, n, count_particles(there)))
+            try:
+                out.append((delta_n, n, count_particles(there)))
+            except ConfigError:  # beyond int32 ids: said as such, not as this case's refusal
+                out.append((delta_n, n, None))
     return out
 
 
@@ -238,7 +241,9 @@ def same_fill_text(cfg, finest: float = 0.3) -> str:
     if not found:
         return (f"none between {finest:g} delta and delta fills every block as this lattice does "
                 f"(within {FILL_TOL:.1%})")
-    return ", ".join(f"{d * 1e3:.5g} mm ({n} layers, {p:,d} particles)" for d, n, p in found)
+    return ", ".join(f"{d * 1e3:.5g} mm ({n} layers, " + (f"{p:,d} particles)" if p is not None else
+                                                         f"over the {MAX_PARTICLES:,} particles int32 ids hold)")
+                     for d, n, p in found)
 
 
 def x_wall_gaps(cfg) -> list[tuple[int, str, float, float]]:
@@ -318,15 +323,15 @@ def build_particles(cfg, x_lo: float = -np.inf, x_hi: float = np.inf) -> dict[st
     return {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
 
 
-GID_MAX = 2**31 - 1
-"""The most particles a case may hold: global ids are int32 (state.py)."""
+MAX_PARTICLES = 2**31
+"""The most particles a case may hold: global ids are int32 (state.py), 0 to 2^31 - 1."""
 
 
 def _check_gid_room(total: int) -> None:
     """ConfigError before a case's ids would wrap (and collide in checkpoints and sorts by gid)."""
-    if total > GID_MAX:
-        raise ConfigError(f"the case fills at least {total:,} particles; global ids are int32, at most "
-                          f"{GID_MAX:,}: use a coarser resolution.delta or a shorter domain")
+    if total > MAX_PARTICLES:
+        raise ConfigError(f"the case fills at least {total:,} particles; global ids are int32, for at most "
+                          f"{MAX_PARTICLES:,}: use a coarser resolution.delta or a shorter domain")
 
 
 def _soliton_velocity(lat: BlockLattice, x, z, g: float) -> np.ndarray:

@@ -210,7 +210,7 @@ def _coerce(name: str, spec: Key, value):
         raise ConfigError(f"'{name}' = {value!r}: expected a number")
     if kind is str and not isinstance(value, str):
         raise ConfigError(f"'{name}' = {value!r}: expected a string (quoted where it reads as a number or "
-                          f"boolean, \"{value}\")")
+                          f"boolean; with --set, inside the shell's quotes: --set '{name}=\"...\"')")
     if kind is list and not isinstance(value, list):
         raise ConfigError(f"'{name}' = {value!r}: expected a list")
     if kind is float and not math.isfinite(value):

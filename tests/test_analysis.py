@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import logging
+import re
 from pathlib import Path
 
 import numpy as np
@@ -347,6 +348,12 @@ def test_fig7_marks_the_trailing_depression_and_shows_it():
     plain = figures._fig7({"x": x, "time": time, "name": "kdv"}, dict(m, depression=None)).axes[0]
     assert not [ln for ln in plain.lines if ln.get_label().startswith("trailing")]
     assert plain.get_xlim()[1] == pytest.approx(fit.x_p + 8.0 / fit.k)
+    assert [ln for ln in plain.lines if ln.get_label() == "KdV"]
+    at_wall = wave.shape_fit(time, x - 2.7, row[None, :], H)  # the crest 0.1 m from x = 0: its front past the wall
+    assert at_wall.reason and np.isfinite(at_wall.k)
+    drawn = figures._fig7({"x": x - 2.7, "time": time, "name": "wall"}, dict(m, shape=at_wall, depression=None))
+    ax = drawn.axes[0]
+    assert not [ln for ln in ax.lines if ln.get_label() == "KdV"] and ax.get_title().endswith("KdV not fitted")
 
 
 def test_synthetic_record_sampling():
@@ -676,6 +683,9 @@ def test_a_record_that_ends_at_its_time_end_inside_the_stretch_says_how_many_spe
     assert ("the record ends at t = 5.973 s (its time.end) with the smoothed crest at x = " in ended["message"]
             and "its stretch is cut short: the smoothed crest had not passed x = 1.130 m, so later speeds are "
             f"missing, about {full['n_speeds'] - ended['n_speeds']} of them" in ended["message"])
+    passing, need = (float(v) for v in re.search(r"pass x = 1.130 m at t = (\S+) s: a time.end of at least (\S+) s",
+                                                  ended["message"]).groups())
+    assert need == pytest.approx(passing + 0.5 * 19 * 0.033, abs=0.011) and need > 5.973  # the smoothed clock lags (2 decimals each)
 
 
 def test_the_analysis_stretch_is_chosen_and_checked(tmp_path):

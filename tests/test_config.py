@@ -300,6 +300,9 @@ def test_an_alpha_without_the_viscosity_is_named(viscosity, alpha, warned):
     ({"physics": {"wall_model": "mirror"}, "walls": {"contact": 0.3}}, "walls.contact = 0.3 has no effect"),
     ({"physics": {"xi": 0.0}}, "physics.xi = 0: the density diffusion term is zero, so it is not run"),
     ({"output": {"gauges": [0.1], "sample_interval": 0.0}}, "this run records no gauge"),
+    ({"physics": {"wall_model": "mirror"}, "walls": {"mirror_contact": 0.0, "stiffness": 2.0}},
+     "walls.stiffness = 2 has no effect: no penalty spring acts"),
+    ({"physics": {"walls": []}, "walls": {"damping": 1.0}}, "walls.damping = 1 has no effect"),
 ])
 def test_a_key_the_case_does_not_read_is_named(over, said):
     assert [n for n in tank(**over).advisories() if said in n]
@@ -565,14 +568,24 @@ def test_the_papers_kernel_constant_is_3d_at_delta_over_h_3_only(case, extra):
 
 
 def test_a_case_beyond_int32_ids_is_refused(monkeypatch):
+    """A case whose ids would wrap is refused; distsph info of one that fits names a finer same-fill delta
+    beyond the ids as such (it refused the case itself)."""
     from distsph import geometry
+    from distsph.cli import info_lines
 
     cfg = tank()
     n = geometry.count_particles(cfg)
-    monkeypatch.setattr(geometry, "GID_MAX", n - 1)
+    monkeypatch.setattr(geometry, "MAX_PARTICLES", n)
+    geometry.build_particles(cfg)  # ids 0 to n - 1: exactly the limit fits
+    monkeypatch.setattr(geometry, "MAX_PARTICLES", n - 1)
     for build in (geometry.count_particles, geometry.build_particles):
         with pytest.raises(ConfigError, match="global ids are int32"):
             build(cfg)
+    monkeypatch.undo()
+    default = load_case(ROOT / "cases" / "still_water.toml")  # same-fill deltas at 2,450 particles and on
+    monkeypatch.setattr(geometry, "MAX_PARTICLES", geometry.count_particles(default))
+    (same,) = [ln for ln in info_lines(default) if ln.startswith("same fill")]
+    assert "particles int32 ids hold" in same, same
 
 
 def test_config_toml_keeps_any_string_the_loader_takes(tmp_path):
@@ -597,7 +610,10 @@ def test_a_block_that_holds_no_particle_is_refused(override):
 @pytest.mark.parametrize("item,said", [
     ('case.name="abc', "'\"abc' is not a TOML value"),  # was the string '"abc', a run folder runs/"abc
     ("output.gauges=[0.1, 0.2", "is not a TOML value"),
-    ("case.name=123", "expected a string (quoted where it reads as a number or boolean, \"123\")"),
+    ("case.name=123", "expected a string (quoted where it reads as a number or boolean; with --set, inside the "
+                      "shell's quotes: --set 'case.name=\"...\"')"),
+    ("case.description=[draft] first try", "a string that starts so is quoted whole, in the shell's quotes too: "
+                                           "--set 'case.description=\"...\"'"),
     ("output.vtk=True", "expected true or false (TOML's, lower case)"),
     ("output.gauges=[0.1, 0.2, 0.1]", "'output.gauges' lists x = 0.1 m more than once"),
 ])

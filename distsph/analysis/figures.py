@@ -97,7 +97,8 @@ def _fig7(run: dict, m: dict):
     fit, x, trough = m["shape"], run["x"], m.get("depression")
     j = int(np.argmin(np.abs(run["time"] - fit.t)))
     ax.plot(x, m["eta"][j], "-", lw=1.2, label=(run.get("meta") or {}).get("model", "SPH"))
-    if np.isfinite(fit.k):
+    fitted = np.isfinite(fit.k) and not getattr(fit, "reason", "")  # a fit the summary calls not made: none drawn
+    if fitted:
         ax.plot(x, wave.kdv_profile(x, fit.A, fit.x_p, m["params"]["depth"]), "--", lw=1.0, label="KdV")
         ax.axvspan(*fit.front, color="0.9", label="front region")
         right = fit.x_p + 8.0 / fit.k
@@ -106,7 +107,8 @@ def _fig7(run: dict, m: dict):
         ax.set_xlim(max(x[0], fit.x_p - 8.0 / fit.k), min(x[-1], right))
     if trough is not None:
         ax.plot([trough.x], [trough.depth], "v", ms=6, label=f"trailing depression ({-1e3 * trough.depth:.1f} mm)")
-    ax.set(xlabel="x [m]", ylabel="eta [m]", title=f"{run['name']}: t = {fit.t:.3f} s")
+    ax.set(xlabel="x [m]", ylabel="eta [m]",
+           title=f"{run['name']}: t = {fit.t:.3f} s" + ("" if fitted or not np.isfinite(fit.k) else ", KdV not fitted"))
     lo, hi = ax.get_ylim()
     ax.set_ylim(lo, hi + 0.4 * (hi - lo))  # room above the crest for the legend
     ax.legend(fontsize=8, loc="upper right")

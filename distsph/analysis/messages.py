@@ -83,14 +83,16 @@ def short_record(time, end, t_s: float, x_p, window: int, x_range, resample: str
                 f"smoothed crest at x = {x_m[-1]:.3f} m")
     step = window * t_s if resample == "filter" else t_s
     return (f"{head}; its stretch is cut short: the smoothed crest had not passed x = {lo:.3f} m, so later "
-            f"speeds are missing{missing_speeds(t_m, x_m, x_range, step)}")
+            f"speeds are missing{missing_speeds(t_m, x_m, x_range, step, 0.5 * (window - 1) * t_s)}")
 
 
-def missing_speeds(t_m, x_m, x_range, step: float) -> str:
+def missing_speeds(t_m, x_m, x_range, step: float, lag: float = 0.0) -> str:
     """How many speeds of the stretch ``x_range`` = (lo, hi) [m] a record whose smoothed crest (``t_m`` [s],
     ``x_m`` [m]) ends before lo lacks, as words (', about N of them ...'; '' where its speed is unknown):
     the grid times (every ``step`` [s]) after its last central difference (t_m[-2]) until the crest, at its
-    speed over the last 20 smoothed samples, passes lo, and not before it reaches hi."""
+    speed over the last 20 smoothed samples, passes lo, and not before it reaches hi. The smoothed clock
+    lags the record by ``lag`` [s] (half the moving average's window), so the time.end said is the pass
+    time plus the lag (said alone, the pass time read 7.43 s for a record that ended at 7.49 s)."""
     n = min(x_m.size - 1, 20)
     if n < 2:
         return ""
@@ -100,8 +102,8 @@ def missing_speeds(t_m, x_m, x_range, step: float) -> str:
     t_lo = t_m[-1] + (x_m[-1] - x_range[0]) / c
     t_in = max(t_m[-2], t_m[-1] + (x_m[-1] - x_range[1]) / c)
     count = int(np.floor(t_lo / step + 1e-9) - np.floor(t_in / step + 1e-9))
-    return (f", about {count} of them (at its last {c:.3f} m/s the crest would pass x = {x_range[0]:.3f} m at "
-            f"t = {t_lo:.2f} s; a later time.end measures them)") if count > 0 else ""
+    return (f", about {count} of them (at its last {c:.3f} m/s the smoothed crest would pass x = {x_range[0]:.3f} "
+            f"m at t = {t_lo:.2f} s: a time.end of at least {t_lo + lag:.2f} s measures them)") if count > 0 else ""
 
 
 LEVEL_TOLERANCE = 2e-3
