@@ -52,7 +52,7 @@ def main(argv=None) -> int:
         detail = _interrupted_run(args) if args.command == "run" else _INTERRUPTED.get(args.command, "")
         if launcher_rank() == 0:
             print(f"distsph {args.command}: interrupted ({what}){detail}", file=sys.stderr)
-        abort_if_parallel(code)  # a rank still waiting in a collective would not hear of it
+        abort_if_parallel(code, start=True)  # a rank in a collective, or still in MPI_Init, would not hear of it
         return code
 
 
@@ -195,10 +195,11 @@ def _run(args, looping=lambda: None) -> int:
         return 0
     from .runtime import init_warp
 
-    init_warp()
-    dist = Distributor()
+    dist = Distributor()  # MPI before Warp: a rank that failed starting Warp left the others in MPI_Init for good
     out = args.restart or args.out or Path("runs") / cfg.case.name
     setup_logging(dist.rank)
+    with dist.abort_on_error():  # one rank's failure (an unwritable kernel cache) ends the job
+        init_warp()
     try:  # before anything is written; every rank raises together (one allgather of the device counts)
         with dist.abort_on_error(collective=(ConfigError,)):  # anything else one rank meets ends the job
             device = dist.choose_device(cfg.numerics.device, announce=False)

@@ -3,13 +3,16 @@
 Ranks are started with the mpiexec next to sys.executable (conftest.run_mpi).
 """
 
+import os
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from conftest import ROOT, run_mpi
+from conftest import ROOT, mpiexec, run_mpi
 
 SCRIPTS = Path(__file__).parent / "mpi_scripts"
 pytestmark = pytest.mark.mpi
@@ -174,3 +177,28 @@ def test_shared_gpu_warning_waits_for_the_caller_when_not_announced(monkeypatch)
         assert dist.choose_device("cpu") == "cpu" and dist.device_warning is None
     finally:
         distributor.log.removeHandler(handler)
+
+
+def test_a_rank_that_cannot_start_warp_ends_the_job(tmp_path):
+    """Rank 1 of 2 cannot make its kernel cache: the job ends at once (exit 1, MPI_Abort). Warp started before
+    MPI, so rank 1 exited alone and rank 0 sat in MPI_Init for good (a batch job until its wall limit)."""
+    run = [sys.executable, "-m", "distsph.cli", "run", str(ROOT / "cases" / "default.toml"), "--device", "cpu",
+           "--set", "time.end=0.001", "--out", str(tmp_path / "run")]
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    cmd = [mpiexec(), "-n", "1", *run, ":", "-n", "1", "env", "WARP_CACHE_PATH=/proc/nowhere", *run]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120, env=env)
+    assert proc.returncode == 1 and "/proc/nowhere" in proc.stderr + proc.stdout, proc.stderr[-2000:]
+
+
+def test_the_launcher_size_is_read_without_mpi(monkeypatch):
+    from distsph.decomp.distributor import launcher_size
+
+    for key in ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE", "SLURM_NTASKS", "SLURM_PROCID"):
+        monkeypatch.delenv(key, raising=False)
+    assert launcher_size() == 1
+    monkeypatch.setenv("SLURM_NTASKS", "4")  # an sbatch script's own process: not a rank of 4
+    assert launcher_size() == 1
+    monkeypatch.setenv("SLURM_PROCID", "0")
+    assert launcher_size() == 4
+    monkeypatch.setenv("PMI_SIZE", "3")
+    assert launcher_size() == 4

@@ -9,6 +9,7 @@ Reductions treat a rank that owns nothing correctly (``min`` of nothing is
 from __future__ import annotations
 
 import contextlib
+import importlib
 import logging
 import os
 import sys
@@ -164,12 +165,24 @@ def launcher_rank() -> int:
     return 0
 
 
-def abort_if_parallel(code: int) -> None:
+def launcher_size() -> int:
+    """The job's rank count as its launcher's environment gives it without initialising MPI (MPICH's
+    PMI_SIZE, Open MPI's OMPI_COMM_WORLD_SIZE, Slurm's SLURM_NTASKS under srun), else 1."""
+    keys = ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE") + (("SLURM_NTASKS",) if "SLURM_PROCID" in os.environ else ())
+    sizes = [int(os.environ[k]) for k in keys if os.environ.get(k, "").isdigit()]
+    return max(sizes, default=1)
+
+
+def abort_if_parallel(code: int, start: bool = False) -> None:
     """End every rank of a job of several with ``code`` (MPI_Abort) where MPI has started; else return.
 
     For a command interrupted outside the run's loop: a rank that returned would wait in MPI_Finalize for
-    ranks still blocked in a collective, which cannot take Python's KeyboardInterrupt there.
+    ranks still blocked in a collective, which cannot take Python's KeyboardInterrupt there. ``start``: where
+    MPI has not started but the launcher says the job has several ranks, start it first (its MPI_Init meets
+    the others'), so that a rank signalled before MPI does not leave the others in MPI_Init for good.
     """
+    if start and "mpi4py.MPI" not in sys.modules and launcher_size() > 1:
+        importlib.import_module("mpi4py.MPI")  # initialises MPI
     mpi = sys.modules.get("mpi4py.MPI")
     if mpi is not None and mpi.Is_initialized() and not mpi.Is_finalized() and mpi.COMM_WORLD.Get_size() > 1:
         sys.stderr.flush()
