@@ -20,7 +20,7 @@ from .schema import ConfigError
 def lattice_notes(cfg) -> list[str]:
     """Every note of this module for the case ``cfg``, its block lattices built once."""
     lats = block_lattices(cfg)
-    return (coarse_fill_notes(cfg) + soliton_notes(cfg, lats) + wall_gap_notes(cfg) + block_notes(cfg, lats)
+    return (coarse_fill_notes(cfg, lats) + soliton_notes(cfg, lats) + wall_gap_notes(cfg) + block_notes(cfg, lats)
             + depth_notes(cfg, lats))
 
 
@@ -41,7 +41,7 @@ FILL_TOLERANCE = 0.10
 """A block's filled top or width this far (relative) from the asked one is called too coarse (Config.advisories)."""
 
 
-def coarse_fill_notes(cfg) -> list[str]:
+def coarse_fill_notes(cfg, lats: list[BlockLattice]) -> list[str]:
     """A note for each fluid block whose lattice misses its asked height or width by more than ``FILL_TOLERANCE``.
 
     The run goes on (the log's "filled levels" line gives the tops in per cent), but a block filled at,
@@ -51,7 +51,7 @@ def coarse_fill_notes(cfg) -> list[str]:
     column filled 10.8 % wider as +4.7 %).
     """
     notes = []
-    for b, (lat, (x, z)) in enumerate(zip(block_lattices(cfg), cfg.asked_fluid)):
+    for b, (lat, (x, z)) in enumerate(zip(lats, cfg.asked_fluid)):
         rows = (("height", z[1] - z[0], (lat.k1 - lat.k0) * lat.dx), ("width", x[1] - x[0], (lat.i1 - lat.i0) * lat.dx))
         off = [f"its {what} as {got:.4g} m against the asked {asked:.4g} m ({100 * (got / asked - 1.0):+.1f} %)"
                for what, asked, got in rows if abs(got / asked - 1.0) > FILL_TOLERANCE]

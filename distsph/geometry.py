@@ -303,9 +303,10 @@ def build_particles(cfg, x_lo: float = -np.inf, x_hi: float = np.inf) -> dict[st
     parts, base = [], 0
     for b, lat in enumerate(lats):
         i2, k2 = lat.points()
-        _check_gid_room(base + int(np.count_nonzero(not_in_earlier(i2, k2, lats[:b]))) * ny)
+        keep2 = not_in_earlier(i2, k2, lats[:b])  # on the x-z lattice: every y layer keeps the same points
+        _check_gid_room(base + int(np.count_nonzero(keep2)) * ny)
         i, k, j = np.repeat(i2, ny), np.repeat(k2, ny), np.tile(np.arange(ny), i2.size)
-        keep = not_in_earlier(i, k, lats[:b])
+        keep = np.repeat(keep2, ny)
         local_id = np.cumsum(keep) - 1
         x = (i + 0.5) * dx
         mine = keep & (x >= x_lo) & (x < x_hi)
