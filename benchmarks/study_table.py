@@ -20,7 +20,7 @@ each numeric cell against it at the precision the cell shows (0.0026 holds
     own error [%]       vs_sgn.rms x 100, as recorded or as the report pairs the run
                         with the committed SGN references (settling.pair_with_sgn;
                         summaries older than the pairing carry none)
-    back-wall gap [dx]  back_wall_gap_dx (report.back_wall_gap for older ones)
+    back-wall gap [dx]  back_wall_gap_dx (fields.back_wall_gap for older ones)
 
 A row passes when one summary of its run holds every cell. The card column is
 not checked (older summaries name the device, not the card).
@@ -37,7 +37,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from distsph.analysis.report import load_summary  # noqa: E402
+from distsph.analysis.summaries import load_summary  # noqa: E402
 from distsph.analysis.settling import own_error, pair_with_sgn  # noqa: E402
 
 SECTION = "## The runs"

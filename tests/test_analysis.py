@@ -14,7 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from distsph.analysis import acceptance, figures, markdown, messages, report, settling, synthetic, wave
+from distsph.analysis import (acceptance, fields, figures, markdown, messages, report, settling, summaries, synthetic,
+                              wave)
 from distsph.schema import ConfigError
 
 H, L, DELTA, DX, T_S, G = 0.103, 10.13, 0.005, 0.0019555, 0.033, 9.81
@@ -552,8 +553,8 @@ def test_the_back_wall_gap_is_recorded_and_recovered_for_an_older_summary(tmp_pa
     assert 0.0 < s["back_wall_gap_dx"] <= 1.0
     old = {k: v for k, v in s.items() if k != "back_wall_gap_dx"}
     (tmp_path / "summary_old.json").write_text(json.dumps(old))
-    assert report.load_summary(tmp_path / "summary_old.json")["back_wall_gap_dx"] == s["back_wall_gap_dx"]
-    assert report.back_wall_gap({"length": 10.13}) is None
+    assert summaries.load_summary(tmp_path / "summary_old.json")["back_wall_gap_dx"] == s["back_wall_gap_dx"]
+    assert fields.back_wall_gap({"length": 10.13}) is None
     cfg = load_case(Path(__file__).parents[1] / "cases" / "solitary_f_2d_soft_long.toml",
                     ["resolution.delta=0.00833706"])
     (config_gap,) = [g for _, name, _, g in x_wall_gaps(cfg) if name == "x_max"]
@@ -624,7 +625,7 @@ def test_a_record_at_the_euler_speed_has_no_soliton_error_and_sigma_II_of_its_of
     assert sgn["soliton_law"] == "SGN" and sgn["rms_soliton"] > 2 * gap  # SGN's law is faster still
     (tmp_path / "summary_old.json").write_text(json.dumps({k: v for k, v in s.items()
                                                            if k != "mean_abs_cs_minus_c2_over_c0"}))
-    old = report.load_summary(tmp_path / "summary_old.json")  # written before the distance: computed on loading
+    old = summaries.load_summary(tmp_path / "summary_old.json")  # written before the distance: computed on loading
     assert old["mean_abs_cs_minus_c2_over_c0"] == pytest.approx(s["mean_abs_cs_minus_c2_over_c0"], rel=1e-12)
     assert old["rms_soliton"] == pytest.approx(s["rms_soliton"], rel=1e-12)
 
@@ -713,7 +714,7 @@ def test_a_tank_shorter_than_the_papers_stretch_is_measured_in_its_proportions(t
     default case's 2 m tank was exit 2 with the README's own analyze command)."""
     from distsph import cli
 
-    caplog.set_level(logging.INFO, logger="distsph.analysis.report")
+    caplog.set_level(logging.INFO, logger="distsph.analysis")
     _write_run(tmp_path / "long", synthetic.soliton_record(amplitude=0.045, delta=0.01, dx=0.0039), meta=False)
     short = synthetic.soliton_record(amplitude=0.045, length=5.0, x_start=4.5, duration=3.0)
     _write_run(tmp_path / "short", short, meta=False)
@@ -739,9 +740,9 @@ def test_the_default_stretch_is_the_papers_from_a_10_m_tank_and_its_proportions_
     assert wave.default_stretch(10.13) == wave.default_stretch(20.13) == (9.0, 4.0)
     assert wave.default_stretch(2.0) == pytest.approx((1.8, 0.8))
     assert figures.gauge_from_right(9.13) == pytest.approx(3.652)
-    assert report._x_range(9.13, None) == pytest.approx((0.913, 5.478))
+    assert fields.stretch_interval(9.13, None) == pytest.approx((0.913, 5.478))
     with pytest.raises(ConfigError, match=r"L = 20.13 m.*: --stretch 9 4\)"):
-        report._x_range(20.13, (21.0, 4.0))
+        fields.stretch_interval(20.13, (21.0, 4.0))
 
 
 def test_a_shape_fit_at_a_wall_or_on_too_few_cells_is_not_fitted_and_a_moved_fit_is_said(tmp_path):
@@ -887,7 +888,7 @@ def test_analyze_prints_why_a_run_has_no_speed_and_where_the_report_is(tmp_path,
     assert cli.main(["reference", case, "--lattice", "--set", "time.end=0.5", "--cell", "0.01",
                      "--out", str(tmp_path / "ref")]) == 0
     capsys.readouterr()
-    caplog.set_level(logging.INFO, logger="distsph.analysis.report")
+    caplog.set_level(logging.INFO, logger="distsph.analysis")
     assert cli.main(["analyze", str(tmp_path / "ref"), "--stretch", "1.5", "0.3", "--out", str(tmp_path / "a")]) == 0
     out = capsys.readouterr().out
     assert "ref: sigma_II = n/a, rms vs c1 = n/a, speeds = 0\n  no wave speed: 16 samples, fewer than" in out

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from distsph.analysis import report, sgn
+from distsph.analysis import report, sgn, summaries
 from distsph.analysis.reference import write_reference
 from conftest import ROOT
 from helpers import tank
@@ -91,7 +91,7 @@ def test_a_reference_records_the_level_it_starts_from_and_analyze_flags_one_that
     (s,) = report.analyze_runs([tmp_path / "sgn"], tmp_path / "out", stretch=(2.5, 1.0))
     said = "the still level 0.15000 m is +47.0 mm from the depth 0.10300 m (depth_filled), more than 0.21 mm"
     assert said in s["message"] and said in caplog.text and "make it again with distsph reference" in s["message"]
-    again, _ = report.remeasure_summary(report.load_summary(tmp_path / "out" / "summary_sgn.json"), window=20,
+    again, _ = summaries.remeasure_summary(summaries.load_summary(tmp_path / "out" / "summary_sgn.json"), window=20,
                                         resample="filter", stretch=(2.5, 1.0))
     assert said in again["message"]  # re-measured from its summary, it says it again
 

@@ -8,7 +8,9 @@
 - :mod:`distsph.analysis.record`: reads ``RUN_DIR/run.h5`` and its config
   (imports h5py on use); :mod:`distsph.analysis.report` measures each run and
   writes the JSON summaries and ``report.md``, with :mod:`distsph.analysis.messages`
-  saying why a run has few or no speeds;
+  saying why a run has few or no speeds; :mod:`distsph.analysis.summaries` reads
+  earlier summaries back and re-measures them; :mod:`distsph.analysis.fields`
+  builds the summary fields and checks both share;
   :mod:`distsph.analysis.figures` draws its figures (matplotlib, on use) and
   :mod:`distsph.analysis.markdown` the Markdown report from the summaries.
 - :mod:`distsph.analysis.acceptance`: the study's three checks, per resolution series.
