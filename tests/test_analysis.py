@@ -964,3 +964,25 @@ def test_the_gauge_plot_of_a_short_tank_sits_where_its_scaled_stretch_ends():
     run = {"x": x, "time": np.arange(3.0), "gauges": None}
     m = {"params": {"length": 2.0, "delta": 0.02}, "gauge_eta": None, "eta": np.zeros((3, x.size))}
     assert figures.gauge_series(run, m)[2] == "surface cell at x = 1.225 m"  # the cell nearest 1.2 m
+
+
+def test_fig4_draws_the_sgn_law_where_an_sgn_reference_is_among_the_runs():
+    """An SGN record's rms_soliton is measured against sqrt(1 + A/H), which Fig. 4 did not draw (only the Euler
+    law of the SPH runs): its crosses had no curve of their own. Drawn only where such a record is there."""
+    from types import SimpleNamespace
+
+    import matplotlib.pyplot as plt
+
+    def run(name, model):
+        speeds = SimpleNamespace(A=np.array([0.04, 0.05]), c=np.array([1.18, 1.2]))
+        return {"speeds": speeds, "params": {"depth": 0.1}, "c0": 1.0}, {"name": name, "model": model}
+
+    sph, sgn = run("sph", "SPH"), run("sgn", "SGN")
+    for runs, drawn in (([sph], False), ([sph, sgn], True)):
+        fig = figures._fig4([m for m, _ in runs], [s for _, s in runs])
+        lines = {line.get_label(): line for line in fig.axes[0].lines}
+        assert ("SGN solitary wave" in lines) is drawn
+        if drawn:
+            a, c = lines["SGN solitary wave"].get_data()
+            assert np.allclose(c, np.sqrt(1.0 + a)) and a.max() > 0.5
+        plt.close(fig)

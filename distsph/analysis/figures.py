@@ -189,7 +189,8 @@ def _fig4(measured: list, summaries: list):
     """c/c0 against A/H per run with the c1 (dashed) and c2 (solid) curves (paper Fig. 4).
 
     Beyond the paper: the exact Euler solitary wave's law (dotted, to A/H = 0.78;
-    euler_soliton.py), which c1 and c2 truncate.
+    euler_soliton.py), which c1 and c2 truncate, and where an SGN reference is among the runs its own law
+    sqrt(1 + A/H) (grey, dash-dot; wave.c_sgn), the law its crosses are measured against (``rms_soliton``).
     """
     fig, ax = _axes()
     top = 0.6
@@ -202,6 +203,8 @@ def _fig4(measured: list, summaries: list):
     ax.plot(a, wave.c2(a, 1.0), "k-", lw=1.0, label="c2 (2nd order)")
     exact = np.linspace(0.01, min(top, 0.78), 24)
     ax.plot(exact, wave.c_euler(exact, 1.0), "k:", lw=1.2, label="exact Euler solitary wave")
+    if any(s.get("model") == "SGN" for s in summaries):
+        ax.plot(a, wave.c_sgn(a, 1.0), "-.", color="0.5", lw=1.0, label="SGN solitary wave")
     ax.set(xlabel="A/H", ylabel="c/c0", title="wave speed against amplitude")
     ax.legend(fontsize=7)
     return fig
