@@ -986,3 +986,42 @@ def test_fig4_draws_the_sgn_law_where_an_sgn_reference_is_among_the_runs():
             a, c = lines["SGN solitary wave"].get_data()
             assert np.allclose(c, np.sqrt(1.0 + a)) and a.max() > 0.5
         plt.close(fig)
+
+
+def test_a_crest_reflected_back_into_the_stretch_has_passed_it_and_a_stalled_one_gets_no_estimate():
+    """short_record's 'passed once' rule and missing_speeds' stalled crest, untested branches: a crest that
+    passed the far end x = lo and came back after its reflection at x = 0 has a complete stretch (a stopped
+    record says so, a finished one says nothing); a crest standing still gives no estimate of what is missing."""
+    t_s, window, x_range = 0.033, 20, (1.13, 6.13)
+    time = np.arange(400) * t_s  # to 13.2 s
+    x_p = np.where(time < 8.0, 10.0 - 1.2 * time, 0.4 + 1.2 * (time - 8.0))  # at x = 0.4 m, then back to 6.6 m
+    assert messages.short_record(time, float(time[-1]), t_s, x_p, window, x_range) == ""
+    stopped = messages.short_record(time, 20.0, t_s, x_p, window, x_range)
+    assert stopped.startswith("the record ends at t = 13.167 s, before time.end = 20 s; its stretch is complete")
+    early = time < 5.0  # the crest at 4 m: cut short, with an estimate
+    cut = messages.short_record(time[early], 5.0, t_s, x_p[early], window, x_range)
+    assert "its stretch is cut short" in cut and "about" in cut
+    still = np.full(early.sum(), 4.0)
+    words = messages.short_record(time[early], 5.0, t_s, still, window, x_range)
+    assert "its stretch is cut short" in words and "about" not in words
+    assert messages.missing_speeds(time[:40], np.full(40, 4.0), x_range, window * t_s) == ""
+    assert messages.missing_speeds(time[:40], 4.0 + 0.5 * time[:40], x_range, window * t_s) == ""  # towards +x
+
+
+def test_a_shape_fit_past_either_wall_is_not_fitted():
+    """The shape fit's reason for a crest past the right-hand wall (x_p > L), untested beside the left one."""
+    assert "reaches past the tank [0, 10.13] m" in wave._no_fit_reason(30, 9.9, 10.2, 10.13)
+    assert "reaches past the tank [0, 10.13] m" in wave._no_fit_reason(30, -0.1, 0.2, 10.13)
+    assert wave._no_fit_reason(30, 5.0, 5.3, 10.13) == ""
+    assert wave._no_fit_reason(wave.MIN_FRONT_CELLS - 1, 5.0, 5.3, 10.13).startswith("2 surface cells")
+
+
+def test_a_summary_given_twice_is_measured_once(tmp_path, caplog):
+    """As a run directory given twice: the summary JSON given twice joined the series as NAME and NAME_2."""
+    _write_run(tmp_path / "run", synthetic.soliton_record(amplitude=0.045, duration=3.0), meta=False)
+    report.analyze_runs(tmp_path / "run", tmp_path / "first")
+    summary = tmp_path / "first" / "summary_run.json"
+    again = tmp_path / "first" / ".." / "first" / "summary_run.json"
+    summaries = report.analyze_runs([summary, again], tmp_path / "second")
+    assert [s["name"] for s in summaries] == ["run"]
+    assert f"analyze: {again} given twice (as {summary})" in caplog.text
