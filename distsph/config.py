@@ -304,7 +304,8 @@ BLOCK_SECTIONS = ("fluid",)
 
 
 def _apply_override(raw: dict, item: str) -> None:
-    """Apply one ``--set a.b=value``; the value is read as TOML, else as a string."""
+    """Apply one ``--set a.b=value``; the value is read as TOML, else as the string it spells, without the
+    spaces around it (a string with them is quoted: ``--set 'case.name=" abc"'``)."""
     if "=" not in item:
         raise ConfigError(f"--set {item!r}: expected key=value")
     key, text = item.split("=", 1)
@@ -320,7 +321,7 @@ def _apply_override(raw: dict, item: str) -> None:
             raise ConfigError(f"--set {key.strip()}: {text.strip()!r} is not a TOML value ({why}); a string that "
                               f"starts so is quoted whole, in the shell's quotes too: --set '{key.strip()}=\"...\"'"
                               ) from None
-        value = text  # a bare word: the string it spells (case.name=abc)
+        value = text.strip()  # a bare word: the string it spells (case.name=abc; " abc" of case.name= abc too)
     node = raw
     for depth, part in enumerate(parts[:-1]):
         if isinstance(node, list):

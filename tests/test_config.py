@@ -622,3 +622,11 @@ def test_a_set_value_that_is_not_what_it_looks_like_is_refused(item, said):
         load_case(ROOT / "cases" / "still_water.toml", [item])
     assert said in str(err.value)
     assert load_case(ROOT / "cases" / "still_water.toml", ["case.name=abc"]).case.name == "abc"  # a bare word
+
+
+def test_a_bare_set_word_loses_the_spaces_around_it_and_a_quoted_one_keeps_them():
+    """--set 'case.name= abc' named the run folder ' abc' (the run printed runs/ abc)."""
+    case = ROOT / "cases" / "still_water.toml"
+    assert load_case(case, ["case.name= abc "]).case.name == "abc"
+    assert load_case(case, ["case.description= a  draft  "]).case.description == "a  draft"
+    assert load_case(case, ['case.description=" a draft"']).case.description == " a draft"
