@@ -1025,3 +1025,21 @@ def test_a_summary_given_twice_is_measured_once(tmp_path, caplog):
     summaries = report.analyze_runs([summary, again], tmp_path / "second")
     assert [s["name"] for s in summaries] == ["run"]
     assert f"analyze: {again} given twice (as {summary})" in caplog.text
+
+
+def test_a_stretch_that_ends_within_the_waves_front_of_the_wall_is_said(tmp_path):
+    """The paper's 9 to 4 m in a 9.13 m tank ended 0.13 m from x = 0, where the crest's front has reached the
+    wall (its last speed the run-up, 4.2 % above c2) without a word; the summary and log now say so. The
+    tank's default stretch (0.9 L to 0.4 L, its far end 0.91 m from x = 0) is not flagged, nor the 10.13 m
+    tank's."""
+    rec = synthetic.soliton_record(amplitude=0.045, length=9.13, duration=7.5)
+    _write_run(tmp_path / "short", rec, meta=False)
+    (near,) = report.analyze_runs(tmp_path / "short", tmp_path / "a", stretch=(9.0, 4.0))
+    k = wave.kdv_wavenumber(near["mean_A_over_H"] * near["depth_used_m"], near["depth_used_m"])
+    assert f"within 2/k = {2 / k:.3f} m of the wall x = 0" in near["message"]
+    assert "the stretch ends at x = 0.130 m" in near["message"]
+    (default,) = report.analyze_runs(tmp_path / "short", tmp_path / "b")
+    assert "2/k" not in default["message"] and default["x_range_m"][0] == pytest.approx(0.913)
+    (again,) = report.analyze_runs(tmp_path / "b" / "summary_short.json", tmp_path / "c", stretch=(9.0, 4.0))
+    assert "within 2/k" in again["message"]  # a re-measured summary too
+    assert messages.wall_words((1.13, 6.13), [0.045, 0.04], 0.103) == ""

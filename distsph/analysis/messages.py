@@ -49,6 +49,23 @@ def fast_words(speeds, c0: float) -> str:
             "speed; sigma_II holds them (analyze --follow M narrows the search, --peak none shows the raw track)")
 
 
+def wall_words(x_range, A, depth: float) -> str:
+    """'' unless the stretch ``x_range`` = (lo, hi) [m] ends within 2/k of the wall x = 0, k the KdV wave number
+    of its speeds' mean amplitude ``A`` [m] over ``depth`` [m] (wave.kdv_wavenumber): the crest's front, at
+    sech^2(2) = 7 % of A, then reaches the wall while the crest is measured, and the last speeds are its run-up
+    (the paper's 9 m stretch in a 9.13 m tank ended 0.13 m from x = 0: its last speed 4.2 % above c2)."""
+    A = np.asarray(A, dtype=float)
+    A = A[np.isfinite(A) & (A > 0)]
+    if not A.size:
+        return ""
+    reach = 2.0 / float(wave.kdv_wavenumber(np.mean(A), depth))
+    if x_range[0] >= reach:
+        return ""
+    return (f"the stretch ends at x = {x_range[0]:.3f} m, within 2/k = {reach:.3f} m of the wall x = 0 (the KdV "
+            f"front of its mean A = {np.mean(A):.4g} m): its last speeds may be the crest's run-up on the wall "
+            "(--stretch FAR NEAR with FAR at most L - 2/k)")
+
+
 def short_record_of(run: dict, m: dict) -> str:
     """:func:`short_record` of a loaded run and its measurement."""
     return short_record(run["time"], time_end(run), m["params"]["t_s"], m["x_p"], m["window"], m["x_range"],

@@ -37,7 +37,7 @@ from .fields import back_wall_gap, check_column_side, clean, speed_fields, stret
 from .record import load_run, run_parameters
 from .figures import run_figures, study_figures
 from .markdown import report_markdown
-from .messages import fast_words, level_words, shape_words, speed_message, time_end
+from .messages import fast_words, level_words, shape_words, speed_message, time_end, wall_words
 from .settling import pair_with_sgn
 from .summaries import from_summary, load_summary
 
@@ -102,6 +102,7 @@ def measure_run(run: dict, *, window: int = 20, resample: str = "filter", t_fit:
     t_fit = wave.default_t_fit(p["length"]) if t_fit is None else t_fit
     shape = wave.shape_fit(run["time"], run["x"], eta, p["depth"], t_fit=t_fit, refine=refine, length=p["length"])
     notes.append(shape_words(shape._asdict(), p["t_s"], run["time"]))
+    notes.append(wall_words(x_range, speeds.A, p["depth"]))
     for note in [fast_words(speeds, c0)] + notes:
         if note:
             log.warning("%s: %s", run.get("name", "run"), note)

@@ -16,7 +16,8 @@ import numpy as np
 
 from . import wave
 from .fields import back_wall_gap, check_column_side, clean, law_fields, speed_fields, stretch_interval, unique_name
-from .messages import end_in, fast_words, level_words, no_speed, reversed_words, shape_words, short_record
+from .messages import (end_in, fast_words, level_words, no_speed, reversed_words, shape_words, short_record,
+                       wall_words)
 
 
 def load_summary(path) -> dict:
@@ -113,8 +114,9 @@ def remeasure_summary(s: dict, *, window: int, resample: str, stretch) -> tuple[
                                                        "params": {"t_s": s["t_s"]}, "speeds": sp})
     level = level_words(s["still_level_m"], s["depth_used_m"], s.get("dx"), s["depth_source"])
     shape = shape_words(s["shape_fit"], s["t_s"], t)  # the fit is kept: what it said, said again
-    message = "; ".join(v for v in (none, reversed_words(sp), fast_words(sp, s["c0_m_s"]), short, level, shape)
-                        if v)
+    wall = wall_words(x_range, sp.A, s["depth_used_m"])
+    message = "; ".join(v for v in (none, reversed_words(sp), fast_words(sp, s["c0_m_s"]), short, level, shape,
+                                    wall) if v)
     out = dict(s, **clean(speed_fields(sp, s["depth_used_m"], s["c0_m_s"], s.get("model"))), window_samples=window,
                x_range_m=list(x_range), message=message)
     return out, _summary_view(s, sp, t, A, window)
