@@ -84,7 +84,8 @@ def measure_run(run: dict, *, window: int = 20, resample: str = "filter", t_fit:
     (far, near) [m from the right-hand end]: where speeds are measured (None: the paper's 9 to 4 m, or
     its proportions of a tank shorter than its 10 m channel, wave.default_stretch). ``t_fit`` [s]: the
     shape fit's time (None: the paper's 6.6 s, scaled alike, wave.default_t_fit). What the summary's
-    message adds to the speeds' (a still level off the depth, a shape fit moved or not made) is ``notes``.
+    message adds to the speeds' (a still level off the depth, a shape fit moved or not made, a stretch that
+    ends near the wall x = 0) is ``notes``.
     """
     p = run_parameters(run)
     check_column_side(run["name"], p["column_x"], p["length"])
