@@ -53,6 +53,9 @@ def test_the_reference_run_is_read_by_the_analysis(tmp_path, capsys):
     write_reference(cfg, tmp_path / "sgn", cell=0.01, progress=lambda s: None)
     run = report.load_run(tmp_path / "sgn")
     assert run["height"].shape == (run["time"].size, 313) and run["gauges"]["height"].shape[1] == 1
+    assert run["gauges"]["x"].tolist() == [1.13]  # the asked x (it was the nearest cell centre's, 1.125 m)
+    np.testing.assert_allclose(run["gauges"]["height"][:, 0],
+                               [np.interp(1.13, run["x"], h) for h in run["height"]], rtol=0, atol=1e-15)
     assert run["height"].sum(axis=1) * 0.01 == pytest.approx(run["height"][0].sum() * 0.01, abs=1e-9)
     m = report.measure_run(run, stretch=(2.5, 1.0))
     assert m["level"] == pytest.approx(H, abs=1e-9)
@@ -282,3 +285,12 @@ def test_a_reference_without_a_sample_interval_is_refused_not_a_hang(tmp_path, c
     assert not (tmp_path / "ref").exists()
     with pytest.raises(ValueError, match=r"t_s must be > 0"):
         sgn.run_record(np.full(8, 0.1), np.zeros(8), 0.01, t_end=0.1, t_s=0.0)
+
+
+def test_a_gauge_within_half_a_cell_of_a_wall_reads_the_nearest_cell():
+    from distsph.analysis.reference import gauge_heights
+
+    x = (np.arange(4) + 0.5) * 0.01  # centres of a 4 cm tank's cells
+    height = np.array([[1.0, 2.0, 3.0, 4.0], [5.0, 6.0, 7.0, 8.0]])
+    got = gauge_heights(x, height, [0.0, 0.002, 0.01, 0.025, 0.039, 0.04])
+    np.testing.assert_allclose(got, [[1.0, 1.0, 1.5, 3.0, 4.0, 4.0], [5.0, 5.0, 5.5, 7.0, 8.0, 8.0]])

@@ -9,7 +9,7 @@ SGN cells every ``output.sample_interval``; the attribute ``delta`` is the
 cell width, ``dx`` is absent, since there are no particles and so no dx
 shift, and ``depth_filled`` is the ambient depth, the lowest block's top:
 :func:`ambient_level`),
-``/gauges`` (the depth at the case's gauges) and ``/meta`` (the case's TOML,
+``/gauges`` (the depth at the case's gauges, their own x: :func:`gauge_heights`) and ``/meta`` (the case's TOML,
 the wall time, ``devices = "numpy (SGN)"``, ``model = "SGN"``, which the
 summaries carry and Fig. 5 leaves out). The still level is then the
 ambient depth itself, and the SGN record can stand beside SPH runs in
@@ -29,6 +29,16 @@ import numpy as np
 
 from ..provenance import commit_id
 from . import sgn
+
+
+def gauge_heights(x, height, gauges):
+    """The depth [m] at each gauge x [m], (nt, ng), linear between the SGN cell centres ``x`` [m] of
+    ``height`` (nt, nc) [m], the nearest centre's within half a cell of a wall: the record names the
+    gauges' own x, as an SPH run's does (it named the nearest centre's, up to half a cell off)."""
+    x, height, gauges = np.asarray(x, float), np.asarray(height, float), np.asarray(gauges, float)
+    j = np.clip(np.searchsorted(x, gauges) - 1, 0, x.size - 2)
+    w = np.clip((gauges - x[j]) / (x[j + 1] - x[j]), 0.0, 1.0)
+    return height[:, j] * (1.0 - w) + height[:, j + 1] * w
 
 
 def fluid_blocks(cfg) -> list[tuple[float, float, float]]:
@@ -128,8 +138,7 @@ def write_reference(cfg, out: Path, *, cell: float = 0.005, smooth: float | None
         s.attrs.update(attrs)
         gauges = np.asarray(cfg.output.gauges, dtype=float)
         if gauges.size:
-            cells = np.clip(np.rint(gauges / (x[1] - x[0]) - 0.5).astype(int), 0, x.size - 1)
-            f["gauges/x"], f["gauges/height"] = x[cells], height[:, cells]
+            f["gauges/x"], f["gauges/height"] = gauges, gauge_heights(x, height, gauges)
         m = f.create_group("meta")
         m.attrs.update({"config_toml": cfg.to_toml(), "devices": "numpy (SGN)", "wall_time_s": wall,
                         "commit": commit_id(), "n_particles": 0, "model": "SGN",
