@@ -228,6 +228,25 @@ def test_vtk_pvtu_carries_its_time(tmp_path):
     assert info.Has(key) and [info.Get(key, i) for i in range(info.Length(key))] == [0.123456789]
 
 
+def test_a_vtk_piece_carries_its_time_too(tmp_path):
+    """A piece opened alone read at time 0 (meshio writes no field data); its points and arrays unchanged."""
+    import meshio
+    import vtk
+
+    fields = scenario.particles(0, 0)
+    VTKSeriesWriter(tmp_path, world()).write(7, 0.123456789, fields)
+    piece = tmp_path / "vtk" / "step_00000007" / "piece_00000.vtu"
+    reader = vtk.vtkXMLUnstructuredGridReader()
+    reader.SetFileName(str(piece))
+    reader.UpdateInformation()
+    info, key = reader.GetOutputInformation(0), vtk.vtkStreamingDemandDrivenPipeline.TIME_STEPS()
+    assert info.Has(key) and [info.Get(key, i) for i in range(info.Length(key))] == [0.123456789]
+    mesh = meshio.read(piece)
+    assert mesh.field_data["TimeValue"].tolist() == [0.123456789]
+    np.testing.assert_array_equal(mesh.points, fields["position"])
+    np.testing.assert_array_equal(mesh.point_data["gid"], fields["gid"])
+
+
 def test_vtk_rejects_bad_fields_without_writing_master(tmp_path):
     writer = VTKSeriesWriter(tmp_path, world())
     fields = dict(scenario.particles(0, 1), density=np.zeros(3))

@@ -8,7 +8,8 @@ Layout under ``RUN_DIR/vtk/``::
     step_SSSSSSSS/piece_NNNNN.vtu    rank NNNNN, binary zlib-compressed (meshio)
 
 Each piece is a point cloud: the points are the particle positions and every particle
-is one ``VTK_VERTEX`` cell. The point data are all the fields given except
+is one ``VTK_VERTEX`` cell. The ``.pvtu`` and each piece carry the simulated time [s] as
+``TimeValue`` field data, so a file opened alone reads at the run's time. The point data are all the fields given except
 ``position``; the solver passes:
 
 ============  ========  ===================  ===========================================
@@ -109,12 +110,7 @@ def pvtu_text(pieces: list[str], points_type: str, arrays: dict[str, tuple[str, 
         '  <PUnstructuredGrid GhostLevel="0">',
     ]
     if time is not None:
-        lines += [
-            "    <FieldData>",
-            '      <DataArray type="Float64" Name="TimeValue" NumberOfTuples="1" format="ascii">'
-            f"{float(time)!r}</DataArray>",
-            "    </FieldData>",
-        ]
+        lines.append(f"    {time_value_xml(time)}")
     lines.append("    <PPointData>")
     for name, (kind, ncomp) in arrays.items():
         lines.append(f'      <PDataArray type="{kind}" Name="{name}" '
@@ -128,6 +124,23 @@ def pvtu_text(pieces: list[str], points_type: str, arrays: dict[str, tuple[str, 
     lines += [f'    <Piece Source="{piece}"/>' for piece in pieces]
     lines += ["  </PUnstructuredGrid>", "</VTKFile>", ""]
     return "\n".join(lines)
+
+
+_GRID = b"<UnstructuredGrid>"
+
+
+def time_value_xml(time: float) -> str:
+    """The ``TimeValue`` field data [s] that VTK's XML readers take as a file's time."""
+    return ('<FieldData><DataArray type="Float64" Name="TimeValue" NumberOfTuples="1" format="ascii">'
+            f"{float(time)!r}</DataArray></FieldData>")
+
+
+def with_time_value(vtu: bytes, time: float) -> bytes:
+    """A meshio ``.vtu`` (which writes no field data) with ``time`` [s] as its TimeValue, so that a piece
+    opened alone reads at the run's time as its ``.pvtu`` does."""
+    if vtu.count(_GRID) != 1:
+        raise RuntimeError("VTK piece: meshio's .vtu has no single <UnstructuredGrid> to put its TimeValue in")
+    return vtu.replace(_GRID, _GRID + time_value_xml(time).encode(), 1)
 
 
 def pvd_text(entries: list[tuple[float, str]]) -> str:
@@ -218,11 +231,11 @@ class VTKSeriesWriter:
         fields: this rank's particle arrays (module docstring), n may be 0.
         Collective; raises on every rank if any rank failed.
         """
-        descriptions = run_on_all(self.comm, self._write_piece, step, fields)
+        descriptions = run_on_all(self.comm, self._write_piece, step, float(time), fields)
         run_on_root(self.comm, self._write_master, step, float(time), descriptions)
 
-    def _write_piece(self, step: int, fields: dict[str, np.ndarray]):
-        """Write this rank's ``.vtu``; return (n, {name: (VTK type, components)})."""
+    def _write_piece(self, step: int, time: float, fields: dict[str, np.ndarray]):
+        """Write this rank's ``.vtu`` at ``time`` [s]; return (n, {name: (VTK type, components)})."""
         import meshio
 
         points, data = _check_fields(fields)
@@ -230,8 +243,9 @@ class VTKSeriesWriter:
         folder.mkdir(parents=True, exist_ok=True)
         cells = [("vertex", np.arange(len(points), dtype=np.int64).reshape(-1, 1))]
         mesh = meshio.Mesh(points, cells, point_data=data)
-        meshio.write(folder / f"piece_{self.comm.rank:05d}.vtu", mesh,
-                     file_format="vtu", binary=True, compression=self.compression)
+        piece = folder / f"piece_{self.comm.rank:05d}.vtu"
+        meshio.write(piece, mesh, file_format="vtu", binary=True, compression=self.compression)
+        piece.write_bytes(with_time_value(piece.read_bytes(), time))  # meshio's writer takes no buffer
         spec = {name: (vtk_type(values), _components(values)) for name, values in data.items()}
         spec["position"] = (vtk_type(points), 3)
         return len(points), spec
