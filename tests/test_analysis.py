@@ -1030,16 +1030,49 @@ def test_a_summary_given_twice_is_measured_once(tmp_path, caplog):
 def test_a_stretch_that_ends_within_the_waves_front_of_the_wall_is_said(tmp_path):
     """The paper's 9 to 4 m in a 9.13 m tank ended 0.13 m from x = 0, where the crest's front has reached the
     wall (its last speed the run-up, 4.2 % above c2) without a word; the summary and log now say so. The
-    tank's default stretch (0.9 L to 0.4 L, its far end 0.91 m from x = 0) is not flagged, nor the 10.13 m
-    tank's."""
+    tank's default stretch (0.9 L to 0.4 L, its far end 0.91 m from x = 0) is not flagged at this amplitude,
+    and a re-measured summary is judged alike."""
     rec = synthetic.soliton_record(amplitude=0.045, length=9.13, duration=7.5)
     _write_run(tmp_path / "short", rec, meta=False)
     (near,) = report.analyze_runs(tmp_path / "short", tmp_path / "a", stretch=(9.0, 4.0))
     k = wave.kdv_wavenumber(near["mean_A_over_H"] * near["depth_used_m"], near["depth_used_m"])
-    assert f"within 2/k = {2 / k:.3f} m of the wall x = 0" in near["message"]
-    assert "the stretch ends at x = 0.130 m" in near["message"]
+    travel = 0.5 * 21 * 0.033 * near["speed_range_m_s"][1]
+    assert f"is measured within {2 / k + travel:.3f} m of the wall x = 0 (2/k = {2 / k:.3f} m" in near["message"]
+    assert f"the last speed, at x = {_last_x(near):.3f} m" in near["message"]
     (default,) = report.analyze_runs(tmp_path / "short", tmp_path / "b")
     assert "2/k" not in default["message"] and default["x_range_m"][0] == pytest.approx(0.913)
     (again,) = report.analyze_runs(tmp_path / "b" / "summary_short.json", tmp_path / "c", stretch=(9.0, 4.0))
-    assert "within 2/k" in again["message"]  # a re-measured summary too
-    assert messages.wall_words((1.13, 6.13), [0.045, 0.04], 0.103) == ""
+    assert "2/k" in again["message"]  # a re-measured summary too
+
+
+def _last_x(summary: dict) -> float:
+    """The smoothed crest x of a summary's last speed, from its track (as wave.wave_speed smooths it)."""
+    track = summary["track"]
+    sp = wave.wave_speed(np.asarray(track["t_s"]), np.asarray(track["x_p_m"]), np.asarray(track["A_m"]),
+                         t_s=summary["t_s"], window=summary["window_samples"], resample=summary["resample"],
+                         x_range=tuple(summary["x_range_m"]))
+    return float(np.min(sp.x))
+
+
+def test_the_wall_note_judges_the_last_speed_by_the_front_and_the_half_window():
+    """Where the last speed is, not where the stretch ends (a record stopped 0.98 m from the wall was told
+    'its last speeds may be the run-up'); the reach is 2/k plus the moving average's half-window of travel
+    (2/k alone missed an SGN reference 8.8 % off its law at 0.6 m, 2/k being 0.50 m)."""
+    H, A, c, t_s, window = 0.103, 0.03, 1.1, 0.033, 20
+    reach = 2.0 / wave.kdv_wavenumber(A, H) + 0.5 * (window + 1) * t_s * c
+
+    def said(last, **kw):
+        speeds = wave.SpeedSeries(np.arange(3.0), np.full(3, c), np.full(3, A), np.array([3.0, 2.0, last]),
+                                  "filter")
+        return messages.wall_words(speeds, kw.get("depth", H), window, t_s, 9.13)
+
+    assert said(reach - 0.01).startswith(f"the last speed, at x = {reach - 0.01:.3f} m, is measured within "
+                                         f"{reach:.3f} m of the wall")
+    assert f"FAR at most {9.13 - reach:.3g} m" in said(reach - 0.01)
+    assert said(reach + 0.01) == ""
+    for depth in (0.0, -0.1, float("nan")):
+        assert said(0.1, depth=depth) == ""
+    empty = wave.SpeedSeries(*(np.zeros(0),) * 4, "filter")
+    assert messages.wall_words(empty, H, window, t_s, 9.13) == ""
+    tiny = wave.SpeedSeries(np.arange(3.0), np.full(3, c), np.full(3, 1e-9), np.full(3, 0.1), "filter")
+    assert messages.wall_words(tiny, H, window, t_s, 9.13) == ""  # no wave: no 2/k of 76 km

@@ -53,9 +53,8 @@ def test_the_reference_run_is_read_by_the_analysis(tmp_path, capsys):
     write_reference(cfg, tmp_path / "sgn", cell=0.01, progress=lambda s: None)
     run = report.load_run(tmp_path / "sgn")
     assert run["height"].shape == (run["time"].size, 313) and run["gauges"]["height"].shape[1] == 1
-    assert run["gauges"]["x"].tolist() == [1.13]  # the asked x (it was the nearest cell centre's, 1.125 m)
-    np.testing.assert_allclose(run["gauges"]["height"][:, 0],
-                               [np.interp(1.13, run["x"], h) for h in run["height"]], rtol=0, atol=1e-15)
+    assert run["gauges"]["x"].tolist() == [1.13]  # the asked x (it was the cell centre's, 1.125 m)
+    np.testing.assert_array_equal(run["gauges"]["height"][:, 0], run["height"][:, 112])  # as SPH's sampler reads
     assert run["height"].sum(axis=1) * 0.01 == pytest.approx(run["height"][0].sum() * 0.01, abs=1e-9)
     m = report.measure_run(run, stretch=(2.5, 1.0))
     assert m["level"] == pytest.approx(H, abs=1e-9)
@@ -287,10 +286,15 @@ def test_a_reference_without_a_sample_interval_is_refused_not_a_hang(tmp_path, c
         sgn.run_record(np.full(8, 0.1), np.zeros(8), 0.01, t_end=0.1, t_s=0.0)
 
 
-def test_a_gauge_within_half_a_cell_of_a_wall_reads_the_nearest_cell():
+def test_a_reference_gauge_reads_the_cell_an_sph_sampler_reads(wp):
+    """The SGN cell that holds the gauge, as SurfaceSampler.gauge_cell picks it (floor(x / cell), the last cell
+    for x = L), whichever the cell width, and one cell alone."""
     from distsph.analysis.reference import gauge_heights
+    from distsph.sampling import SurfaceSampler
 
-    x = (np.arange(4) + 0.5) * 0.01  # centres of a 4 cm tank's cells
-    height = np.array([[1.0, 2.0, 3.0, 4.0], [5.0, 6.0, 7.0, 8.0]])
-    got = gauge_heights(x, height, [0.0, 0.002, 0.01, 0.025, 0.039, 0.04])
-    np.testing.assert_allclose(got, [[1.0, 1.0, 1.5, 3.0, 4.0, 4.0], [5.0, 5.0, 5.5, 7.0, 8.0, 8.0]])
+    gauges = [0.0, 0.002, 0.01, 0.025, 0.039, 0.04, 1.13, 2.0]
+    for cell, length in ((0.01, 0.04), (0.01, 3.13), (0.0125, 2.0), (2.0, 2.0)):
+        sampler = SurfaceSampler(length, cell, 0.002, [g for g in gauges if g <= length], "cpu")
+        height = np.arange(2 * sampler.nc, dtype=float).reshape(2, sampler.nc)
+        np.testing.assert_array_equal(gauge_heights(sampler.x, height, sampler.gauge_x),
+                                      height[:, sampler.gauge_cell])

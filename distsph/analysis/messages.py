@@ -49,21 +49,32 @@ def fast_words(speeds, c0: float) -> str:
             "speed; sigma_II holds them (analyze --follow M narrows the search, --peak none shows the raw track)")
 
 
-def wall_words(x_range, A, depth: float) -> str:
-    """'' unless the stretch ``x_range`` = (lo, hi) [m] ends within 2/k of the wall x = 0, k the KdV wave number
-    of its speeds' mean amplitude ``A`` [m] over ``depth`` [m] (wave.kdv_wavenumber): the crest's front, at
-    sech^2(2) = 7 % of A, then reaches the wall while the crest is measured, and the last speeds are its run-up
-    (the paper's 9 m stretch in a 9.13 m tank ended 0.13 m from x = 0: its last speed 4.2 % above c2)."""
-    A = np.asarray(A, dtype=float)
-    A = A[np.isfinite(A) & (A > 0)]
-    if not A.size:
+WALL_FRONT = 2.0
+"""How far the crest's front reaches ahead of it, in units of 1/k (the KdV wave number): sech^2(2) = 7 % of A."""
+
+
+def wall_words(speeds, depth: float, window: int, t_s: float, length: float) -> str:
+    """'' unless the last speed of ``speeds`` (wave.SpeedSeries) was measured where the crest's front reached
+    the wall x = 0: its smoothed crest x within WALL_FRONT/k of the wall plus the moving average's half-window
+    of travel (the ``window`` samples of interval ``t_s`` [s] it averages reach (window + 1) t_s c / 2 ahead of
+    it, at its largest speed c), k the KdV wave number of the speeds' mean amplitude over ``depth`` [m].
+
+    Measured: an SGN reference in a 9.13 m tank drifts from its law from x = 0.9 m (2/k = 0.50 m plus 0.40 m),
+    +8.8 % at 0.6 m; the paper's 9 m stretch in that tank ended 0.13 m from the wall (its last speed 4.2 %
+    above c2). ``length`` [m]: the tank's, for the stretch that keeps clear of it.
+    """
+    ok = np.isfinite(speeds.x) & np.isfinite(speeds.c) & np.isfinite(speeds.A) & (speeds.A > 0)
+    if not ok.any() or not depth > 0 or np.mean(speeds.A[ok]) < 1e-3 * depth:  # no wave to speak of
         return ""
-    reach = 2.0 / float(wave.kdv_wavenumber(np.mean(A), depth))
-    if x_range[0] >= reach:
+    front = WALL_FRONT / float(wave.kdv_wavenumber(np.mean(speeds.A[ok]), depth))
+    travel = 0.5 * (window + 1) * t_s * max(float(np.max(speeds.c[ok])), 0.0)
+    last = float(np.min(speeds.x[ok]))
+    if last >= front + travel:
         return ""
-    return (f"the stretch ends at x = {x_range[0]:.3f} m, within 2/k = {reach:.3f} m of the wall x = 0 (the KdV "
-            f"front of its mean A = {np.mean(A):.4g} m): its last speeds may be the crest's run-up on the wall "
-            "(--stretch FAR NEAR with FAR at most L - 2/k)")
+    return (f"the last speed, at x = {last:.3f} m, is measured within {front + travel:.3f} m of the wall x = 0 "
+            f"(2/k = {front:.3f} m, the KdV front of its mean A = {np.mean(speeds.A[ok]):.4g} m, plus the moving "
+            f"average's half-window, {travel:.3f} m): it may be the crest's run-up on the wall (a stretch whose "
+            f"far end keeps clear of it: --stretch FAR NEAR with FAR at most {length - front - travel:.3g} m)")
 
 
 def short_record_of(run: dict, m: dict) -> str:

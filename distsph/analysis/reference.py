@@ -32,13 +32,13 @@ from . import sgn
 
 
 def gauge_heights(x, height, gauges):
-    """The depth [m] at each gauge x [m], (nt, ng), linear between the SGN cell centres ``x`` [m] of
-    ``height`` (nt, nc) [m], the nearest centre's within half a cell of a wall: the record names the
-    gauges' own x, as an SPH run's does (it named the nearest centre's, up to half a cell off)."""
+    """The depth [m] in the SGN cell that holds each gauge x [m], (nt, ng), from ``height`` (nt, nc) [m] on the
+    cells centred at ``x`` [m] (uniform, from x = 0): the cell floor(x / cell) that an SPH run's sampler reads
+    its gauge in (sampling.SurfaceSampler), the last cell for a gauge at x = L. The record names the gauges'
+    own x, as an SPH run's does (it named the cell's centre, up to half a cell off)."""
     x, height, gauges = np.asarray(x, float), np.asarray(height, float), np.asarray(gauges, float)
-    j = np.clip(np.searchsorted(x, gauges) - 1, 0, x.size - 2)
-    w = np.clip((gauges - x[j]) / (x[j + 1] - x[j]), 0.0, 1.0)
-    return height[:, j] * (1.0 - w) + height[:, j + 1] * w
+    cell = 2.0 * x[0]  # the first centre is half a cell from x = 0
+    return height[:, np.clip(np.floor(gauges / cell).astype(int), 0, x.size - 1)]
 
 
 def fluid_blocks(cfg) -> list[tuple[float, float, float]]:

@@ -103,7 +103,7 @@ def measure_run(run: dict, *, window: int = 20, resample: str = "filter", t_fit:
     t_fit = wave.default_t_fit(p["length"]) if t_fit is None else t_fit
     shape = wave.shape_fit(run["time"], run["x"], eta, p["depth"], t_fit=t_fit, refine=refine, length=p["length"])
     notes.append(shape_words(shape._asdict(), p["t_s"], run["time"]))
-    notes.append(wall_words(x_range, speeds.A, p["depth"]))
+    notes.append(wall_words(speeds, p["depth"], window, p["t_s"], p["length"]))
     for note in [fast_words(speeds, c0)] + notes:
         if note:
             log.warning("%s: %s", run.get("name", "run"), note)

@@ -114,7 +114,7 @@ def remeasure_summary(s: dict, *, window: int, resample: str, stretch) -> tuple[
                                                        "params": {"t_s": s["t_s"]}, "speeds": sp})
     level = level_words(s["still_level_m"], s["depth_used_m"], s.get("dx"), s["depth_source"])
     shape = shape_words(s["shape_fit"], s["t_s"], t)  # the fit is kept: what it said, said again
-    wall = wall_words(x_range, sp.A, s["depth_used_m"])
+    wall = wall_words(sp, s["depth_used_m"], window, s["t_s"], s["length"])
     message = "; ".join(v for v in (none, reversed_words(sp), fast_words(sp, s["c0_m_s"]), short, level, shape,
                                     wall) if v)
     out = dict(s, **clean(speed_fields(sp, s["depth_used_m"], s["c0_m_s"], s.get("model"))), window_samples=window,
