@@ -245,6 +245,19 @@ def test_a_vtk_piece_carries_its_time_too(tmp_path):
     assert mesh.field_data["TimeValue"].tolist() == [0.123456789]
     np.testing.assert_array_equal(mesh.points, fields["position"])
     np.testing.assert_array_equal(mesh.point_data["gid"], fields["gid"])
+    assert sorted(p.name for p in piece.parent.iterdir()) == ["piece_00000.vtu"]  # no .part left
+
+
+def test_a_piece_meshio_lays_out_otherwise_is_kept_without_its_time(caplog, monkeypatch):
+    """Not a run stopped by an exception on every rank at its first VTK output: the piece as meshio wrote it,
+    and one warning."""
+    from distsph.io import vtk as vtk_io
+
+    monkeypatch.setattr(vtk_io, "_UNTIMED", [])
+    other = b'<VTKFile type="UnstructuredGrid"><UnstructuredGrid NewAttribute="1"><Piece/></UnstructuredGrid>'
+    assert vtk_io.with_time_value(other, 0.5) == other and vtk_io.with_time_value(other, 0.6) == other
+    assert caplog.text.count("written without it") == 1
+    assert b"TimeValue" in vtk_io.with_time_value(b"<VTKFile><UnstructuredGrid><Piece/></UnstructuredGrid>", 0.5)
 
 
 def test_vtk_rejects_bad_fields_without_writing_master(tmp_path):

@@ -138,9 +138,17 @@ def time_value_xml(time: float) -> str:
 def with_time_value(vtu: bytes, time: float) -> bytes:
     """A meshio ``.vtu`` (which writes no field data) with ``time`` [s] as its TimeValue, so that a piece
     opened alone reads at the run's time as its ``.pvtu`` does."""
-    if vtu.count(_GRID) != 1:
-        raise RuntimeError("VTK piece: meshio's .vtu has no single <UnstructuredGrid> to put its TimeValue in")
+    if vtu.count(_GRID) != 1:  # another meshio's layout: the piece stands without its time, said once
+        if not _UNTIMED:
+            logger.warning("VTK pieces: this meshio's .vtu has no single <UnstructuredGrid> to put the time in; "
+                           "the pieces are written without it (each .pvtu and run.pvd carry the times)")
+            _UNTIMED.append(True)
+        return vtu
     return vtu.replace(_GRID, _GRID + time_value_xml(time).encode(), 1)
+
+
+_UNTIMED: list = []
+"""Whether the warning of a piece written without its time has been given (once a process)."""
 
 
 def pvd_text(entries: list[tuple[float, str]]) -> str:
@@ -244,8 +252,10 @@ class VTKSeriesWriter:
         cells = [("vertex", np.arange(len(points), dtype=np.int64).reshape(-1, 1))]
         mesh = meshio.Mesh(points, cells, point_data=data)
         piece = folder / f"piece_{self.comm.rank:05d}.vtu"
-        meshio.write(piece, mesh, file_format="vtu", binary=True, compression=self.compression)
-        piece.write_bytes(with_time_value(piece.read_bytes(), time))  # meshio's writer takes no buffer
+        part = piece.with_suffix(".vtu.part")  # meshio's writer takes no buffer: its file, then the piece
+        meshio.write(part, mesh, file_format="vtu", binary=True, compression=self.compression)
+        part.write_bytes(with_time_value(part.read_bytes(), time))
+        os.replace(part, piece)
         spec = {name: (vtk_type(values), _components(values)) for name, values in data.items()}
         spec["position"] = (vtk_type(points), 3)
         return len(points), spec
