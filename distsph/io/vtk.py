@@ -9,8 +9,8 @@ Layout under ``RUN_DIR/vtk/``::
 
 Each piece is a point cloud: the points are the particle positions and every particle
 is one ``VTK_VERTEX`` cell. The ``.pvtu`` and each piece carry the simulated time [s] as
-``TimeValue`` field data, so a file opened alone reads at the run's time. The point data are all the fields given except
-``position``; the solver passes:
+``TimeValue`` field data, so a file opened alone reads at the run's time. The point data
+are all the fields given except ``position``; the solver passes:
 
 ============  ========  ===================  ===========================================
 name          shape     dtype                unit / meaning
