@@ -971,8 +971,6 @@ def test_fig4_draws_the_sgn_law_where_an_sgn_reference_is_among_the_runs():
     law of the SPH runs): its crosses had no curve of their own. Drawn only where such a record is there."""
     from types import SimpleNamespace
 
-    import matplotlib.pyplot as plt
-
     def run(name, model):
         speeds = SimpleNamespace(A=np.array([0.04, 0.05]), c=np.array([1.18, 1.2]))
         return {"speeds": speeds, "params": {"depth": 0.1}, "c0": 1.0}, {"name": name, "model": model}
@@ -985,7 +983,6 @@ def test_fig4_draws_the_sgn_law_where_an_sgn_reference_is_among_the_runs():
         if drawn:
             a, c = lines["SGN solitary wave"].get_data()
             assert np.allclose(c, np.sqrt(1.0 + a)) and a.max() > 0.5
-        plt.close(fig)
 
 
 def test_a_crest_reflected_back_into_the_stretch_has_passed_it_and_a_stalled_one_gets_no_estimate():

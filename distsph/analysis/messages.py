@@ -64,17 +64,18 @@ def wall_words(speeds, depth: float, window: int, t_s: float, length: float) -> 
     above c2). ``length`` [m]: the tank's, for the stretch that keeps clear of it.
     """
     ok = np.isfinite(speeds.x) & np.isfinite(speeds.c) & np.isfinite(speeds.A) & (speeds.A > 0)
-    if not ok.any() or not depth > 0 or np.mean(speeds.A[ok]) < 1e-3 * depth:  # no wave to speak of
+    A = float(np.mean(speeds.A[ok])) if ok.any() else 0.0
+    if not depth > 0 or A < 1e-3 * depth:  # no wave to speak of
         return ""
-    front = WALL_FRONT / float(wave.kdv_wavenumber(np.mean(speeds.A[ok]), depth))
+    front = WALL_FRONT / float(wave.kdv_wavenumber(A, depth))
     travel = 0.5 * (window + 1) * t_s * max(float(np.max(speeds.c[ok])), 0.0)
-    last = float(np.min(speeds.x[ok]))
-    if last >= front + travel:
+    last, reach = float(np.min(speeds.x[ok])), front + travel
+    if last >= reach:
         return ""
-    return (f"the last speed, at x = {last:.3f} m, is measured within {front + travel:.3f} m of the wall x = 0 "
-            f"(2/k = {front:.3f} m, the KdV front of its mean A = {np.mean(speeds.A[ok]):.4g} m, plus the moving "
+    return (f"the last speed, at x = {last:.3f} m, is measured within {reach:.3f} m of the wall x = 0 "
+            f"(2/k = {front:.3f} m, the KdV front of its mean A = {A:.4g} m, plus the moving "
             f"average's half-window, {travel:.3f} m): it may be the crest's run-up on the wall (a stretch whose "
-            f"far end keeps clear of it: --stretch FAR NEAR with FAR at most {length - front - travel:.3g} m)")
+            f"far end keeps clear of it: --stretch FAR NEAR with FAR at most {length - reach:.3g} m)")
 
 
 def short_record_of(run: dict, m: dict) -> str:

@@ -30,9 +30,10 @@ PAPER_CHANNEL = 10.0
 """The length of the paper's channel [m] that its stretch is measured in (the ambient water of its 10.13 m tank)."""
 
 
-def scaled_stretch(length: float) -> tuple[float, float]:
-    """The paper's stretch in proportion to a tank of length ``length`` [m] (its channel is 10 m long)."""
-    return (PAPER_STRETCH[0] / PAPER_CHANNEL * length, PAPER_STRETCH[1] / PAPER_CHANNEL * length)
+def paper_scale(length: float) -> float:
+    """How the paper's stretch and fit time scale to a tank of length ``length`` [m]: 1 in a tank at least as
+    long as its 10 m channel, else L / 10 (the defaults below)."""
+    return min(length, PAPER_CHANNEL) / PAPER_CHANNEL
 
 
 def default_stretch(length: float) -> tuple[float, float]:
@@ -41,7 +42,7 @@ def default_stretch(length: float) -> tuple[float, float]:
     0.8 m). The two meet at L = 10 m, so the default is continuous; the paper's 9 m in a tank under 10 m put
     the stretch's far end within a wave's length of the wall x = 0 (at 9.13 m, 0.13 m from it: the last
     speed was the crest's run-up on the wall, +4.2 % from c2, and sigma_II 11 times the 10.13 m tank's)."""
-    return PAPER_STRETCH if length >= PAPER_CHANNEL else scaled_stretch(length)
+    return (PAPER_STRETCH[0] * paper_scale(length), PAPER_STRETCH[1] * paper_scale(length))
 
 
 PAPER_T_FIT = 6.6
@@ -53,7 +54,7 @@ def default_t_fit(length: float) -> float:
     6.6 s L / 10, scaled as :func:`default_stretch` is. A wave of the same depth then stands at the same
     proportion of the tank (in the paper's tank 7.6 m from x = L, inside its stretch); 6.6 s in a 3 m tank
     fitted the last sample, the crest in the first cell at the wall x = 0."""
-    return PAPER_T_FIT if length >= PAPER_CHANNEL else PAPER_T_FIT * length / PAPER_CHANNEL
+    return PAPER_T_FIT * paper_scale(length)
 
 
 GRAVITY = 9.81
